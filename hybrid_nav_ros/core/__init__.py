@@ -1,0 +1,1 @@
+"""Pure core: maths and models, no rclpy. One concern per module (see docs/architecture.md)."""

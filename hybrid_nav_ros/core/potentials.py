@@ -1,0 +1,82 @@
+"""Potentials of the paper: attraction V_o (eq. 6–7), barrier B (eq. 9), its derivative B'
+(eq. 13) and the mode potential V_q with its gradient (eq. 8, 12, 13). SPEC §4.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+from .geometry import ObstacleFrame, Vec, wedge_distance
+
+
+def barrier(y: float) -> float:
+    """B(y) = (y−1)² ln(1/y) on (0, 1), 0 for y ≥ 1, +∞ for y ≤ 0 (eq. 9).
+
+    Stable form of SPEC §4.2: w = 1 − y, ln(1/y) = −log1p(−w) for w < 0.5.
+    """
+    if y >= 1.0:
+        return 0.0
+    if y <= 0.0:
+        return math.inf
+    w = 1.0 - y
+    return w * w * _log_inv(y, w)
+
+
+def barrier_derivative(y: float) -> float:
+    """B'(y) = 2(y−1) ln(1/y) − (y−1)²/y = −w(2 ln(1/y) + w/y) (eq. 13); 0 for y ≥ 1."""
+    if y >= 1.0:
+        return 0.0
+    if y <= 0.0:
+        return -math.inf
+    w = 1.0 - y
+    return -w * (2.0 * _log_inv(y, w) + w / y)
+
+
+def _log_inv(y: float, w: float) -> float:
+    """ln(1/y) without cancellation near y = 1."""
+    return -math.log1p(-w) if w < 0.5 else -math.log(y)
+
+
+def attraction(x: Sequence[float], target: Sequence[float], cap: float = 0.0) -> float:
+    """V_o(x) = ½|x − x_t|² (eq. 6); with a Huber cap ρ_a > 0 linear beyond ρ_a (SPEC §4.1)."""
+    r = math.hypot(x[0] - target[0], x[1] - target[1])
+    if cap > 0.0 and r > cap:
+        return cap * r - 0.5 * cap * cap
+    return 0.5 * r * r
+
+
+def attraction_gradient(x: Sequence[float], target: Sequence[float], cap: float = 0.0) -> Vec:
+    """∇V_o = x − x_t (eq. 7, 14), scaled to length ρ_a beyond the Huber cap."""
+    gx, gy = x[0] - target[0], x[1] - target[1]
+    if cap > 0.0:
+        r = math.hypot(gx, gy)
+        if r > cap:
+            return (cap * gx / r, cap * gy / r)
+    return (gx, gy)
+
+
+def mode_potential(x: Sequence[float], target: Sequence[float], frame: ObstacleFrame | None,
+                   q: int, r_s: float, length: float, weight: float,
+                   cap: float = 0.0) -> float:
+    """V_q(x, ℓ) = V_o(x) + k_B·B(d̃_q(x, ℓ)/L_b) (eq. 8), k_B = κ_B·L_b; V_o if no obstacle.
+
+    ``frame`` None means |P(x, c)| = 0; ``weight`` is κ_B and ``length`` is L_b.
+    """
+    v = attraction(x, target, cap)
+    if frame is None:
+        return v
+    d, _ = wedge_distance(x, frame, q, r_s)
+    return v + weight * length * barrier(d / length)
+
+
+def mode_gradient(x: Sequence[float], target: Sequence[float], frame: ObstacleFrame | None,
+                  q: int, r_s: float, length: float, weight: float,
+                  cap: float = 0.0) -> Vec:
+    """∇_x V_q = ∇V_o + κ_B·B'(d̃_q/L_b)·∇d̃_q (eq. 12–13, scaled as in SPEC §4.3)."""
+    gx, gy = attraction_gradient(x, target, cap)
+    if frame is None:
+        return (gx, gy)
+    d, g = wedge_distance(x, frame, q, r_s)
+    s = weight * barrier_derivative(d / length)
+    return (gx + s * g[0], gy + s * g[1])
