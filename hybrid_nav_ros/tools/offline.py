@@ -1,0 +1,95 @@
+"""Offline verbs of ``hybrid-nav``: ``run`` (one world) and ``figures`` (all paper scenarios)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+from ..core.errors import HybridNavError
+from ..core.simulation import RunResult, simulate
+from ..core.worlds import World, default_worlds_dir, load_world
+from .plotting import plot_run
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the ``run`` and ``figures`` verbs."""
+    run = subparsers.add_parser('run', help='simulate one world offline')
+    run.add_argument('world', help='world YAML path, or the name of a shipped world')
+    add_parameter_options(run)
+    run.add_argument('--noise', type=float, default=0.0, metavar='SIGMA',
+                     help='std. dev. of position measurement noise [m]')
+    run.add_argument('--seed', type=int, default=None, help='noise seed')
+    run.add_argument('--max-time', type=float, default=None, metavar='S',
+                     help='simulation horizon [s] (default: the world\'s max_time_s)')
+    run.add_argument('--json', action='store_true', help='print one JSON object on stdout')
+    run.add_argument('--plot', metavar='PATH', help='write the paper-style figure here')
+    run.set_defaults(func=cmd_run)
+
+    figures = subparsers.add_parser('figures', help='regenerate the figures of all shipped '
+                                    'paper scenarios')
+    figures.add_argument('outdir', help='folder for the PNG files')
+    figures.set_defaults(func=cmd_figures)
+
+
+def add_parameter_options(parser: argparse.ArgumentParser) -> None:
+    """``--profile NAME`` and repeatable ``--set NAME=VALUE`` (shared with other verbs)."""
+    parser.add_argument('--profile', default=None,
+                        help='parameter profile (default: the world\'s, else robot)')
+    parser.add_argument('--set', dest='overrides', action='append', default=[],
+                        metavar='NAME=VALUE', help='override one controller parameter')
+
+
+def parse_overrides(items: list[str]) -> dict[str, str]:
+    """``['k=2', 'mu=1.3']`` → ``{'k': '2', 'mu': '1.3'}``; values are coerced later."""
+    out = {}
+    for item in items:
+        name, sep, value = item.partition('=')
+        if not sep or not name.strip():
+            raise HybridNavError(f'--set expects NAME=VALUE, got {item!r}')
+        out[name.strip()] = value.strip()
+    return out
+
+
+def summary_line(result: RunResult) -> str:
+    """One human-readable line per run."""
+    j = result.jumps
+    return (f'{result.world:30s} reached={str(result.reached):5s} '
+            f'collided={str(result.collided):5s} blocked={str(result.blocked):5s} '
+            f't={result.time_s:6.2f}s path={result.path_length_m:6.3f}m '
+            f'clearance={result.min_clearance_m:+.4f}m jumps D1a={j["D1a"]} D1b={j["D1b"]} '
+            f'D2={j["D2"]} D3={j["D3"]} escapes={result.escapes} q_switches={result.q_switches}')
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    """Simulate one world; print a summary line or the JSON object; optional figure."""
+    if not (math.isfinite(args.noise) and args.noise >= 0.0):
+        raise HybridNavError(f'--noise must be a finite number >= 0, got {args.noise}')
+    world = load_world(args.world, args.profile, parse_overrides(args.overrides))
+    result = simulate(world, noise_sigma=args.noise, seed=args.seed, max_time_s=args.max_time)
+    if args.plot:
+        plot_run(result, world, args.plot)
+    if args.json:
+        print(json.dumps(result.summary()))
+    else:
+        print(summary_line(result))
+    return 0
+
+
+def paper_worlds() -> list[World]:
+    """Every shipped world that uses the paper profile (paper_* and code_* files)."""
+    worlds = [load_world(p) for p in sorted(default_worlds_dir().glob('*.yaml'))]
+    return [w for w in worlds if w.profile == 'paper']
+
+
+def cmd_figures(args: argparse.Namespace) -> int:
+    """One figure per paper scenario in OUTDIR, and a summary line for each."""
+    out = Path(args.outdir)
+    out.mkdir(parents=True, exist_ok=True)
+    for world in paper_worlds():
+        result = simulate(world)
+        plot_run(result, world, out / f'{world.name}.png')
+        print(summary_line(result))
+    return 0
+
