@@ -84,6 +84,16 @@ def body_to_world(v_body: Sequence[float], yaw: float) -> Vec:
     return (c * v_body[0] - s * v_body[1], s * v_body[0] + c * v_body[1])
 
 
+def yaw_to_quaternion(yaw: float) -> tuple[float, float]:
+    """(z, w) of the unit quaternion of a rotation by ``yaw`` about +z (x = y = 0)."""
+    return math.sin(0.5 * yaw), math.cos(0.5 * yaw)
+
+
+def quaternion_to_yaw(x: float, y: float, z: float, w: float) -> float:
+    """Yaw (rotation about +z) of a unit quaternion; the planar part of an Odometry pose."""
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
 class PointMassSim:
     """True state of the simulated point mass; advanced one fixed step at a time."""
 

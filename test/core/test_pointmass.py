@@ -6,7 +6,8 @@ import pytest
 
 from hybrid_nav_ros.core.errors import ParameterError
 from hybrid_nav_ros.core.geometry import Obstacles
-from hybrid_nav_ros.core.pointmass import PointMassSim, SimulatorParams, body_to_world
+from hybrid_nav_ros.core.pointmass import (PointMassSim, SimulatorParams, body_to_world,
+                                          quaternion_to_yaw, yaw_to_quaternion)
 
 STEP = 0.01
 ONE_DISK = Obstacles.from_points([(1.0, 0.0)], 0.5)
@@ -126,3 +127,10 @@ def test_params_defaults_and_validation() -> None:
         with pytest.raises(ParameterError) as err:
             SimulatorParams(**bad)
         assert err.value.name == next(iter(bad))
+
+
+@pytest.mark.parametrize('yaw', [0.0, 0.7, -2.5, math.pi - 1e-6])
+def test_yaw_quaternion_round_trip(yaw: float) -> None:
+    z, w = yaw_to_quaternion(yaw)
+    assert z * z + w * w == pytest.approx(1.0)
+    assert quaternion_to_yaw(0.0, 0.0, z, w) == pytest.approx(yaw)

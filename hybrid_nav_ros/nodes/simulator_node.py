@@ -1,0 +1,166 @@
+"""``simulator`` node: the point mass of :mod:`..core.pointmass` behind cmd_vel → odom + /clock.
+
+Topics (relative names, so ``-r __ns:=/robot1`` namespaces everything but ``/clock``):
+
+* ``cmd_vel`` ← ``geometry_msgs/Twist``, or ``TwistStamped`` when the read-only parameter
+  ``enable_stamped_cmd_vel`` is true (one type only, as Nav2's loopback simulator does).
+* ``odom`` → ``nav_msgs/Odometry`` once per step: frame ``odom`` (= the world frame of the
+  world file), child ``base_link``, twist in the body frame = the command applied over the
+  step (zero after ``cmd_timeout_s`` without a command, or after a rejected one).
+* ``/clock`` → ``rosgraph_msgs/Clock`` once per step, when ``publish_clock`` is true.
+* ``~/collisions`` → ``std_msgs/UInt32``, transient-local: the number of entries into a true
+  obstacle disk so far; each new one is also logged as a warning.
+
+Time: the simulator owns simulated time and never reads ROS time. A steady (wall) timer with
+period ``1/(sim_rate_hz * real_time_factor)`` advances the simulation by one step of
+``1/sim_rate_hz`` per callback, so ``real_time_factor`` > 1 runs faster than real time; nodes
+with ``use_sim_time:=true`` follow ``/clock``. If the machine cannot keep up, rcl skips the
+missed timer periods and the simulation just runs slower; the step stays the same.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+from typing import Any, Callable
+
+import rclpy
+from geometry_msgs.msg import Twist, TwistStamped
+from nav_msgs.msg import Odometry
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile
+from rclpy.signals import SignalHandlerOptions
+from rclpy.time import Time
+from rosgraph_msgs.msg import Clock as ClockMsg
+from std_msgs.msg import UInt32
+
+from ..core.errors import HybridNavError
+from ..core.pointmass import PointMassSim, SimulatorParams, StepResult, yaw_to_quaternion
+from ..core.worlds import World, load_world
+from .ros_params import DataclassParameters
+
+#: ``~/collisions`` keeps its last value for late subscribers (a supervisor, bringup).
+LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+class SimulatorNode(Node):
+    """Steps a :class:`PointMassSim` of the configured world and publishes its state."""
+
+    def __init__(self, **node_kwargs: Any) -> None:
+        super().__init__('simulator', **node_kwargs)
+        self._ros_params = DataclassParameters(self)
+        self._binding = self._ros_params.declare(SimulatorParams())
+        params = self._binding.value
+        self.world: World = load_world(params.world)
+        self.sim = PointMassSim(self.world.start, self.world.obstacles, params.step_s,
+                                params.cmd_timeout_s)
+        self._stamped = params.enable_stamped_cmd_vel
+        self._odom_pub = self.create_publisher(Odometry, 'odom', 10)
+        self._clock_pub = (self.create_publisher(ClockMsg, '/clock', 10)
+                           if params.publish_clock else None)
+        self._collisions_pub = self.create_publisher(UInt32, '~/collisions', LATCHED)
+        self._collisions_pub.publish(UInt32(data=0))
+        self.create_subscription(TwistStamped if self._stamped else Twist, 'cmd_vel',
+                                 self._on_cmd_vel, 10)
+        self._wall_clock = Clock(clock_type=ClockType.STEADY_TIME)
+        self._timer = self._start_timer(params)
+        if self.get_parameter('use_sim_time').value:
+            self.get_logger().warning('use_sim_time is ignored: the simulator publishes its '
+                                      'own time on /clock and never follows it')
+        self.get_logger().info(
+            f'world {self.world.name!r} from {self.world.source}: start {self.world.start}, '
+            f'{len(self.world.obstacles)} obstacles, {params.sim_rate_hz:g} Hz x '
+            f'{params.real_time_factor:g} real time, cmd_vel as '
+            f'{"TwistStamped" if self._stamped else "Twist"}')
+
+    @property
+    def params(self) -> SimulatorParams:
+        """The validated parameters currently in force."""
+        return self._binding.value
+
+    def _start_timer(self, params: SimulatorParams):
+        return self.create_timer(params.wall_period_s, self._on_timer, clock=self._wall_clock)
+
+    def _on_cmd_vel(self, msg: Twist | TwistStamped) -> None:
+        twist = msg.twist if self._stamped else msg
+        fields = (twist.linear.x, twist.linear.y, twist.linear.z,
+                  twist.angular.x, twist.angular.y, twist.angular.z)
+        if not self.sim.set_command(fields):
+            self.get_logger().warning(
+                f'rejected a non-finite cmd_vel {fields}; applying zero '
+                f'({self.sim.rejected_commands} rejected so far)', throttle_duration_sec=1.0)
+
+    def _on_timer(self) -> None:
+        self._apply_parameter_update()
+        result = self.sim.step()
+        stamp = Time(nanoseconds=round(result.t * 1e9)).to_msg()
+        if self._clock_pub is not None:
+            self._clock_pub.publish(ClockMsg(clock=stamp))   # before odom: clocks lead stamps
+        self._odom_pub.publish(self._odometry(result, stamp))
+        if result.new_collision:
+            self._collisions_pub.publish(UInt32(data=self.sim.collisions))
+            self.get_logger().warning(
+                f'collision #{self.sim.collisions} at t = {result.t:.3f} s, x = '
+                f'({result.x[0]:.3f}, {result.x[1]:.3f}): entered a true obstacle disk by '
+                f'{-result.clearance:.4f} m')
+
+    def _apply_parameter_update(self) -> None:
+        """Live updates (cmd_timeout_s, real_time_factor) validated by the bridge."""
+        new = self._binding.take_update()
+        if new is None:
+            return
+        self.sim.cmd_timeout_s = new.cmd_timeout_s
+        if new.wall_period_s != self._timer.timer_period_ns * 1e-9:
+            self.destroy_timer(self._timer)
+            self._timer = self._start_timer(new)
+
+    def _odometry(self, result: StepResult, stamp) -> Odometry:
+        msg = Odometry()
+        msg.header.stamp = stamp
+        msg.header.frame_id = 'odom'
+        msg.child_frame_id = 'base_link'
+        msg.pose.pose.position.x, msg.pose.pose.position.y = result.x
+        msg.pose.pose.orientation.z, msg.pose.pose.orientation.w = yaw_to_quaternion(self.sim.yaw)
+        msg.twist.twist.linear.x, msg.twist.twist.linear.y = result.applied_body
+        return msg
+
+
+def _raise_keyboard_interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt
+
+
+def run_node(node_class: Callable[[], Node], args: list[str] | None = None) -> int:
+    """Init rclpy, build one node and spin it until SIGINT/SIGTERM (CONVENTIONS §3.3).
+
+    rclpy's own signal handlers are off and SIGTERM raises KeyboardInterrupt, so the node is
+    destroyed while its context is still valid (no "context is invalid" errors on exit). A
+    construction error (bad parameter, bad world) is printed and gives exit code 2.
+    """
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
+    signal.signal(signal.SIGINT, _raise_keyboard_interrupt)
+    try:
+        node = node_class()
+    except HybridNavError as err:
+        print(f'error: {err}', file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def main(args: list[str] | None = None) -> int:
+    """Console script ``simulator``."""
+    return run_node(SimulatorNode, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,157 @@
+"""The ``simulator`` node in-process: odom + /clock from its own time, cmd_vel handling."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from geometry_msgs.msg import Twist, TwistStamped
+from nav_msgs.msg import Odometry
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import UInt32
+
+from hybrid_nav_ros.core.errors import ParameterError, WorldError
+from hybrid_nav_ros.core.pointmass import quaternion_to_yaw
+from hybrid_nav_ros.nodes.simulator_node import SimulatorNode
+
+pytestmark = pytest.mark.ros
+
+#: Fast stepping so each test needs well under a second of simulated motion per wall second.
+FAST = Parameter('real_time_factor', value=10.0)
+
+
+def make_sim(ros, *extra: Parameter, world: str = 'robot_1_single') -> SimulatorNode:
+    overrides = [Parameter('world', value=world), FAST, *extra]
+    return ros.add(SimulatorNode(context=ros.context, parameter_overrides=overrides))
+
+
+class Probe:
+    """Records odom, /clock and ~/collisions; publishes cmd_vel of either type."""
+
+    def __init__(self, ros, stamped: bool = False) -> None:
+        self.node = ros.node('probe')
+        self.odom: list[Odometry] = []
+        self.clock: list[float] = []
+        self.collisions: list[int] = []
+        self.node.create_subscription(Odometry, 'odom', self.odom.append, 50)
+        self.node.create_subscription(
+            Clock, '/clock', lambda m: self.clock.append(m.clock.sec + 1e-9 * m.clock.nanosec), 50)
+        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.node.create_subscription(
+            UInt32, 'simulator/collisions', lambda m: self.collisions.append(m.data), latched)
+        self.stamped = stamped
+        self.pub = self.node.create_publisher(TwistStamped if stamped else Twist, 'cmd_vel', 10)
+
+    def send(self, vx: float, vy: float = 0.0) -> None:
+        twist = Twist()
+        twist.linear.x, twist.linear.y = vx, vy
+        if self.stamped:
+            msg = TwistStamped(twist=twist)
+            msg.header.frame_id = 'base_link'
+            self.pub.publish(msg)
+        else:
+            self.pub.publish(twist)
+
+    @property
+    def x(self) -> float:
+        return self.odom[-1].pose.pose.position.x
+
+    def stamp(self, msg: Odometry) -> float:
+        return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+
+
+def test_odom_and_clock_follow_own_time_from_world_start(ros) -> None:
+    make_sim(ros, world='robot_2_two')
+    probe = Probe(ros)
+    assert ros.spin_until(lambda: len(probe.odom) >= 20 and len(probe.clock) >= 20)
+    stamps = [probe.stamp(m) for m in probe.odom]
+    steps = [b - a for a, b in zip(stamps, stamps[1:])]
+    assert steps == pytest.approx([0.01] * len(steps), abs=1e-9)   # one 100 Hz step each
+    assert set(stamps) <= set(probe.clock)                           # odom stamped with /clock
+    first = probe.odom[0]
+    assert (first.header.frame_id, first.child_frame_id) == ('odom', 'base_link')
+    assert (first.pose.pose.position.x, first.pose.pose.position.y) == (0.0, 0.0)
+    q = first.pose.pose.orientation
+    assert quaternion_to_yaw(q.x, q.y, q.z, q.w) == 0.0
+    assert probe.collisions == [0]
+
+
+def test_command_moves_robot_and_times_out_to_zero(ros) -> None:
+    make_sim(ros, Parameter('cmd_timeout_s', value=0.2))
+    probe = Probe(ros)
+    assert ros.spin_until(lambda: probe.odom and probe.pub.get_subscription_count() > 0)
+    probe.send(0.0, 0.25)
+    assert ros.spin_until(lambda: probe.odom[-1].twist.twist.linear.y == 0.25)
+    moving_since = probe.stamp(probe.odom[-1])
+    assert ros.spin_until(lambda: probe.odom[-1].twist.twist.linear.y == 0.0)
+    held = probe.stamp(probe.odom[-1]) - moving_since
+    assert 0.15 <= held <= 0.25                                   # the 0.2 s sim-time timeout
+    y_stop = probe.odom[-1].pose.pose.position.y
+    assert y_stop == pytest.approx(0.25 * (held + 0.01), abs=0.0051)
+    count = len(probe.odom)
+    assert ros.spin_until(lambda: len(probe.odom) >= count + 10)
+    assert probe.odom[-1].pose.pose.position.y == y_stop          # stays stopped
+    assert probe.odom[-1].pose.pose.position.x == 0.0
+
+
+@pytest.mark.parametrize('bad', [math.nan, math.inf])
+def test_non_finite_command_is_rejected(ros, bad: float) -> None:
+    sim = make_sim(ros)
+    probe = Probe(ros)
+    assert ros.spin_until(lambda: probe.odom and probe.pub.get_subscription_count() > 0)
+    probe.send(0.3)
+    assert ros.spin_until(lambda: probe.x > 0.02)
+    probe.send(bad)
+    assert ros.spin_until(lambda: sim.sim.rejected_commands == 1)
+    t_reject = sim.sim.t
+    assert ros.spin_until(lambda: probe.stamp(probe.odom[-1]) >= t_reject + 0.05)
+    latest = [m for m in probe.odom if probe.stamp(m) > t_reject]
+    assert all(m.twist.twist.linear.x == 0.0 for m in latest)
+    assert len({m.pose.pose.position.x for m in latest}) == 1
+    assert all(math.isfinite(m.pose.pose.position.x) for m in probe.odom)
+
+
+def test_stamped_mode_takes_twist_stamped(ros) -> None:
+    make_sim(ros, Parameter('enable_stamped_cmd_vel', value=True))
+    probe = Probe(ros, stamped=True)
+    assert ros.spin_until(lambda: probe.odom and probe.pub.get_subscription_count() > 0)
+    probe.send(0.3)
+    assert ros.spin_until(lambda: probe.x > 0.02)
+    assert probe.odom[-1].twist.twist.linear.x == 0.3
+
+
+def test_collision_is_counted_and_robot_not_moved_out(ros) -> None:
+    sim = make_sim(ros, Parameter('cmd_timeout_s', value=5.0))   # obstacle at x = 1.4, r 0.5
+    probe = Probe(ros)
+    assert ros.spin_until(lambda: probe.odom and probe.pub.get_subscription_count() > 0)
+    probe.send(1.0)
+    assert ros.spin_until(lambda: probe.collisions[-1:] == [1], timeout=30.0)
+    assert ros.spin_until(lambda: probe.x > 1.0, timeout=30.0)
+    assert probe.collisions == [0, 1]
+    assert sim.sim.min_clearance_m < 0.0
+    xs = [m.pose.pose.position.x for m in probe.odom]
+    assert all(b >= a for a, b in zip(xs, xs[1:]))                 # no jump back out
+
+
+def test_real_time_factor_sets_wall_period_and_updates_live(ros) -> None:
+    sim = make_sim(ros, Parameter('sim_rate_hz', value=50.0))
+    assert sim._timer.timer_period_ns == round(1e9 / (50.0 * 10.0))
+    assert sim.set_parameters([Parameter('real_time_factor', value=2.0)])[0].successful
+    probe = Probe(ros)
+    assert ros.spin_until(lambda: len(probe.odom) >= 2)
+    assert sim._timer.timer_period_ns == round(1e9 / (50.0 * 2.0))
+    result = sim.set_parameters([Parameter('real_time_factor', value=-1.0)])[0]
+    assert not result.successful and 'real_time_factor' in result.reason
+    read_only = sim.set_parameters([Parameter('sim_rate_hz', value=10.0)])[0]
+    assert not read_only.successful
+
+
+def test_bad_parameters_and_world_fail_construction(ros) -> None:
+    with pytest.raises(ParameterError, match='sim_rate_hz'):
+        SimulatorNode(context=ros.context, parameter_overrides=[
+            Parameter('sim_rate_hz', value=0.0)])
+    with pytest.raises(WorldError, match='no_such_world'):
+        SimulatorNode(context=ros.context, parameter_overrides=[
+            Parameter('world', value='no_such_world')])
