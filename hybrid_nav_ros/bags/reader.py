@@ -279,7 +279,9 @@ class BagReader:
             window = '' if start_ns is None and stop_ns is None else ' in the requested window'
             raise BagEmptyError(self.path, f'yielded no message{window} from '
                                 f'{", ".join(sorted(names)) or "any topic"} although the '
-                                f'metadata counts {expected}')
+                                f'metadata counts {expected}'
+                                + (' (do metadata.yaml and the storage file disagree on '
+                                   'topics or QoS?)' if expected else ''))
 
     # -- types ---------------------------------------------------------------------------------
     @property
