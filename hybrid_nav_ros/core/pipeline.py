@@ -1,0 +1,388 @@
+"""What the controller node does between its messages and the hybrid automaton (pure, no ROS).
+
+:class:`ControlPipeline` holds the latest odometry pose, the obstacles derived from the latest
+scan (or from a ``PoseArray``), the goal and the :class:`~.automaton.HybridController`; each
+control tick :meth:`ControlPipeline.step` turns them into a body-frame :class:`Command`. The
+controller node only converts messages to the arguments of ``on_odom``/``on_scan``/
+``on_obstacles``/``set_goal`` and the :class:`Command` back to a Twist, so the offline
+evaluation tool can replay recorded odom/scan through this class tick by tick exactly as the
+node would. Times are seconds of ROS time (sim or bag time under ``use_sim_time``), taken
+when a message is received (CONVENTIONS §2.6: receive time is robust to stamp offsets).
+
+Safety rules (CONVENTIONS §3.2): missing or stale odometry or obstacle input, no goal, a
+failed or malformed scan, BLOCKED, REACHED and JUMP_LIMIT all give a zero command with a
+reason; non-finite inputs are rejected with a reason and the last good value is kept; the
+returned command is always finite with speed ≤ v_max, checked on every tick.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from .automaton import HybridController, JumpEvent, Mode, TickResult
+from .errors import HybridNavError, ParameterError
+from .geometry import ObstacleFrame, Obstacles, Vec, wedge_boundary
+from .params import ControllerParams, check_fields, param_field
+from .scan import ObstacleTracker, ScanError, ScanParams, extract_obstacles
+
+OBSTACLE_SOURCES = ('scan', 'obstacles', 'both')
+#: Ids of PoseArray obstacles in ``both`` mode start here, clear of the scan tracker's ids.
+POSE_ARRAY_ID_OFFSET = 1_000_000
+#: Relative slack of the speed check (saturation rescales in floating point).
+SPEED_SLACK = 1e-9
+
+STOPPED = 'STOPPED'     # the pipeline withheld the tick (inputs missing/stale/invalid)
+IDLE = 'IDLE'           # no goal yet
+
+
+@dataclass(frozen=True)
+class SafetyParams:
+    """Watchdog settings of the controller: input timeouts and the obstacle source."""
+
+    odom_timeout_s: float = param_field(
+        0.5, 's', 'odometry older than this gives a zero command; 0 disables', low=0.0)
+    scan_timeout_s: float = param_field(
+        0.5, 's', 'a scan older than this gives a zero command; 0 disables', low=0.0)
+    obstacles_timeout_s: float = param_field(
+        1.0, 's', 'an obstacles PoseArray older than this gives a zero command; 0 disables',
+        low=0.0)
+    obstacle_source: str = param_field(
+        'scan', '', "where obstacles come from: 'scan' (LaserScan on scan), 'obstacles' "
+        "(PoseArray of centres on obstacles, ids = array index) or 'both' (merged)")
+
+    def __post_init__(self) -> None:
+        if self.obstacle_source not in OBSTACLE_SOURCES:
+            raise ParameterError('obstacle_source', f'must be one of {OBSTACLE_SOURCES}',
+                                 self.obstacle_source)
+        check_fields(self)
+
+    @property
+    def uses_scan(self) -> bool:
+        """True when scans feed the controller."""
+        return self.obstacle_source in ('scan', 'both')
+
+    @property
+    def uses_pose_array(self) -> bool:
+        """True when PoseArray obstacles feed the controller."""
+        return self.obstacle_source in ('obstacles', 'both')
+
+
+@dataclass(frozen=True)
+class Command:
+    """One tick's output: body-frame velocity for the holonomic point mass, and why.
+
+    ``vx, vy`` are in base_link (REP-103), ``wz`` is always 0 (the point mass does not turn);
+    ``u`` is the same velocity in the odom frame. ``stop_reason`` is empty while moving.
+    """
+
+    vx: float
+    vy: float
+    wz: float
+    u: Vec
+    mode: str
+    tick: TickResult | None
+    stop_reason: str
+
+    @classmethod
+    def stop(cls, mode: str, reason: str, tick: TickResult | None = None) -> 'Command':
+        """The zero command with its reason."""
+        return cls(0.0, 0.0, 0.0, (0.0, 0.0), mode, tick, reason)
+
+    @property
+    def speed(self) -> float:
+        """|v| [m/s]."""
+        return math.hypot(self.vx, self.vy)
+
+
+@dataclass(frozen=True)
+class Overlay:
+    """Geometry for debug markers, in the odom frame (SPEC §3)."""
+
+    robot: Vec
+    target: Vec
+    detection_radius: float                  # b_o + c: detection circle around the robot
+    ell: Vec | None                          # stored obstacle centre ℓ
+    wedge: np.ndarray | None                 # boundary polyline of the active H_q
+    u: Vec                                   # commanded world velocity
+
+
+@dataclass(frozen=True)
+class _Stamped:
+    """A value with the ROS time [s] it was received."""
+
+    t: float
+    value: object
+
+
+def yaw_from_quaternion(x: float, y: float, z: float, w: float) -> float:
+    """Yaw (rotation about +z) of a quaternion; NaN for a zero or non-finite one."""
+    norm = x * x + y * y + z * z + w * w
+    if not (math.isfinite(norm) and norm > 0.0):
+        return math.nan
+    return math.atan2(2.0 * (w * z + x * y), w * w + x * x - y * y - z * z)
+
+
+def world_to_body(u: Sequence[float], yaw: float) -> Vec:
+    """Rotate a world-frame vector by −yaw into base_link."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return (c * u[0] + s * u[1], -s * u[0] + c * u[1])
+
+
+class ControlPipeline:
+    """Latest inputs + hybrid controller → one :class:`Command` per control tick."""
+
+    def __init__(self, params: ControllerParams, scan_params: ScanParams | None = None,
+                 safety: SafetyParams | None = None) -> None:
+        self.params = params
+        self.scan_params = scan_params if scan_params is not None else ScanParams()
+        self.safety = safety if safety is not None else SafetyParams()
+        self.tracker = ObstacleTracker(self.scan_params)
+        self.controller: HybridController | None = None
+        self.pose: _Stamped | None = None            # (x, y, yaw)
+        self.scan: _Stamped | None = None            # Obstacles from the tracker
+        self.scan_failure = ''                       # reason the latest scan is unusable
+        self.pose_array: _Stamped | None = None      # Obstacles from a PoseArray
+        self.last_event: JumpEvent | None = None
+        self.last_command: Command | None = None
+
+    # -- configuration ------------------------------------------------------------------
+    @property
+    def goal(self) -> Vec | None:
+        """The current target x_t, or None."""
+        return None if self.controller is None else self.controller.target
+
+    def set_goal(self, x: float, y: float) -> str | None:
+        """New target (odom frame); the hybrid state resets. Returns a reason if rejected."""
+        if not (math.isfinite(x) and math.isfinite(y)):
+            return f'goal rejected: must be finite, got ({x}, {y})'
+        if self.controller is None:
+            self.controller = HybridController(self.params, (x, y))
+        else:
+            self.controller.set_target((x, y))
+        return None
+
+    def set_params(self, params: ControllerParams) -> None:
+        """Validated controller parameters, used from the next tick on."""
+        self.params = params
+        if self.controller is not None:
+            self.controller.set_params(params)
+
+    def set_scan_params(self, params: ScanParams) -> None:
+        """Validated perception parameters, used from the next scan on (tracks kept)."""
+        self.scan_params = params
+        self.tracker.set_params(params)
+
+    def set_safety(self, safety: SafetyParams) -> None:
+        """Validated watchdog settings, used from the next tick on."""
+        self.safety = safety
+
+    # -- inputs ---------------------------------------------------------------------------
+    def on_odom(self, t: float, x: float, y: float, yaw: float) -> str | None:
+        """Store the robot pose; a non-finite one is rejected (reason returned)."""
+        if not all(math.isfinite(v) for v in (x, y, yaw)):
+            return f'odometry rejected: pose must be finite, got ({x}, {y}, yaw {yaw})'
+        self.pose = _Stamped(t, (float(x), float(y), float(yaw)))
+        return None
+
+    def on_scan(self, t: float, ranges: Sequence[float] | np.ndarray, angle_min: float,
+                angle_increment: float, range_min: float, range_max: float,
+                angle_max: float | None = None) -> str | None:
+        """Turn a scan into tracked obstacles (odom frame) using the latest pose.
+
+        A malformed scan (including a ray count that does not fit ``angle_max``, when given)
+        or a sensor failure (REP-117 rules of core.scan) is recorded so that :meth:`step`
+        stops; a scan that cannot be placed because odometry is missing or stale is ignored.
+        Returns the reason when the scan is not used, else None.
+        """
+        odom_problem = self._odom_problem(t)
+        if odom_problem:
+            return f'scan ignored: {odom_problem}'
+        if angle_max is not None:
+            count_problem = ray_count_problem(len(ranges), angle_min, angle_max, angle_increment)
+            if count_problem:
+                return self._scan_failed(t, f'malformed scan: {count_problem}')
+        try:
+            result = extract_obstacles(ranges, angle_min, angle_increment, range_min,
+                                       range_max, self.pose.value, self.params.obstacle_radius,
+                                       self.scan_params)
+        except ScanError as err:
+            return self._scan_failed(t, f'malformed scan: {err}')
+        if not result.ok:
+            return self._scan_failed(t, result.failure)
+        obstacles = self.tracker.update(result.centres, self.params.obstacle_radius)
+        self.scan, self.scan_failure = _Stamped(t, obstacles), ''
+        return None
+
+    def on_obstacles(self, t: float,
+                     centres: Sequence[Sequence[float]] | np.ndarray) -> str | None:
+        """Store PoseArray obstacle centres (odom frame, id = index); rejects non-finite ones."""
+        points = np.asarray(centres, dtype=float).reshape(-1, 2)
+        if not np.isfinite(points).all():
+            return 'obstacles rejected: every centre must be finite'
+        self.pose_array = _Stamped(t, Obstacles.from_points(points, self.params.obstacle_radius))
+        return None
+
+    # -- the tick -------------------------------------------------------------------------
+    def step(self, t: float) -> Command:
+        """The command for ROS time ``t`` [s]: a hybrid tick, or zero with the reason."""
+        command = self._step(t)
+        self.last_command = command
+        return command
+
+    def _step(self, t: float) -> Command:
+        if self.controller is None:
+            return Command.stop(IDLE, 'no goal')
+        problem = self._odom_problem(t) or self._obstacle_problem(t)
+        if problem:
+            return Command.stop(STOPPED, problem)
+        x, y, yaw = self.pose.value
+        try:
+            tick = self.controller.tick((x, y), self._obstacles(), t)
+        except HybridNavError as err:
+            return Command.stop(STOPPED, f'controller rejected its input: {err}')
+        if tick.events:
+            self.last_event = tick.events[-1]
+        if tick.mode in (Mode.BLOCKED, Mode.REACHED, Mode.JUMP_LIMIT):
+            return Command.stop(tick.mode.value, _STOP_TEXT[tick.mode], tick)
+        return self._checked(tick, yaw)
+
+    def _checked(self, tick: TickResult, yaw: float) -> Command:
+        """Body-frame command; a non-finite or over-speed u (a bug) becomes zero with a reason."""
+        ux, uy = tick.u
+        speed = math.hypot(ux, uy)
+        if not (math.isfinite(speed) and speed <= self.params.v_max * (1.0 + SPEED_SLACK)):
+            return Command.stop(STOPPED, f'invalid command from the controller: u = {tick.u} '
+                                f'(v_max = {self.params.v_max:g}); stopped', tick)
+        vx, vy = world_to_body(tick.u, yaw)
+        return Command(vx, vy, 0.0, (ux, uy), tick.mode.value, tick, '')
+
+    def _odom_problem(self, t: float) -> str:
+        """Why the pose cannot be used at time t ('' if it can)."""
+        return _age_problem('odometry', self.pose, t, self.safety.odom_timeout_s)
+
+    def _obstacle_problem(self, t: float) -> str:
+        """Why the obstacle input cannot be used at time t ('' if it can)."""
+        safety = self.safety
+        if safety.uses_scan:
+            if self.scan_failure:
+                return self.scan_failure
+            problem = _age_problem('scan', self.scan, t, safety.scan_timeout_s)
+            if problem:
+                return problem
+        if safety.uses_pose_array:
+            return _age_problem('obstacles', self.pose_array, t, safety.obstacles_timeout_s)
+        return ''
+
+    def _obstacles(self) -> Obstacles:
+        """Obstacles for the tick from the configured source(s)."""
+        source = self.safety.obstacle_source
+        if source == 'scan':
+            return self.scan.value
+        if source == 'obstacles':
+            return self.pose_array.value
+        return merge_obstacles(self.pose_array.value, self.scan.value,
+                               self.scan_params.association_radius(self.params.obstacle_radius))
+
+    def _scan_failed(self, t: float, reason: str) -> str:
+        """Record an unusable scan: step() stops until a good scan arrives."""
+        self.scan, self.scan_failure = _Stamped(t, Obstacles()), reason
+        return reason
+
+    # -- reporting ------------------------------------------------------------------------
+    def ages(self, t: float) -> dict[str, float | None]:
+        """Age [s] of the latest odometry, scan and PoseArray at time t (None = never)."""
+        return {name: None if s is None else t - s.t
+                for name, s in (('odom', self.pose), ('scan', self.scan),
+                                ('obstacles', self.pose_array))}
+
+    def state_dict(self, t: float) -> dict:
+        """JSON-friendly snapshot for ``~/state``: x, q, p, c, ℓ, mode, last event, reason."""
+        cmd = self.last_command
+        state = self.controller.state.as_dict() if self.controller is not None else {}
+        event = self.last_event
+        return {
+            't': t,
+            'x': None if self.pose is None else list(self.pose.value[:2]),
+            'yaw': None if self.pose is None else self.pose.value[2],
+            'goal': None if self.goal is None else list(self.goal),
+            **{k: state.get(k) for k in ('q', 'p', 'c', 'ell_id', 'ell')},
+            'mode': None if cmd is None else cmd.mode,
+            'u': None if cmd is None else list(cmd.u),
+            'stop_reason': None if cmd is None else cmd.stop_reason,
+            'last_event': None if event is None else {'kind': event.kind, 't': event.t},
+            'scan_failure': self.scan_failure,
+        }
+
+    def overlay(self) -> Overlay | None:
+        """Marker geometry for the latest tick; None without pose, goal or tick."""
+        if self.pose is None or self.controller is None or self.last_command is None:
+            return None
+        prm, st = self.params, self.controller.state
+        target = self.controller.target
+        robot = self.pose.value[:2]
+        ell = wedge = None
+        if st.p >= 1 and st.ell is not None:
+            ell = st.ell
+            wedge = wedge_boundary(ObstacleFrame.toward(ell, target), st.q,
+                                   prm.safety_radius(st.ell_radius),
+                                   arm_length=2.0 * (st.ell_radius + prm.c0))
+        return Overlay(robot, target, prm.obstacle_radius + st.c, ell, wedge,
+                       self.last_command.u)
+
+
+_STOP_TEXT = {
+    Mode.BLOCKED: 'blocked: two or more obstacles detected even at c_min (SPEC §5.4)',
+    Mode.REACHED: 'goal reached',
+    Mode.JUMP_LIMIT: 'jump limit J_MAX reached without settling (SPEC §5.3)',
+}
+
+
+def _age_problem(name: str, stamped: _Stamped | None, t: float, timeout: float) -> str:
+    """'' if ``stamped`` exists and is fresh at t (timeout 0 = no age check), else why not."""
+    if stamped is None:
+        return f'no {name} received yet'
+    age = t - stamped.t
+    if age < 0.0:
+        return f'{name} received in the future ({-age:.3f} s ahead; clock jumped back?)'
+    if timeout > 0.0 and age > timeout:
+        return f'{name} stale: {age:.3f} s old > timeout {timeout:g} s'
+    return ''
+
+
+def ray_count_problem(rays: int, angle_min: float, angle_max: float,
+                      angle_increment: float) -> str:
+    """'' if ``rays`` fits the header, else why not (a truncated scan must not look free).
+
+    Producers disagree on the count (CONVENTIONS §2.4): ``int(span/inc)`` or that plus one,
+    so a count within two rays of ``span/inc + 0.5`` is accepted.
+    """
+    if not all(math.isfinite(v) for v in (angle_min, angle_max, angle_increment)) \
+            or angle_increment == 0.0:
+        return (f'angles must be finite with a non-zero increment (angle_min={angle_min!r}, '
+                f'angle_max={angle_max!r}, angle_increment={angle_increment!r})')
+    ideal = (angle_max - angle_min) / angle_increment
+    if ideal < 0.0 or abs(rays - (ideal + 0.5)) > 2.0:
+        return (f'{rays} rays do not fit angle_min={angle_min:g}, angle_max={angle_max:g}, '
+                f'angle_increment={angle_increment:g} (about {ideal + 1.0:.0f} expected)')
+    return ''
+
+
+def merge_obstacles(known: Obstacles, scanned: Obstacles, same_within: float) -> Obstacles:
+    """Known (PoseArray) obstacles plus scanned ones that are not one of them.
+
+    A scanned centre within ``same_within`` of a known centre is the same obstacle and is
+    dropped, so one obstacle is never detected twice (which would force reductions, G1b).
+    Known ids are shifted by :data:`POSE_ARRAY_ID_OFFSET` to stay unique.
+    """
+    keep = np.ones(len(scanned), dtype=bool)
+    if len(known) and len(scanned):
+        gap = np.linalg.norm(scanned.centres[:, None, :] - known.centres[None, :, :], axis=2)
+        keep = gap.min(axis=1) > same_within
+    return Obstacles(np.vstack((known.centres, scanned.centres[keep])),
+                     np.concatenate((known.radii, scanned.radii[keep])),
+                     tuple(POSE_ARRAY_ID_OFFSET + i for i in known.ids)
+                     + tuple(i for i, k in zip(scanned.ids, keep) if k))
