@@ -197,6 +197,8 @@ class HybridController:
         s = prm.kappa_b * barrier_derivative(d / length)               # eq. (13)
         u = (-prm.k * (ga[0] + s * g[0]), -prm.k * (ga[1] + s * g[1]))  # eq. (12)
         speed = math.hypot(*u)
+        if not math.isfinite(speed):          # d/L_b so small that the barrier term overflows:
+            u, speed = g, 1.0                 # it dominates, so keep its direction, +∇d̃
         if speed * prm.dt > prm.beta * d:                              # step guard
             u = (u[0] * prm.beta * d / (speed * prm.dt), u[1] * prm.beta * d / (speed * prm.dt))
         v = attraction(x, self.target, prm.attraction_cap) + \

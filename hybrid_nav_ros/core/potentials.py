@@ -5,6 +5,7 @@
 from __future__ import annotations
 
 import math
+import sys
 from typing import Sequence
 
 from .geometry import ObstacleFrame, Vec, wedge_distance
@@ -24,13 +25,17 @@ def barrier(y: float) -> float:
 
 
 def barrier_derivative(y: float) -> float:
-    """B'(y) = 2(y−1) ln(1/y) − (y−1)²/y = −w(2 ln(1/y) + w/y) (eq. 13); 0 for y ≥ 1."""
+    """B'(y) = 2(y−1) ln(1/y) − (y−1)²/y = −w(2 ln(1/y) + w/y) (eq. 13); 0 for y ≥ 1.
+
+    B' → −∞ as y → 0⁺; below y ≈ 5.6e-309 the value leaves the float range, and the most
+    negative finite float is returned, so B' is finite on all of y > 0.
+    """
     if y >= 1.0:
         return 0.0
     if y <= 0.0:
         return -math.inf
     w = 1.0 - y
-    return -w * (2.0 * _log_inv(y, w) + w / y)
+    return max(-w * (2.0 * _log_inv(y, w) + w / y), -sys.float_info.max)
 
 
 def _log_inv(y: float, w: float) -> float:

@@ -124,7 +124,7 @@ def simulate(world: World, controller: Controller | None = None, *, noise_sigma:
             traj.events.append((ev, (float(x[0]), float(x[1]))))
         n_jumps += len(res.events)
         q = res.state.q
-        q_switches += int(last_q is not None and q != last_q)
+        q_switches += _count_q_changes(last_q, res)
         escapes += int(res.mode == Mode.ESCAPE and last_mode != Mode.ESCAPE)
         last_q, last_mode = q, res.mode
         u = np.asarray(res.u, dtype=float)
@@ -153,3 +153,10 @@ def simulate(world: World, controller: Controller | None = None, *, noise_sigma:
         collided=clearance < 0.0, blocked=outcome == Mode.BLOCKED, time_s=traj.t[-1],
         path_length_m=path, min_clearance_m=clearance, jumps=jumps, escapes=escapes,
         q_switches=q_switches, noise_sigma=noise_sigma, seed=seed, trajectory=traj)
+
+
+def _count_q_changes(q_before: int | None, res: TickResult) -> int:
+    """Changes of q within one tick: along its jumps (G2) and an ESCAPE flip after them."""
+    sequence = ([] if q_before is None else [q_before]) + \
+        [ev.after.q for ev in res.events] + [res.state.q]
+    return sum(a != b for a, b in zip(sequence, sequence[1:]))
