@@ -26,6 +26,7 @@ from typing import Sequence
 
 from .geometry import Obstacles, Vec
 from .params import check_fields, param_field
+from .pipeline import world_to_body
 from .simulation import segment_clearance
 
 
@@ -79,19 +80,16 @@ class StepResult:
 
 
 def body_to_world(v_body: Sequence[float], yaw: float) -> Vec:
-    """Rotate a body-frame planar vector by ``yaw`` into the odom/world frame (REP-103)."""
-    c, s = math.cos(yaw), math.sin(yaw)
-    return (c * v_body[0] - s * v_body[1], s * v_body[0] + c * v_body[1])
+    """Rotate a body-frame planar vector by ``yaw`` into the odom/world frame (REP-103).
+
+    The inverse of the controller's :func:`~.pipeline.world_to_body`.
+    """
+    return world_to_body(v_body, -yaw)
 
 
 def yaw_to_quaternion(yaw: float) -> tuple[float, float]:
     """(z, w) of the unit quaternion of a rotation by ``yaw`` about +z (x = y = 0)."""
     return math.sin(0.5 * yaw), math.cos(0.5 * yaw)
-
-
-def quaternion_to_yaw(x: float, y: float, z: float, w: float) -> float:
-    """Yaw (rotation about +z) of a unit quaternion; the planar part of an Odometry pose."""
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
 class PointMassSim:

@@ -6,8 +6,9 @@ import pytest
 
 from hybrid_nav_ros.core.errors import ParameterError
 from hybrid_nav_ros.core.geometry import Obstacles
+from hybrid_nav_ros.core.pipeline import world_to_body, yaw_from_quaternion
 from hybrid_nav_ros.core.pointmass import (PointMassSim, SimulatorParams, body_to_world,
-                                          quaternion_to_yaw, yaw_to_quaternion)
+                                          yaw_to_quaternion)
 
 STEP = 0.01
 ONE_DISK = Obstacles.from_points([(1.0, 0.0)], 0.5)
@@ -34,6 +35,7 @@ def test_body_frame_command_is_rotated_by_yaw() -> None:
     assert sim.x == pytest.approx((0.0, STEP))
     assert result.applied_body == (1.0, 0.0)
     assert body_to_world((0.0, 1.0), math.pi / 2) == pytest.approx((-1.0, 0.0))
+    assert world_to_body(body_to_world((0.3, -0.2), 2.0), 2.0) == pytest.approx((0.3, -0.2))
 
 
 def test_command_older_than_timeout_is_replaced_by_zero() -> None:
@@ -133,4 +135,4 @@ def test_params_defaults_and_validation() -> None:
 def test_yaw_quaternion_round_trip(yaw: float) -> None:
     z, w = yaw_to_quaternion(yaw)
     assert z * z + w * w == pytest.approx(1.0)
-    assert quaternion_to_yaw(0.0, 0.0, z, w) == pytest.approx(yaw)
+    assert yaw_from_quaternion(0.0, 0.0, z, w) == pytest.approx(yaw)

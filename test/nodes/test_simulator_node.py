@@ -13,7 +13,7 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import UInt32
 
 from hybrid_nav_ros.core.errors import ParameterError, WorldError
-from hybrid_nav_ros.core.pointmass import quaternion_to_yaw
+from hybrid_nav_ros.core.pipeline import yaw_from_quaternion
 from hybrid_nav_ros.nodes.simulator_node import SimulatorNode
 
 pytestmark = pytest.mark.ros
@@ -74,7 +74,7 @@ def test_odom_and_clock_follow_own_time_from_world_start(ros) -> None:
     assert (first.header.frame_id, first.child_frame_id) == ('odom', 'base_link')
     assert (first.pose.pose.position.x, first.pose.pose.position.y) == (0.0, 0.0)
     q = first.pose.pose.orientation
-    assert quaternion_to_yaw(q.x, q.y, q.z, q.w) == 0.0
+    assert yaw_from_quaternion(q.x, q.y, q.z, q.w) == 0.0
     assert probe.collisions == [0]
 
 
