@@ -207,6 +207,15 @@ PROFILES: dict[str, dict[str, float]] = {
         'kappa_b': 1.0, 'v_max': 0.5, 'control_rate_hz': 100.0, 'beta': 0.5,
         'goal_tolerance': 0.02,
     },
+    # TurtleBot 4 (SPEC §7): b_o = r_obs 0.2 + robot 0.18 + margin 0.05, before the look-ahead
+    # inflation by l = 0.15 (b_o + l + c0 > sqrt(2)(b_o + l + delta) holds for b_o + l < 0.91);
+    # v_max 0.28 keeps v_max/l <= omega_max = 1.9, so the look-ahead map never saturates.
+    'turtlebot': {
+        'obstacle_radius': 0.43, 'delta': 0.05, 'c0': 0.45, 'c_min': 0.02, 'eta': 0.9,
+        'epsilon': 0.1, 'epsilon_hold': 0.03, 'mu': 1.2, 'lam': 0.1, 'k': 1.0,
+        'kappa_b': 1.0, 'v_max': 0.28, 'control_rate_hz': 20.0, 'beta': 0.5,
+        'goal_tolerance': 0.05,
+    },
 }
 
 
