@@ -1,0 +1,390 @@
+"""Lidar scan → obstacle centres with stable ids (SPEC §3.1, §5.2 "Obstacle identity", §9 item 7).
+
+Pipeline of :func:`extract_obstacles`, for one ``sensor_msgs/LaserScan``:
+
+1. Validity per REP-117 (CONVENTIONS §2.4): a beam is a return iff
+   ``range_min <= r <= range_max`` (NaN never is); ``-inf`` ("too close to measure") counts as a
+   return at ``range_min``, which is conservative; ``+inf`` (no return) is free space. Beam ``i``
+   lies at ``angle_min + i*angle_increment`` for ``i < len(ranges)``: the ray count is the
+   truth, ``angle_max`` is never read (producers disagree on it).
+2. Clustering: consecutive returns whose points are at most ``cluster_gap_m`` apart form one
+   cluster; an invalid beam between them breaks it. On a scan that covers the full circle the
+   last and first beams are neighbours too (wrap-around). Clusters with fewer than
+   ``min_cluster_points`` points are dropped.
+3. Centre of each cluster: least-squares fit of a disk of KNOWN radius R,
+   ``min_c Σ (|p_i − c| − R)²``, by Gauss–Newton from the mean of the points pushed back by R
+   along the mean bearing; the centre is kept on the far side of the points (mirror guard).
+   Fits closer than R to each other are one disk whose arc an invalid beam split; they merge.
+4. Laser frame → ``base_link`` (static offset, no tf2) → ``odom`` (robot pose).
+
+:class:`ObstacleTracker` turns per-scan centres (or externally supplied ones, e.g. a
+``PoseArray``) into :class:`~.geometry.Obstacles` whose ids stay fixed while an obstacle is
+seen, so the controller's frozen ℓ (jump G1a) keeps its identity.
+
+Points are complex numbers (x + iy): a rotation is one multiplication, which keeps the hot path
+short (a full 360-beam extraction is a few tens of µs).
+"""
+
+from __future__ import annotations
+
+import cmath
+import functools
+import math
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+
+from .errors import HybridNavError, ParameterError
+from .geometry import Obstacles
+from .params import check_fields, param_field
+
+FULL_TURN = 2.0 * math.pi
+#: Gauss–Newton iterations of the fixed-radius fit. From the pushed-back mean the error shrinks
+#: quadratically: measured on arcs of R = 0.5 m seen from 0.7–3.4 m with 2–5 cm range noise, 3
+#: steps end within 0.1 mm of the converged fit (4 steps: 10 µm), far below the noise.
+FIT_ITERATIONS = 3
+#: Levenberg-style damping, relative to n², of the determinant of the 2×2 normal matrix.
+FIT_DAMPING = 1e-9
+
+
+class ScanError(HybridNavError):
+    """A scan message that cannot be interpreted (non-finite angles, inverted limits, bad pose)."""
+
+
+@dataclass(frozen=True)
+class ScanParams:
+    """Perception parameters of the controller: clustering, disk fit, laser mount, tracking.
+
+    ``dynamic=False`` fields describe the hardware and are read-only ROS parameters; the others
+    may be tuned live.
+    """
+
+    min_cluster_points: int = param_field(
+        3, '1', 'smallest number of consecutive returns that makes an obstacle cluster',
+        low=1)
+    cluster_gap_m: float = param_field(
+        0.15, 'm', 'largest distance between consecutive returns of one cluster',
+        low=0.0, low_open=True)
+    fit_radius_m: float = param_field(
+        0.0, 'm', 'radius of the disk the lidar sees, used by the centre fit; 0 = the '
+        "controller's b_o (right for the fake sensor). On a real robot set the physical "
+        'obstacle radius: b_o also contains the robot radius and margins', low=0.0)
+    laser_x_m: float = param_field(
+        0.0, 'm', 'x of the laser frame in base_link (static mount, no tf2)', dynamic=False)
+    laser_y_m: float = param_field(
+        0.0, 'm', 'y of the laser frame in base_link (static mount, no tf2)', dynamic=False)
+    laser_yaw_rad: float = param_field(
+        0.0, 'rad', 'yaw of the laser frame in base_link (static mount, no tf2)',
+        low=-math.pi, high=math.pi, dynamic=False)
+    association_radius_m: float = param_field(
+        0.0, 'm', 'a detection continues a track iff it lies within this distance of it; '
+        '0 = 0.5*b_o (SPEC §5.2)', low=0.0)
+    max_nan_fraction: float = param_field(
+        0.5, '1', 'sensor failure when more than this fraction of the beams is NaN; '
+        '1 disables the check', low=0.0, high=1.0)
+    max_missed_scans: int = param_field(
+        5, '1', 'a track not seen for more than this many consecutive updates is dropped; '
+        'until then it is still reported at its last position', low=0)
+    track_gain: float = param_field(
+        0.5, '1', 'low-pass gain of a track centre toward each new detection (SPEC §5.2 allows '
+        're-estimating centres only after filtering); 1 = raw detections',
+        low=0.0, high=1.0, low_open=True)
+
+    def __post_init__(self) -> None:
+        for name in ('min_cluster_points', 'max_missed_scans'):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise ParameterError(name, 'expected an integer', value)
+        check_fields(self)
+
+    def fit_radius(self, obstacle_radius: float) -> float:
+        """R of the centre fit: ``fit_radius_m``, or b_o when it is 0."""
+        return self.fit_radius_m if self.fit_radius_m > 0.0 else obstacle_radius
+
+    def association_radius(self, obstacle_radius: float) -> float:
+        """Gate of the tracker: ``association_radius_m``, or 0.5·b_o when it is 0."""
+        if self.association_radius_m > 0.0:
+            return self.association_radius_m
+        return 0.5 * obstacle_radius
+
+    @property
+    def laser_offset(self) -> complex:
+        """Position of the laser in base_link as x + iy."""
+        return complex(self.laser_x_m, self.laser_y_m)
+
+
+@dataclass(frozen=True)
+class ScanResult:
+    """Obstacle centres found in one scan, and the figures a node reports in diagnostics.
+
+    ``failure`` is empty for a usable scan, otherwise the reason the scan must be treated as a
+    sensor failure (the controller then stops): an empty ``ranges`` array, or a NaN fraction
+    above ``max_nan_fraction``. Centres are still computed from the remaining beams of a
+    failed scan, for display only. ``clusters`` counts the kept clusters before arcs of one
+    disk split by invalid beams are merged, so it may exceed ``len(centres)``.
+    """
+
+    centres: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    beams: int = 0
+    valid_beams: int = 0
+    clusters: int = 0
+    nan_fraction: float = 0.0
+    failure: str = ''
+
+    @property
+    def ok(self) -> bool:
+        """True when the scan may be used for control."""
+        return not self.failure
+
+
+def extract_obstacles(ranges: Sequence[float] | np.ndarray, angle_min: float,
+                      angle_increment: float, range_min: float, range_max: float,
+                      pose: Sequence[float], radius: float, params: ScanParams) -> ScanResult:
+    """Centres (odom frame) of the disks of radius ``params.fit_radius(radius)`` in a scan.
+
+    ``pose`` is the robot pose (x, y, yaw) in odom at the scan's stamp; ``radius`` is the
+    controller's b_o. A scan with fewer returns than ``min_cluster_points`` simply has no
+    obstacles. Raises :class:`ScanError` for a malformed header or pose (see module docstring
+    for the rules); never returns non-finite centres.
+    """
+    r = np.asarray(ranges, dtype=float).ravel()
+    _check_header(len(r), angle_min, angle_increment, range_min, range_max, pose, radius)
+    if not len(r):
+        return ScanResult(failure='empty scan: no beams')
+    nan_fraction = float(np.count_nonzero(np.isnan(r))) / len(r)
+    failure = ''
+    if nan_fraction > params.max_nan_fraction:
+        failure = (f'sensor failure: {nan_fraction:.0%} of {len(r)} beams are NaN '
+                   f'(max_nan_fraction = {params.max_nan_fraction:g})')
+    too_close = r == -math.inf
+    valid = ((r >= range_min) & (r <= range_max)) | too_close
+    beam_index = np.flatnonzero(valid)
+    dist = np.where(too_close[beam_index], range_min, r[beam_index])
+    points = dist * _beam_directions(float(angle_min), float(angle_increment), len(r))[beam_index]
+    wraps = _covers_full_circle(len(r), angle_increment)
+    points, starts, sizes = _clusters(points, beam_index, len(r), wraps, params)
+    fit_radius = params.fit_radius(radius)
+    centres = _merge_split_arcs(_fit_disk_centres(points, starts, sizes, fit_radius), sizes,
+                                fit_radius)
+    world = _laser_to_odom(centres, pose, params)
+    world = world[np.isfinite(world)]
+    return ScanResult(world.view(float).reshape(-1, 2), len(r), len(beam_index), len(sizes),
+                      nan_fraction, failure)
+
+
+def _check_header(beams: int, angle_min: float, angle_increment: float, range_min: float,
+                  range_max: float, pose: Sequence[float], radius: float) -> None:
+    """Reject scans whose beams cannot be placed or whose limits make no sense."""
+    if not (math.isfinite(angle_min) and math.isfinite(angle_increment)):
+        raise ScanError(f'scan angles must be finite (angle_min={angle_min!r}, '
+                        f'angle_increment={angle_increment!r})')
+    if beams > 1 and angle_increment == 0.0:
+        raise ScanError(f'angle_increment is 0 for a scan of {beams} beams')
+    if not (math.isfinite(range_min) and math.isfinite(range_max)
+            and 0.0 <= range_min <= range_max):
+        raise ScanError(f'needs finite 0 <= range_min <= range_max (got range_min={range_min!r},'
+                        f' range_max={range_max!r})')
+    if len(pose) != 3 or not all(math.isfinite(v) for v in pose):
+        raise ScanError(f'robot pose must be three finite numbers (x, y, yaw), got {pose!r}')
+    if not (math.isfinite(radius) and radius > 0.0):
+        raise ScanError(f'obstacle radius must be finite and > 0, got {radius!r}')
+
+
+@functools.lru_cache(maxsize=8)
+def _beam_directions(angle_min: float, angle_increment: float, beams: int) -> np.ndarray:
+    """Unit vectors e^{iθ_i} of the beams, θ_i = angle_min + i·angle_increment (cached)."""
+    directions = np.exp(1j * (angle_min + angle_increment * np.arange(beams)))
+    directions.setflags(write=False)
+    return directions
+
+
+def _covers_full_circle(beams: int, angle_increment: float) -> bool:
+    """True when the beams go all the way round (last beam next to the first).
+
+    Half an increment of slack absorbs float32 angle fields and both ray-count conventions
+    (``beams·inc = 2π`` or one duplicated beam).
+    """
+    return beams * abs(angle_increment) >= FULL_TURN - 0.5 * abs(angle_increment)
+
+
+def _clusters(points: np.ndarray, beam_index: np.ndarray, beams: int, wraps: bool,
+              params: ScanParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The points of the clusters of at least ``min_cluster_points`` points, cluster after
+    cluster, with each cluster's start index (into the returned points) and size."""
+    if len(points) < params.min_cluster_points:
+        return points[:0], np.zeros(0, dtype=int), np.zeros(0, dtype=int)
+    broken = ((beam_index[1:] - beam_index[:-1] != 1)
+              | (np.abs(points[1:] - points[:-1]) > params.cluster_gap_m))
+    breaks = np.flatnonzero(broken) + 1
+    wrap_linked = (wraps and beam_index[0] == 0 and beam_index[-1] == beams - 1
+                   and abs(points[-1] - points[0]) <= params.cluster_gap_m)
+    if wrap_linked and len(breaks):
+        # the first cluster continues the last one: move it behind the last
+        points = np.concatenate((points[breaks[0]:], points[:breaks[0]]))
+        starts = breaks - breaks[0]
+    else:
+        starts = np.concatenate(((0,), breaks))
+    sizes = np.concatenate((starts[1:], (len(points),))) - starts
+    keep = sizes >= params.min_cluster_points
+    if not keep.all():
+        points = points[np.repeat(keep, sizes)]
+        sizes = sizes[keep]
+        starts = np.cumsum(sizes) - sizes
+    return points, starts, sizes
+
+
+def _fit_disk_centres(points: np.ndarray, starts: np.ndarray, sizes: np.ndarray,
+                      radius: float) -> np.ndarray:
+    """Least-squares centres of disks of known radius R, one per contiguous cluster.
+
+    Minimises Σ_i (|p_i − c| − R)² per cluster by Gauss–Newton. With u_i = (p_i − c)/|p_i − c|
+    the step solves (Σ u_i u_iᵀ) δ = g, g = Σ u_i (|p_i − c| − R). In complex numbers
+    Σ u uᵀ δ = ½(n δ + S δ̄) with S = Σ u_i², whose solution is
+    δ = 2(n g − S ḡ) / (n² − |S|²) (a damping term keeps the denominator positive when all
+    u_i are parallel). Initial guess: the cluster mean pushed back by R along its bearing
+    from the sensor; after the fit a centre on the sensor's side of the points (the mirror
+    solution) is reflected to the far side.
+    """
+    if not len(sizes):
+        return np.zeros(0, dtype=complex)
+    labels = np.repeat(np.arange(len(sizes)), sizes)
+    counts = sizes.tolist()
+    means = [total / n for total, n in zip(np.add.reduceat(points, starts).tolist(), counts)]
+    bearings = [m / abs(m) if m else complex(math.nan, math.nan) for m in means]
+    centres = [m + radius * b for m, b in zip(means, bearings)]
+    for _ in range(FIT_ITERATIONS):
+        offset = points - np.array(centres)[labels]
+        dist = np.abs(offset)
+        unit = offset / dist
+        squares = np.add.reduceat(unit * unit, starts).tolist()
+        gradients = np.add.reduceat(unit * (dist - radius), starts).tolist()
+        centres = [c + _gauss_newton_step(n, g, s)
+                   for c, n, g, s in zip(centres, counts, gradients, squares)]
+    return np.array([_far_side(c, m, b) for c, m, b in zip(centres, means, bearings)])
+
+
+def _gauss_newton_step(n: int, g: complex, s: complex) -> complex:
+    """δ = 2(n g − S ḡ) / (n² − |S|²), damped (see :func:`_fit_disk_centres`)."""
+    return 2.0 * (n * g - s * g.conjugate()) / ((1.0 + FIT_DAMPING) * n * n - abs(s) ** 2)
+
+
+def _far_side(centre: complex, mean: complex, bearing: complex) -> complex:
+    """Mirror guard: a centre nearer to the sensor than its points is reflected behind them."""
+    along = ((centre - mean) * bearing.conjugate()).real
+    return centre - 2.0 * along * bearing if along < 0.0 else centre
+
+
+def _merge_split_arcs(centres: np.ndarray, sizes: np.ndarray, radius: float) -> np.ndarray:
+    """One centre per disk: fitted centres closer than R are arcs of one disk.
+
+    An invalid beam (a NaN dropout) splits a disk's arc into clusters whose fits agree up to
+    the noise, while disjoint disks of radius R (paper eq. 4) have centres at least 2R apart.
+    Merged centres are the point-count-weighted mean, largest cluster first.
+    """
+    if len(centres) < 2:
+        return centres
+    groups: list[list] = []  # [Σ n_j c_j, Σ n_j] per disk
+    for centre, n in sorted(zip(centres.tolist(), sizes.tolist()), key=lambda cn: -cn[1]):
+        for group in groups:
+            if abs(group[0] / group[1] - centre) < radius:
+                group[0] += n * centre
+                group[1] += n
+                break
+        else:
+            groups.append([n * centre, n])
+    return np.array([total / n for total, n in groups])
+
+
+def _laser_to_odom(centres: np.ndarray, pose: Sequence[float], params: ScanParams) -> np.ndarray:
+    """Laser frame → base_link (static mount) → odom (robot pose), as complex numbers."""
+    mount = params.laser_offset + cmath.exp(1j * params.laser_yaw_rad) * centres
+    return complex(pose[0], pose[1]) + cmath.exp(1j * pose[2]) * mount
+
+
+@dataclass
+class _Track:
+    """One tracked obstacle: fixed id, filtered centre, consecutive updates without a match."""
+
+    id: int
+    centre: complex
+    missed: int = 0
+
+
+class ObstacleTracker:
+    """Stable integer ids for obstacle detections across scans (SPEC §5.2 "Obstacle identity").
+
+    Each :meth:`update` associates detections with tracks by greedy global nearest neighbour
+    (closest pair first) within ``params.association_radius(b_o)``; a matched track moves its
+    centre toward the detection by ``track_gain``; an unmatched detection opens a track with a
+    new id (ids are never reused); a track unmatched for more than ``max_missed_scans`` updates
+    is dropped, and until then it is still reported at its last centre (an obstacle hidden for a
+    few scans, or lost to dropouts, keeps its id and is not forgotten). Works the same for
+    centres from :func:`extract_obstacles` and for externally supplied ones (``PoseArray``).
+
+    Call :meth:`update` only with usable detections: after a failed scan skip the update (the
+    controller stops anyway), so tracks are not aged by a broken sensor.
+    """
+
+    def __init__(self, params: ScanParams | None = None) -> None:
+        self.params = params if params is not None else ScanParams()
+        self._tracks: list[_Track] = []
+        self._next_id = 0
+
+    def set_params(self, params: ScanParams) -> None:
+        """Use new parameters from the next update on; tracks are kept."""
+        self.params = params
+
+    def reset(self) -> None:
+        """Forget every track; ids keep increasing, so old ids are never handed out again."""
+        self._tracks = []
+
+    def update(self, detections: Sequence[Sequence[float]] | np.ndarray,
+               radius: float) -> Obstacles:
+        """Associate ``detections`` ((k, 2) odom centres) and return the live tracks.
+
+        The result holds every live track sorted by id, with radii = ``radius`` (the
+        controller's b_o). Raises :class:`HybridNavError` for non-finite detections or radius,
+        leaving the tracks untouched.
+        """
+        found = np.asarray(detections, dtype=float).reshape(-1, 2)
+        if not (math.isfinite(radius) and radius > 0.0):
+            raise HybridNavError(f'tracker: radius must be finite and > 0, got {radius!r}')
+        if not np.isfinite(found).all():
+            raise HybridNavError('tracker: detections must be finite')
+        points = found[:, 0] + 1j * found[:, 1]
+        matched = self._associate(points, self.params.association_radius(radius))
+        for track in self._tracks:
+            if track.id in matched:
+                track.centre += self.params.track_gain * (points[matched[track.id]] - track.centre)
+                track.missed = 0
+            else:
+                track.missed += 1
+        self._tracks = [t for t in self._tracks if t.missed <= self.params.max_missed_scans]
+        used = set(matched.values())
+        for j in range(len(points)):
+            if j not in used:
+                self._tracks.append(_Track(self._next_id, complex(points[j])))
+                self._next_id += 1
+        return self.obstacles(radius)
+
+    def obstacles(self, radius: float) -> Obstacles:
+        """The live tracks as :class:`Obstacles` of safety radius ``radius``, sorted by id."""
+        centres = [(t.centre.real, t.centre.imag) for t in self._tracks]
+        return Obstacles.from_points(centres, radius, [t.id for t in self._tracks])
+
+    def _associate(self, points: np.ndarray, gate: float) -> dict[int, int]:
+        """Track id → detection index, closest pairs first, each side used at most once."""
+        if not self._tracks or not len(points):
+            return {}
+        centres = np.array([t.centre for t in self._tracks])
+        dist = np.abs(centres[:, None] - points[None, :])
+        rows, cols = np.nonzero(dist <= gate)
+        matched: dict[int, int] = {}
+        taken: set[int] = set()
+        for k in np.argsort(dist[rows, cols], kind='stable'):
+            track, det = self._tracks[rows[k]], int(cols[k])
+            if track.id not in matched and det not in taken:
+                matched[track.id] = det
+                taken.add(det)
+        return matched
