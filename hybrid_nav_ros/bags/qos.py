@@ -14,6 +14,8 @@ from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, Q
                                 QosTime)
 
 _ZERO = QosTime(0, 0)
+#: Smallest history depth the player offers on a volatile topic.
+PLAYBACK_MIN_DEPTH = 100
 
 #: KEEP_LAST 10, RELIABLE, VOLATILE: rclpy's "depth 10" profile and rosbag2's playback default.
 RELIABLE = Qos(QosHistory.KEEP_LAST, 10, QosReliability.RELIABLE, QosDurability.VOLATILE,
@@ -37,20 +39,21 @@ def make_qos(*, reliable: bool, transient_local: bool = False, depth: int = 10,
 def playback_qos(offered: Sequence[Qos]) -> Qos:
     """The profile a player offers for a topic recorded with ``offered`` publisher profiles.
 
-    Follows rosbag2 (player.cpp, qos.cpp): with no recorded profile, the default
-    (reliable, volatile, depth 10). Otherwise the most permissive common profile, so every
-    original subscriber still matches: best effort if any recorded publisher was best effort
-    (a reliable one would not reach a best-effort-only consumer's expectations, and a
-    reliable subscriber that accepted best effort before would not have matched anyway),
-    transient local only if all were. Depth is the largest recorded one.
+    As rosbag2's player (player.cpp, qos.cpp): no recorded profile gives the default
+    (reliable, volatile). Otherwise every original subscriber must still match: best effort
+    if any recorded publisher was best effort, transient local only if all were (then with
+    the recorded depth, which late joiners receive). A volatile topic gets a depth of at
+    least :data:`PLAYBACK_MIN_DEPTH`, because graphs report history as unknown (depth 0) and
+    a shallow reliable queue drops messages when playing faster than real time.
     """
     known = [q for q in offered if q.reliability in (QosReliability.RELIABLE,
                                                      QosReliability.BEST_EFFORT)]
     if not known:
-        return RELIABLE
+        return RELIABLE._replace(depth=PLAYBACK_MIN_DEPTH)
     reliable = all(q.reliability == QosReliability.RELIABLE for q in known)
     latched = all(q.durability == QosDurability.TRANSIENT_LOCAL for q in known)
-    depth = max(max(q.depth for q in known), 1)
+    depth = max(q.depth for q in known)
+    depth = max(depth, 1) if latched else max(depth, PLAYBACK_MIN_DEPTH)
     return make_qos(reliable=reliable, transient_local=latched, depth=depth)
 
 

@@ -166,7 +166,7 @@ def test_writer_refuses_overwrite_unknown_types_and_keeps_data_on_error(tmp_path
 
 
 def test_playback_qos_follows_recorded_publishers():
-    assert playback_qos([]) == RELIABLE
+    assert playback_qos([]).reliability == QosReliability.RELIABLE
     assert playback_qos([SENSOR_DATA]).reliability == QosReliability.BEST_EFFORT
     assert playback_qos([RELIABLE, SENSOR_DATA]).reliability == QosReliability.BEST_EFFORT
     latched = RELIABLE._replace(durability=QosDurability.TRANSIENT_LOCAL)

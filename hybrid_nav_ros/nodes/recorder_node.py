@@ -1,0 +1,137 @@
+"""``recorder`` node: records topics to a rosbag2 bag (MCAP or sqlite3, metadata v9), raw.
+
+Topics (parameter ``topics``, relative names resolved in the node's namespace) are recorded
+as soon as a publisher appears; the graph is polled every ``discovery_period_s``. Each topic
+is subscribed with ``raw=True`` and the CDR bytes are written untouched with the receive time
+from the node clock (wall time, or bag/sim time under ``use_sim_time``). Its type and the QoS
+profiles its publishers offer come from the graph (``get_publishers_info_by_topic``); the
+subscription matches them (best effort if any publisher is best effort, so scans arrive;
+transient local if all are), and the offered profiles are written to the bag.
+
+:meth:`RecorderNode.close` finalises the bag; ``destroy_node`` calls it, and the console
+script turns SIGINT and SIGTERM into a clean close (CONVENTIONS §3.3), so an interrupted run
+leaves a complete, readable bag.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Any
+
+from rclpy.node import Node
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
+from rclpy.topic_endpoint_info import TopicEndpointInfo
+from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
+                                QosTime)
+
+from ..bags import BagTypeError, BagWriter, timestamped_bag_path
+from ..bags.playback import RecorderParams, split_topics
+from .player_node import message_class
+from .ros_params import DataclassParameters
+from .simulator_node import run_node
+
+DEFAULT_PARENT = 'bags'
+_ZERO = QosTime(0, 0)
+
+
+def to_bag_qos(profile: QoSProfile) -> Qos:
+    """An offered rclpy profile as rosbag2 records it (same enum values; durations 0)."""
+    return Qos(QosHistory(profile.history.value), profile.depth,
+               QosReliability(profile.reliability.value), QosDurability(profile.durability.value),
+               _ZERO, _ZERO, QosLiveliness(profile.liveliness.value), _ZERO, False)
+
+
+def subscription_qos(offered: list[QoSProfile], depth: int) -> QoSProfile:
+    """A subscription profile that matches every offering publisher (CONVENTIONS §2.5)."""
+    best_effort = any(p.reliability == ReliabilityPolicy.BEST_EFFORT for p in offered)
+    latched = bool(offered) and all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                                    for p in offered)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=(ReliabilityPolicy.BEST_EFFORT if best_effort
+                                   else ReliabilityPolicy.RELIABLE),
+                      durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched
+                                  else DurabilityPolicy.VOLATILE))
+
+
+class RecorderNode(Node):
+    """Records the ``topics`` parameter into a new bag at ``output`` (or a timestamped one)."""
+
+    def __init__(self, **node_kwargs: Any) -> None:
+        super().__init__('recorder', **node_kwargs)
+        self.params: RecorderParams = DataclassParameters(self).declare(RecorderParams()).value
+        self.path = Path(self.params.output or timestamped_bag_path(DEFAULT_PARENT))
+        self._wanted = [self.resolve_topic_name(t) for t in split_topics(self.params.topics)]
+        self._writer = BagWriter(self.path, self.params.storage).open()
+        self._recorded_subs: dict[str, Any] = {}
+        self._skipped: set[str] = set()
+        self._closed = False
+        self.get_logger().info(f'recording {", ".join(self._wanted)} to {self.path} '
+                               f'({self.params.storage})')
+        self._discover()
+        self._timer = self.create_timer(self.params.discovery_period_s, self._discover)
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Messages written per topic so far."""
+        return dict(self._writer.counts)
+
+    def _discover(self) -> None:
+        """Subscribe to every wanted topic that has gained a publisher."""
+        for topic in self._wanted:
+            if topic in self._recorded_subs or topic in self._skipped:
+                continue
+            publishers = self.get_publishers_info_by_topic(topic)
+            if publishers:
+                self._start(topic, publishers)
+
+    def _start(self, topic: str, publishers: list[TopicEndpointInfo]) -> None:
+        msgtype = publishers[0].topic_type
+        others = {p.topic_type for p in publishers} - {msgtype}
+        if others:
+            self.get_logger().warning(f'{topic}: publishers of several types; recording '
+                                      f'{msgtype}, ignoring {sorted(others)}')
+        offered = [p.qos_profile for p in publishers if p.topic_type == msgtype]
+        try:
+            cls = message_class(msgtype)
+            self._writer.add_topic(topic, msgtype, [to_bag_qos(p) for p in offered])
+        except BagTypeError as err:
+            self.get_logger().error(f'not recording {topic}: {err.problem}')
+            self._skipped.add(topic)
+            return
+        self._recorded_subs[topic] = self.create_subscription(
+            cls, topic, lambda data, name=topic: self._write(name, data),
+            subscription_qos(offered, self.params.queue_depth), raw=True)
+        self.get_logger().info(f'recording {topic} [{msgtype}]')
+
+    def _write(self, topic: str, data: bytes) -> None:
+        self._writer.write(topic, self.get_clock().now().nanoseconds, data)
+
+    def close(self) -> dict[str, int]:
+        """Stop recording and finalise the bag (idempotent); returns counts per topic."""
+        if self._closed:
+            return self.counts
+        self._closed = True
+        self._timer.cancel()
+        for sub in self._recorded_subs.values():
+            self.destroy_subscription(sub)
+        self._recorded_subs.clear()
+        self._writer.close()
+        counts = self.counts
+        self.get_logger().info(f'bag closed: {self.path} '
+                               f'({sum(counts.values())} messages: {counts})')
+        return counts
+
+    def destroy_node(self) -> None:
+        """Close the bag, then the node."""
+        self.close()
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> int:
+    """Console script ``recorder``: records until SIGINT/SIGTERM, then closes the bag."""
+    return run_node(RecorderNode, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
