@@ -149,7 +149,8 @@ def test_arc_step_matches_fine_euler_and_straight_line() -> None:
     assert arc_step(pose, v, omega, dt) == pytest.approx((x, y, theta), abs=2e-6)
     x, y, theta = arc_step((0.0, 0.0, math.pi / 2), 0.2, 0.0, 0.5)
     assert (x, y, theta) == pytest.approx((0.0, 0.1, math.pi / 2), abs=1e-15)
-    assert arc_step((0.0, 0.0, 0.0), 0.2, 1e-9, 0.5) == pytest.approx((0.1, 2.5e-11, 5e-10), abs=1e-13)
+    nearly_straight = arc_step((0.0, 0.0, 0.0), 0.2, 1e-9, 0.5)
+    assert nearly_straight == pytest.approx((0.1, 2.5e-11, 5e-10), abs=1e-13)
 
 
 def test_arc_sagitta_bounds_the_distance_from_arc_to_chord() -> None:
