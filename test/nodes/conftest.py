@@ -47,9 +47,9 @@ def sim_time_override() -> Parameter:
 class RosHarness:
     """One isolated ROS context, its executor, and the nodes a test created in it."""
 
-    def __init__(self) -> None:
+    def __init__(self, domain_id: int | None = None) -> None:
         self.context = Context()
-        rclpy.init(context=self.context)
+        rclpy.init(context=self.context, domain_id=domain_id)
         self.executor = SingleThreadedExecutor(context=self.context)
         self._nodes: list[Node] = []
 

@@ -1,0 +1,319 @@
+"""ROS 2 controller node: odom + scan (or PoseArray) + goal → cmd_vel through the hybrid automaton.
+
+Everything between messages and the core lives in :class:`~..core.pipeline.ControlPipeline`;
+this node only converts messages and parameters (CONVENTIONS §2.1, §3.2):
+
+Subscriptions (relative names): ``odom`` (nav_msgs/Odometry, reliable 10), ``scan``
+(sensor_msgs/LaserScan, sensor-data QoS), ``goal_pose`` (PoseStamped, depth 5, frame must be
+``frame_id``), ``obstacles`` (PoseArray of centres in ``frame_id``).
+Publications: ``cmd_vel`` (Twist, or TwistStamped in ``base_frame_id`` when
+``enable_stamped_cmd_vel``), ``~/state`` (std_msgs/String JSON each tick), ``~/markers``
+(MarkerArray in ``frame_id``, only while subscribed), ``/diagnostics`` (about 1 Hz).
+Parameters: ``profile`` (read-only; base values of ControllerParams before overrides), every
+ControllerParams field, SafetyParams fields, ScanParams fields under ``scan.``,
+``enable_stamped_cmd_vel``, ``frame_id``, ``base_frame_id`` (read-only) and ``goal_x``/
+``goal_y`` (initial goal, NaN = none). ``control_rate_hz`` is read-only, so the timer never
+needs re-creating. Timers use ROS time, so ``use_sim_time`` works; with sim time and no
+``/clock`` after a few seconds of wall time the node warns.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import signal
+import sys
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Point, PoseArray, PoseStamped, Twist, TwistStamped
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
+from rclpy.signals import SignalHandlerOptions
+from sensor_msgs.msg import LaserScan
+from std_msgs.msg import ColorRGBA, String
+from visualization_msgs.msg import Marker, MarkerArray
+
+from ..core.automaton import Mode
+from ..core.errors import HybridNavError
+from ..core.params import PROFILES, param_field, profile
+from ..core.pipeline import Command, ControlPipeline, SafetyParams, yaw_from_quaternion
+from ..core.scan import ScanParams
+from .ros_params import DataclassParameters
+
+NODE_NAME = 'controller'
+DIAGNOSTICS_PERIOD_S = 1.0
+#: Wall time after start-up before warning that use_sim_time is set but /clock is silent.
+CLOCK_WARN_AFTER_S = 3.0
+#: Modes whose zero command is an error worth an ERROR diagnostic.
+_ERROR_MODES = (Mode.BLOCKED.value, Mode.JUMP_LIMIT.value)
+_OK_MODES = ('IDLE', Mode.REACHED.value)
+
+
+@dataclass(frozen=True)
+class NodeSettings:
+    """Structural settings of the controller node (read-only ROS parameters)."""
+
+    enable_stamped_cmd_vel: bool = param_field(
+        False, '', 'publish cmd_vel as TwistStamped (header.frame_id = base_frame_id) instead '
+        'of Twist, as Nav2 enable_stamped_cmd_vel', dynamic=False)
+    frame_id: str = param_field(
+        'odom', '', 'world frame of odom, goal_pose, obstacles and markers (no tf2: goals in '
+        'other frames are rejected)', dynamic=False)
+    base_frame_id: str = param_field(
+        'base_link', '', 'body frame of cmd_vel', dynamic=False)
+
+
+def parameter_sets(profile_name: str) -> list[tuple[str, Any]]:
+    """(prefix, defaults) of every dataclass the node declares, in declaration order.
+
+    Also the single source of the generated YAML files (tools.param_files).
+    """
+    return [('', profile(profile_name)), ('', SafetyParams()), ('scan.', ScanParams()),
+            ('', NodeSettings())]
+
+
+class ControllerNode(Node):
+    """The hybrid obstacle-avoidance controller as a ROS 2 node (see module docstring)."""
+
+    def __init__(self, **node_kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **node_kwargs)
+        self._declare_parameters()
+        self.pipeline = ControlPipeline(self._ctl.value, self._scan_params.value,
+                                        self._safety.value)
+        self._set_initial_goal()
+        self._cmd_pub = self.create_publisher(TwistStamped if self._stamped else Twist,
+                                              'cmd_vel', 10)
+        self._state_pub = self.create_publisher(String, '~/state', 10)
+        self._marker_pub = self.create_publisher(MarkerArray, '~/markers', 10)
+        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_subscription(Odometry, 'odom', self._on_odom, 10)
+        self.create_subscription(LaserScan, 'scan', self._on_scan, qos_profile_sensor_data)
+        self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, 5)
+        self.create_subscription(PoseArray, 'obstacles', self._on_obstacles, 10)
+        self._ticks_since_diag = 0
+        self._last_diag_t: float | None = None
+        self._last_reason = ''
+        self._timer = self.create_timer(self._ctl.value.dt, self._on_tick)
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
+        self._started_wall = time.monotonic()
+        self._clock_watch = self.create_timer(
+            1.0, self._check_clock, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    # -- parameters -----------------------------------------------------------------------
+    def _declare_parameters(self) -> None:
+        """Profile first (it sets the defaults), then the dataclasses, then the initial goal."""
+        name = self.declare_parameter('profile', 'robot', ParameterDescriptor(
+            description=f'base parameter profile before overrides: {" | ".join(PROFILES)}',
+            read_only=True)).value
+        self._params = DataclassParameters(self)
+        self._ctl, self._safety, self._scan_params, settings = (
+            self._params.declare(defaults, prefix) for prefix, defaults in parameter_sets(name))
+        self._stamped = settings.value.enable_stamped_cmd_vel
+        self._frame = settings.value.frame_id
+        self._base_frame = settings.value.base_frame_id
+        self._initial_goal = tuple(self.declare_parameter(
+            f'goal_{axis}', math.nan, ParameterDescriptor(
+                description=f'initial goal {axis} in frame_id [m]; NaN = no goal',
+                read_only=True)).value for axis in 'xy')
+
+    def _set_initial_goal(self) -> None:
+        if all(math.isfinite(v) for v in self._initial_goal):
+            self._report(self.pipeline.set_goal(*self._initial_goal))
+
+    def _apply_parameter_updates(self) -> None:
+        """Hand validated live updates to the pipeline at the start of a tick."""
+        for binding, setter in ((self._ctl, self.pipeline.set_params),
+                                (self._scan_params, self.pipeline.set_scan_params),
+                                (self._safety, self.pipeline.set_safety)):
+            update = binding.take_update()
+            if update is not None:
+                setter(update)
+
+    # -- inputs ---------------------------------------------------------------------------
+    def _now_s(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _on_odom(self, msg: Odometry) -> None:
+        p, q = msg.pose.pose.position, msg.pose.pose.orientation
+        yaw = yaw_from_quaternion(q.x, q.y, q.z, q.w)
+        self._report(self.pipeline.on_odom(self._now_s(), p.x, p.y, yaw))
+
+    def _on_scan(self, msg: LaserScan) -> None:
+        reason = self.pipeline.on_scan(
+            self._now_s(), np.asarray(msg.ranges, dtype=float), msg.angle_min,
+            msg.angle_increment, msg.range_min, msg.range_max, angle_max=msg.angle_max)
+        self._report(reason)
+
+    def _on_goal(self, msg: PoseStamped) -> None:
+        if msg.header.frame_id != self._frame:
+            self.get_logger().warning(
+                f"goal rejected: frame '{msg.header.frame_id}' is not '{self._frame}' "
+                '(no tf2 here; set the RViz fixed frame to the odom frame)')
+            return
+        p = msg.pose.position
+        reason = self.pipeline.set_goal(p.x, p.y)
+        if reason is None:
+            self.get_logger().info(f'new goal ({p.x:.3f}, {p.y:.3f})')
+        self._report(reason)
+
+    def _on_obstacles(self, msg: PoseArray) -> None:
+        if msg.header.frame_id != self._frame:
+            self._report(f"obstacles rejected: frame '{msg.header.frame_id}' is not "
+                         f"'{self._frame}'")
+            return
+        centres = [(pose.position.x, pose.position.y) for pose in msg.poses]
+        self._report(self.pipeline.on_obstacles(self._now_s(), centres))
+
+    def _report(self, reason: str | None) -> None:
+        """Log a rejected input, at most every 2 s per call site."""
+        if reason:
+            self.get_logger().warning(reason, throttle_duration_sec=2.0)
+
+    # -- the tick -------------------------------------------------------------------------
+    def _on_tick(self) -> None:
+        self._apply_parameter_updates()
+        t = self._now_s()
+        command = self.pipeline.step(t)
+        self._publish_command(command)
+        self._ticks_since_diag += 1
+        if command.stop_reason != self._last_reason:
+            if command.stop_reason:
+                self.get_logger().info(f'zero command: {command.stop_reason}')
+            self._last_reason = command.stop_reason
+        self._state_pub.publish(String(data=json.dumps(self.pipeline.state_dict(t))))
+        if self._marker_pub.get_subscription_count() > 0:
+            self._publish_markers()
+
+    def _publish_command(self, command: Command) -> None:
+        twist = Twist()
+        twist.linear.x, twist.linear.y, twist.angular.z = command.vx, command.vy, command.wz
+        if self._stamped:
+            msg = TwistStamped(twist=twist)
+            msg.header.stamp = self.get_clock().now().to_msg()
+            msg.header.frame_id = self._base_frame
+            self._cmd_pub.publish(msg)
+        else:
+            self._cmd_pub.publish(twist)
+
+    def publish_stop(self) -> None:
+        """Publish a zero command (shutdown and error paths, CONVENTIONS §3.3)."""
+        self._publish_command(Command.stop('STOPPED', 'shutdown'))
+
+    # -- debug and health output ------------------------------------------------------------
+    def _publish_markers(self) -> None:
+        overlay = self.pipeline.overlay()
+        if overlay is None:
+            return
+        stamp = self.get_clock().now().to_msg()
+        lifetime = Duration(seconds=3.0 * self._ctl.value.dt).to_msg()
+
+        def marker(ns: str, kind: int, rgba: tuple[float, ...], scale: tuple[float, ...],
+                   points=None, at=None) -> Marker:
+            m = Marker(ns=ns, id=0, type=kind, action=Marker.ADD, lifetime=lifetime,
+                       color=ColorRGBA(r=rgba[0], g=rgba[1], b=rgba[2], a=rgba[3]))
+            m.header.frame_id, m.header.stamp = self._frame, stamp
+            m.scale.x, m.scale.y, m.scale.z = scale
+            m.pose.orientation.w = 1.0
+            if at is not None:
+                m.pose.position.x, m.pose.position.y = float(at[0]), float(at[1])
+            if points is not None:
+                m.points = [Point(x=float(a), y=float(b)) for a, b in points]
+            return m
+
+        r = overlay.detection_radius
+        markers = [
+            marker('target', Marker.SPHERE, (0.1, 0.8, 0.1, 1.0), (0.15, 0.15, 0.15),
+                   at=overlay.target),
+            marker('detection', Marker.CYLINDER, (0.2, 0.4, 1.0, 0.15), (2 * r, 2 * r, 0.01),
+                   at=overlay.robot),
+            marker('velocity', Marker.ARROW, (0.1, 0.9, 0.1, 1.0), (0.03, 0.06, 0.06),
+                   points=[overlay.robot, (overlay.robot[0] + overlay.u[0],
+                                           overlay.robot[1] + overlay.u[1])]),
+        ]
+        if overlay.ell is not None:
+            markers.append(marker('ell', Marker.SPHERE, (0.9, 0.2, 0.1, 1.0), (0.1, 0.1, 0.1),
+                                  at=overlay.ell))
+            markers.append(marker('wedge', Marker.LINE_STRIP, (0.9, 0.5, 0.1, 1.0),
+                                  (0.02, 0.0, 0.0), points=overlay.wedge.tolist()))
+        self._marker_pub.publish(MarkerArray(markers=markers))
+
+    def _publish_diagnostics(self) -> None:
+        t = self._now_s()
+        rate = (math.nan if self._last_diag_t is None or t <= self._last_diag_t
+                else self._ticks_since_diag / (t - self._last_diag_t))
+        self._last_diag_t, self._ticks_since_diag = t, 0
+        command = self.pipeline.last_command
+        mode = 'NONE' if command is None else command.mode
+        reason = '' if command is None else command.stop_reason
+        level = (DiagnosticStatus.ERROR if mode in _ERROR_MODES
+                 else DiagnosticStatus.OK if not reason or mode in _OK_MODES
+                 else DiagnosticStatus.WARN)
+        ages = self.pipeline.ages(t)
+        values = {
+            'control_rate_hz': _fmt(rate), 'control_rate_target_hz': _fmt(
+                self.pipeline.params.control_rate_hz),
+            **{f'{k}_age_s': _fmt(v) for k, v in ages.items()},
+            'mode': mode, 'stop_reason': reason,
+            'last_rejected_parameter_update': self._params.last_rejection or '',
+        }
+        status = DiagnosticStatus(
+            level=level, name=f'{self.get_name()}: hybrid controller',
+            message=reason or mode, hardware_id=self.get_fully_qualified_name(),
+            values=[KeyValue(key=k, value=v) for k, v in values.items()])
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self._diag_pub.publish(msg)
+
+    def _check_clock(self) -> None:
+        """Warn once if use_sim_time is set and /clock has not arrived (CONVENTIONS §2.6)."""
+        if time.monotonic() - self._started_wall < CLOCK_WARN_AFTER_S:
+            return
+        self._clock_watch.cancel()
+        if self.get_parameter('use_sim_time').value and self.get_clock().now().nanoseconds == 0:
+            self.get_logger().warning(
+                f'use_sim_time is true but no /clock arrived in {CLOCK_WARN_AFTER_S:g} s: '
+                'the controller is frozen until a clock source (simulator, bag player) runs')
+
+
+def _fmt(value: float | None) -> str:
+    return 'never' if value is None else f'{value:.3f}'
+
+
+def _raise_keyboard_interrupt(*_: Any) -> None:
+    raise KeyboardInterrupt
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run the node; on SIGINT/SIGTERM publish a zero command before exiting (§3.3)."""
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
+    node = None
+    code = 0
+    try:
+        node = ControllerNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except HybridNavError as err:
+        print(f'{NODE_NAME}: {err}', file=sys.stderr)
+        code = 1
+    finally:
+        if node is not None:
+            node.publish_stop()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())
