@@ -16,6 +16,7 @@ from .core.errors import HybridNavError
 
 VERB_MODULES = (
     'hybrid_nav_ros.tools.offline',
+    'hybrid_nav_ros.tools.bag_cli',
 )
 
 EXIT_BAD_INPUT = 2
