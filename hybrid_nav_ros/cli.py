@@ -17,6 +17,7 @@ from .core.errors import HybridNavError
 VERB_MODULES = (
     'hybrid_nav_ros.tools.offline',
     'hybrid_nav_ros.tools.bag_cli',
+    'hybrid_nav_ros.bench.cli',
 )
 
 EXIT_BAD_INPUT = 2

@@ -1,0 +1,103 @@
+"""``hybrid-nav bench all|scenarios|montecarlo|hysteresis|compute|latency``.
+
+Runs the chosen suites, prints the headline figures, and writes ``<out>/benchmarks.md``
+with the plots ``<out>/bench_*.png`` (default ``docs/``). ``--quick`` is the CI smoke test:
+two scenarios, 2 seeds, 10 random worlds per family, short timing loops, 20 Hz latency only.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from ..core.errors import HybridNavError
+from . import suites
+from .compute import run_compute
+from .report import BenchResults, write_report
+from .suites import group, summarize
+
+SUITES = ('scenarios', 'montecarlo', 'hysteresis', 'compute', 'latency')
+DEFAULT_N = 1000
+DEFAULT_SEEDS = 20
+QUICK_N = 10
+QUICK_SEEDS = 2
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the ``bench`` verb."""
+    bench = subparsers.add_parser('bench', help='run the benchmark suites and write '
+                                  'docs/benchmarks.md with plots')
+    bench.add_argument('suite', choices=('all',) + SUITES, help='which suite(s) to run')
+    bench.add_argument('--quick', action='store_true',
+                       help='CI smoke test: few worlds, seeds and timing calls')
+    bench.add_argument('--n', type=int, default=None, metavar='N',
+                       help=f'random worlds per family (default {DEFAULT_N}, '
+                       f'quick {QUICK_N})')
+    bench.add_argument('--seeds', type=int, default=None, metavar='K',
+                       help=f'noise seeds per noisy case (default {DEFAULT_SEEDS}, '
+                       f'quick {QUICK_SEEDS})')
+    bench.add_argument('--world-seed', type=int, default=0, metavar='S',
+                       help='first random-world seed of the Monte Carlo suite')
+    bench.add_argument('--workers', type=int, default=None, metavar='W',
+                       help='worker processes (default: all cores)')
+    bench.add_argument('--out', default='docs', metavar='DIR',
+                       help='folder for benchmarks.md and bench_*.png (default docs/)')
+    bench.set_defaults(func=cmd_bench)
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    """Run the suites, write the report, print the headline."""
+    n = args.n if args.n is not None else (QUICK_N if args.quick else DEFAULT_N)
+    seeds = args.seeds if args.seeds is not None else (QUICK_SEEDS if args.quick
+                                                        else DEFAULT_SEEDS)
+    if n < 1 or seeds < 1:
+        raise HybridNavError('bench: --n and --seeds must be at least 1')
+    chosen = SUITES if args.suite == 'all' else (args.suite,)
+    command = 'hybrid-nav bench ' + ' '.join(sys.argv[2:] if sys.argv[1:2] == ['bench']
+                                             else [args.suite])
+    results = BenchResults(command=command, settings={
+        'quick': args.quick, 'N per family': n, 'seeds': seeds,
+        'world seeds': f'{args.world_seed}..{args.world_seed + n - 1}',
+        'workers': args.workers or 'all cores'})
+    for suite in chosen:
+        started = time.monotonic()
+        _run_suite(suite, results, n, seeds, args)
+        results.durations[suite] = time.monotonic() - started
+    path = write_report(results, Path(args.out))
+    _print_headline(results)
+    print(f'report: {path}')
+    return 0
+
+
+def _run_suite(suite: str, results: BenchResults, n: int, seeds: int,
+               args: argparse.Namespace) -> None:
+    if suite == 'scenarios':
+        results.scenarios = suites.run_scenarios(seeds, args.quick, args.workers)
+    elif suite == 'montecarlo':
+        results.montecarlo = suites.run_montecarlo(n, args.world_seed, args.workers)
+    elif suite == 'hysteresis':
+        results.hysteresis = suites.run_hysteresis(seeds, args.workers)
+    elif suite == 'compute':
+        results.compute = run_compute(args.quick)
+    else:
+        from .latency import run_latency
+        results.latency, results.latency_note = run_latency(args.quick)
+
+
+def _print_headline(results: BenchResults) -> None:
+    if results.montecarlo:
+        print('Monte Carlo: family controller success collision ratio-median ratio-p90')
+        for (family, ctl), recs in group(results.montecarlo, 'tag', 'controller').items():
+            s = summarize(recs)
+            print(f'  {family:5s} {ctl:13s} {s.reached:6.1%} {s.collided:6.1%} '
+                  f'{s.ratio_median:6.3f} {s.ratio_p90:6.3f}')
+    if results.compute:
+        figures = results.compute[1]
+        print(f'compute: hybrid/bare = {figures["hybrid_over_bare"]:.2f}, scan→command '
+              f'360 beams median {figures["pipeline360_median_us"]:.0f} µs')
+    if results.latency:
+        for row in results.latency:
+            print('latency: ' + ', '.join(f'{k}={v:.3g}' if isinstance(v, float) else
+                                          f'{k}={v}' for k, v in row.items()))

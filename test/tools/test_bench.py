@@ -1,0 +1,82 @@
+"""``hybrid-nav bench --quick`` writes a report with the expected tables; bench helpers."""
+
+import math
+import re
+
+import numpy as np
+import pytest
+
+from hybrid_nav_ros.bench.compute import bare_hybrid_flow
+from hybrid_nav_ros.bench.runner import RunSpec, run_one
+from hybrid_nav_ros.cli import main
+from hybrid_nav_ros.core.automaton import HybridController, Mode
+from hybrid_nav_ros.core.worlds import load_world
+
+
+def table_rows(text, first_header):
+    """Rows (lists of cells) of the markdown table whose header starts with first_header."""
+    lines = text.splitlines()
+    start = next(k for k, line in enumerate(lines) if line.startswith(f'| {first_header} |'))
+    rows = []
+    for line in lines[start + 2:]:
+        if not line.startswith('|'):
+            break
+        rows.append([c.strip() for c in line.strip('|').split('|')])
+    return lines[start], rows
+
+
+def test_quick_bench_writes_tables_with_numbers(tmp_path):
+    for suite in ('scenarios', 'montecarlo', 'hysteresis'):
+        assert main(['bench', suite, '--quick', '--n', '3', '--seeds', '1',
+                     '--out', str(tmp_path / suite)]) == 0
+    mc = (tmp_path / 'montecarlo' / 'benchmarks.md').read_text()
+    header, rows = table_rows(mc, 'family')
+    assert 'ratio median' in header and 'reached' in header and 'collided' in header
+    assert {r[0] for r in rows} == {'a2', 'hard'} and len(rows) == 12
+    for row in rows:
+        assert re.fullmatch(r'\d+%', row[3])
+        assert row[8] == '–' or float(row[8]) >= 1.0 - 1e-9      # ratio never below 1
+    assert (tmp_path / 'montecarlo' / 'bench_montecarlo.png').stat().st_size > 0
+    sc = (tmp_path / 'scenarios' / 'benchmarks.md').read_text()
+    header, rows = table_rows(sc, 'world')
+    assert 'σ [m]' in header and 'min clearance [m]' in header
+    apf = [r for r in rows if r[0] == 'paper_1_single' and r[1] == '`apf`' and r[2] == '0']
+    assert apf and apf[0][3] == '0/1'                            # the SPEC §6.1 saddle
+    hy = (tmp_path / 'hysteresis' / 'benchmarks.md').read_text()
+    header, rows = table_rows(hy, 'h = μ − λ')
+    no_hysteresis = [r for r in rows if r[0] == '1' and r[1] == '0'][0]
+    with_hysteresis = [r for r in rows if r[0] == '1.1' and r[1] == '0'][0]
+    assert float(no_hysteresis[4]) > 10 and float(with_hysteresis[4]) == 0.0
+
+
+def test_bad_counts_are_rejected(tmp_path, capsys):
+    assert main(['bench', 'montecarlo', '--n', '0', '--out', str(tmp_path)]) == 2
+    assert '--n' in capsys.readouterr().err
+
+
+def test_stall_guard_cuts_the_apf_saddle_and_records_the_ratio():
+    stuck = run_one(RunSpec('paper_1_single', 'apf'))
+    assert stuck.stuck and stuck.outcome == 'stuck' and math.isnan(stuck.ratio)
+    assert stuck.time_s < load_world('paper_1_single').max_time_s
+    ok = run_one(RunSpec('paper_1_single', 'hybrid'))
+    assert ok.reached and not ok.stuck and ok.ratio >= 1.0
+
+
+def test_bare_numpy_flow_computes_the_hybrid_command():
+    world = load_world('paper_1_single')
+    ctl = HybridController(world.params, world.target)
+    x = np.array(world.start)
+    compared = 0
+    for _ in range(700):
+        res = ctl.tick(tuple(x), world.obstacles)
+        if res.mode == Mode.REACHED:
+            break
+        s = ctl.state
+        ell = None if s.ell is None else np.asarray(s.ell)
+        u = bare_hybrid_flow(x, np.asarray(world.target), world.obstacles.centres,
+                             world.obstacles.radii, ell, s.ell_radius, s.q, s.c, world.params)
+        if res.mode in (Mode.AVOIDING, Mode.GO_TO_GOAL):
+            np.testing.assert_allclose(u, res.u, rtol=1e-9, atol=1e-12)
+            compared += res.mode == Mode.AVOIDING
+        x = x + world.params.dt * np.asarray(res.u)
+    assert compared > 50
