@@ -131,6 +131,12 @@ def _raise_keyboard_interrupt(signum: int, frame: Any) -> None:
     raise KeyboardInterrupt
 
 
+def install_signal_handlers() -> None:
+    """SIGINT and SIGTERM raise KeyboardInterrupt (use with SignalHandlerOptions.NO, §3.3)."""
+    signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
+    signal.signal(signal.SIGINT, _raise_keyboard_interrupt)
+
+
 def run_node(node_class: Callable[[], Node], args: list[str] | None = None) -> int:
     """Init rclpy, build one node and spin it until SIGINT/SIGTERM (CONVENTIONS §3.3).
 
@@ -139,8 +145,7 @@ def run_node(node_class: Callable[[], Node], args: list[str] | None = None) -> i
     construction error (bad parameter, bad world) is printed and gives exit code 2.
     """
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
-    signal.signal(signal.SIGINT, _raise_keyboard_interrupt)
+    install_signal_handlers()
     try:
         node = node_class()
     except HybridNavError as err:

@@ -1,0 +1,339 @@
+"""``bringup``: simulator + range_sensor + controller in one process, one run on one world.
+
+Usage::
+
+    bringup WORLD [--profile NAME] [--set NAME=VALUE ...] [--source scan|obstacles]
+            [--timeout S] [--real-time-factor F] [--stamped] [--plot PATH] [--json]
+            [--ros-args ...]
+
+The three nodes of the ROS loop run on one ``SingleThreadedExecutor`` with a fourth node,
+``bringup`` (:class:`RunMonitor`), which publishes the world's target once on ``goal_pose``
+and watches the run. Every node but the simulator has ``use_sim_time:=true``; the simulator
+owns simulated time and publishes ``/clock``. The controller gets the world's parameters
+(profile, the world's own overrides and ``--set``) as ROS parameter overrides, so the ROS
+loop runs exactly the configuration that ``hybrid-nav run`` simulates offline.
+
+The run stops when the controller's ``~/state`` says REACHED, BLOCKED or JUMP_LIMIT, when the
+simulator's ``~/collisions`` reports a collision, or when ``--timeout`` seconds of simulated
+time (default: the world's ``max_time_s``) have passed. It then prints the summary of
+``hybrid-nav run`` (same keys, :meth:`RunResult.summary`; ``--json`` for the JSON object),
+built from the controller's state messages (jumps counted from its events) and the
+simulator's true path length and least clearance. Exit code 0 when the target was reached,
+1 otherwise, 2 for bad arguments, parameters or worlds.
+
+Arguments after ``--ros-args`` apply to every node (e.g. ``-r __ns:=/robot1``); explicit
+settings of this tool (use_sim_time, world, ...) take precedence over ``-p`` values.
+Extra nodes, e.g. a bag recorder, plug in through the ``extra_nodes`` argument of :func:`run`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Sequence
+
+import rclpy
+from geometry_msgs.msg import PoseStamped
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
+from rclpy.utilities import remove_ros_args
+from std_msgs.msg import String, UInt32
+
+from ..core.automaton import JUMP_KINDS, HybridState, JumpEvent, Mode
+from ..core.errors import HybridNavError
+from ..core.params import describe
+from ..core.raycast import RangeSensorParams
+from ..core.simulation import RunResult, Trajectory
+from ..core.worlds import World, load_world
+from ..tools.offline import add_parameter_options, parse_overrides, summary_line
+from ..tools.plotting import plot_run
+from .controller_node import ControllerNode
+from .range_sensor_node import RangeSensorNode
+from .simulator_node import LATCHED, SimulatorNode, install_signal_handlers
+
+#: Modes of ``~/state`` that end a run.
+TERMINAL_MODES = (Mode.REACHED.value, Mode.BLOCKED.value, Mode.JUMP_LIMIT.value)
+#: Modes the controller reports before it has a goal (not part of the run's trajectory).
+NO_GOAL_MODES = (None, 'IDLE')
+#: Wall-clock cap on one run, far above any shipped world at real_time_factor >= 1.
+WALL_LIMIT_S = 600.0
+
+#: A factory for an extra node of the run (e.g. a recorder): (context, world) -> Node.
+NodeFactory = Callable[[Context, World], Node]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Command line of ``bringup`` (``--ros-args`` is removed before parsing)."""
+    parser = argparse.ArgumentParser(
+        prog='bringup', description='Run simulator, range_sensor and controller in one '
+        'process on a world until the target is reached, blocked, a collision or a timeout.')
+    parser.add_argument('world', help='world YAML path, or the name of a shipped world')
+    add_parameter_options(parser)
+    parser.add_argument('--source', choices=('scan', 'obstacles'), default='scan',
+                        help='controller obstacle input: LaserScan on scan (default) or the '
+                        'PoseArray on obstacles')
+    parser.add_argument('--timeout', type=float, default=None, metavar='S',
+                        help='simulated seconds before giving up (default: the world\'s '
+                        'max_time_s)')
+    parser.add_argument('--real-time-factor', type=float, default=1.0, metavar='F',
+                        help='simulated seconds per wall second (default 1; e.g. 5 for a '
+                        'quick headless run)')
+    parser.add_argument('--stamped', action='store_true',
+                        help='cmd_vel as TwistStamped on simulator and controller')
+    parser.add_argument('--plot', metavar='PATH', help='write the paper-style figure here')
+    parser.add_argument('--json', action='store_true', help='print one JSON object on stdout')
+    return parser
+
+
+@dataclass
+class RunOptions:
+    """What one bringup run does besides the world itself."""
+
+    source: str = 'scan'
+    timeout_s: float | None = None
+    real_time_factor: float = 1.0
+    stamped: bool = False
+
+    def __post_init__(self) -> None:
+        if self.source not in ('scan', 'obstacles'):
+            raise HybridNavError(f'source must be scan or obstacles, got {self.source!r}')
+        if self.timeout_s is not None and not (math.isfinite(self.timeout_s)
+                                               and self.timeout_s > 0.0):
+            raise HybridNavError(f'--timeout must be a finite number > 0, got {self.timeout_s}')
+        if not (math.isfinite(self.real_time_factor) and self.real_time_factor > 0.0):
+            raise HybridNavError('--real-time-factor must be a finite number > 0, got '
+                                 f'{self.real_time_factor}')
+
+
+@dataclass
+class _Outcome:
+    """What the monitor has seen so far."""
+
+    final_mode: str | None = None
+    collided: bool = False
+    end_t: float | None = None
+    trajectory: Trajectory = field(default_factory=Trajectory)
+    jumps: dict[str, int] = field(default_factory=lambda: {k: 0 for k in JUMP_KINDS})
+    escapes: int = 0
+    q_switches: int = 0
+
+
+class RunMonitor(Node):
+    """Node ``bringup``: sends the goal, records ``controller/state``, decides the end."""
+
+    def __init__(self, world: World, timeout_s: float, **node_kwargs: Any) -> None:
+        super().__init__('bringup', **node_kwargs)
+        self.world = world
+        self.timeout_s = timeout_s
+        self.outcome = _Outcome()
+        self._goal_sent = False
+        self._last_state: dict | None = None
+        self._goal_pub = self.create_publisher(PoseStamped, 'goal_pose', 5)
+        self.create_subscription(String, 'controller/state', self._on_state, 50)
+        self.create_subscription(UInt32, 'simulator/collisions', self._on_collisions, LATCHED)
+
+    @property
+    def done(self) -> bool:
+        """True once an end condition holds (see the module docstring)."""
+        out = self.outcome
+        if out.final_mode is not None or out.collided:
+            return True
+        if self.now_s() >= self.timeout_s:
+            out.end_t = self.now_s()
+            return True
+        return False
+
+    def now_s(self) -> float:
+        """Simulated time [s] (this node follows /clock)."""
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def send_goal_when_heard(self) -> None:
+        """Publish the world's target once the controller subscribes to goal_pose."""
+        if self._goal_sent or self._goal_pub.get_subscription_count() == 0:
+            return
+        msg = PoseStamped()
+        msg.header.frame_id = 'odom'
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.pose.position.x, msg.pose.position.y = self.world.target
+        msg.pose.orientation.w = 1.0
+        self._goal_pub.publish(msg)
+        self._goal_sent = True
+
+    def _on_collisions(self, msg: UInt32) -> None:
+        if msg.data > 0 and not self.outcome.collided:
+            self.outcome.collided = True
+            self.outcome.end_t = self.now_s()
+
+    def _on_state(self, msg: String) -> None:
+        state = json.loads(msg.data)
+        if state.get('mode') in NO_GOAL_MODES or self.outcome.final_mode is not None:
+            return
+        self._record(state)
+        if state['mode'] in TERMINAL_MODES:
+            self.outcome.final_mode = state['mode']
+            self.outcome.end_t = state['t']
+
+    def _record(self, state: dict) -> None:
+        """One controller tick into the trajectory, jump counts, escapes and q switches."""
+        out, traj, last = self.outcome, self.outcome.trajectory, self._last_state
+        x = tuple(state['x']) if state.get('x') is not None else (math.nan, math.nan)
+        event = state.get('last_event')
+        if event is not None and (last is None or event != last.get('last_event')):
+            before = _hybrid_state(last or state, self.world)
+            out.jumps[event['kind']] = out.jumps.get(event['kind'], 0) + 1
+            traj.events.append((JumpEvent(event['kind'], event['t'], before,
+                                          _hybrid_state(state, self.world)), x))
+        if last is not None:
+            out.q_switches += int(state['q'] != last['q'])
+            out.escapes += int(state['mode'] == Mode.ESCAPE.value
+                               and last['mode'] != Mode.ESCAPE.value)
+        traj.t.append(state['t'])
+        traj.j.append(len(traj.events))
+        traj.x.append(x)
+        traj.q.append(state['q'])
+        traj.p.append(state['p'])
+        traj.c.append(state['c'])
+        traj.potential.append(math.nan)        # not in ~/state; the figure shows the path
+        traj.potential_next.append(math.nan)
+        traj.mode.append(state['mode'])
+        traj.u.append(tuple(state['u']))
+        self._last_state = state
+
+
+def _hybrid_state(state: dict, world: World) -> HybridState:
+    """The discrete state of a ``~/state`` message (ℓ's radius is the world's b_o)."""
+    ell = state.get('ell')
+    return HybridState(q=state['q'], p=state['p'], c=state['c'], ell_id=state.get('ell_id'),
+                       ell=None if ell is None else tuple(ell),
+                       ell_radius=world.params.obstacle_radius)
+
+
+def controller_overrides(world: World, options: RunOptions) -> list[Parameter]:
+    """The controller's parameters for ``world``: profile, every field, source, cmd_vel type."""
+    values = [Parameter('profile', value=world.profile)]
+    values += [Parameter(name, value=float(v)) for name, v in world.params.to_dict().items()]
+    values += [Parameter('obstacle_source', value=options.source),
+               Parameter('enable_stamped_cmd_vel', value=options.stamped),
+               Parameter('use_sim_time', value=True)]
+    return values
+
+
+def scan_rate_hz(world: World) -> float:
+    """One scan per control tick (capped at the sensor's 100 Hz).
+
+    SPEC §5.3's discrete-time safety assumes the obstacles are measured every tick; with a
+    10 Hz scan the paper profile (100 Hz, 0.5 m/s, c_min = 1 cm) moves 5 cm between scans and
+    can enter a disk before it sees it.
+    """
+    highest = next(i.high for i in describe(RangeSensorParams) if i.name == 'scan_rate_hz')
+    return min(world.params.control_rate_hz, highest)
+
+
+def make_nodes(context: Context, world: World, options: RunOptions) -> list[Node]:
+    """Simulator, range sensor and controller configured for one run of ``world``."""
+    world_file = Parameter('world', value=world.source)
+    sim_time = Parameter('use_sim_time', value=True)
+    simulator = SimulatorNode(context=context, parameter_overrides=[
+        world_file, Parameter('use_sim_time', value=False),
+        Parameter('real_time_factor', value=options.real_time_factor),
+        Parameter('enable_stamped_cmd_vel', value=options.stamped)])
+    sensor = RangeSensorNode(context=context, parameter_overrides=[
+        world_file, sim_time, Parameter('scan_rate_hz', value=scan_rate_hz(world))])
+    controller = ControllerNode(context=context,
+                                parameter_overrides=controller_overrides(world, options))
+    return [simulator, sensor, controller]
+
+
+def run(world: World, options: RunOptions, context: Context, *,
+        extra_nodes: Sequence[NodeFactory] = ()) -> RunResult:
+    """One closed-loop run of ``world`` in ``context`` (already initialised); see module doc.
+
+    ``extra_nodes`` are built after the loop's nodes, spun with them and destroyed at the
+    end (the hook for recording a bag). KeyboardInterrupt (SIGINT/SIGTERM in :func:`main`)
+    ends the run early; the result then says not reached.
+    """
+    timeout = world.max_time_s if options.timeout_s is None else options.timeout_s
+    nodes = make_nodes(context, world, options)
+    simulator, controller = nodes[0], nodes[2]
+    monitor = RunMonitor(world, timeout, context=context,
+                         parameter_overrides=[Parameter('use_sim_time', value=True)])
+    nodes += [monitor] + [factory(context, world) for factory in extra_nodes]
+    executor = SingleThreadedExecutor(context=context)
+    # The executor serves nodes in the order added, once per wait. The simulator goes last,
+    # so each round first lets every consumer take the previous step's messages and only
+    # then steps again: no backlog builds up when the machine cannot keep up with the
+    # requested real_time_factor, and the loop's latency stays at about one step.
+    for node in nodes[1:] + nodes[:1]:
+        executor.add_node(node)
+    wall_end = time.monotonic() + WALL_LIMIT_S
+    try:
+        while not monitor.done and time.monotonic() < wall_end:
+            monitor.send_goal_when_heard()
+            executor.spin_once(timeout_sec=0.05)
+    except KeyboardInterrupt:
+        monitor.get_logger().warning('interrupted: stopping the run')
+    finally:
+        controller.publish_stop()
+        executor.spin_once(timeout_sec=0.0)
+        end_t = monitor.outcome.end_t if monitor.outcome.end_t is not None else monitor.now_s()
+        result = _result(world, monitor.outcome, simulator, end_t)
+        for node in nodes:
+            executor.remove_node(node)
+            node.destroy_node()
+        executor.shutdown()
+    return result
+
+
+def _result(world: World, out: _Outcome, simulator: SimulatorNode, end_t: float) -> RunResult:
+    """RunResult with the summary fields of ``hybrid-nav run`` (true path from the simulator)."""
+    truth = simulator.sim
+    return RunResult(
+        world=world.name, controller='hybrid-ros', reached=out.final_mode == Mode.REACHED.value,
+        collided=out.collided or truth.collisions > 0,
+        blocked=out.final_mode == Mode.BLOCKED.value, time_s=end_t,
+        path_length_m=truth.path_length_m, min_clearance_m=truth.min_clearance_m,
+        jumps=out.jumps, escapes=out.escapes, q_switches=out.q_switches, noise_sigma=0.0,
+        seed=None, trajectory=out.trajectory)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Console script ``bringup`` (see the module docstring)."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = build_parser().parse_args(remove_ros_args(['bringup', *argv])[1:])
+    try:
+        options = RunOptions(args.source, args.timeout, args.real_time_factor, args.stamped)
+        world = load_world(args.world, args.profile, parse_overrides(args.overrides))
+    except HybridNavError as err:
+        print(f'bringup: {err}', file=sys.stderr)
+        return 2
+    context = Context()
+    rclpy.init(args=['bringup', *argv], context=context,
+               signal_handler_options=SignalHandlerOptions.NO)
+    install_signal_handlers()
+    try:
+        result = run(world, options, context)
+    except HybridNavError as err:
+        print(f'bringup: {err}', file=sys.stderr)
+        return 2
+    finally:
+        rclpy.try_shutdown(context=context)
+    _report(result, world, args)
+    return 0 if result.reached else 1
+
+
+def _report(result: RunResult, world: World, args: argparse.Namespace) -> None:
+    """Optional figure, then the summary line or JSON object on stdout."""
+    if args.plot:
+        plot_run(result, world, args.plot)
+    print(json.dumps(result.summary()) if args.json else summary_line(result))
+
+
+if __name__ == '__main__':
+    sys.exit(main())
