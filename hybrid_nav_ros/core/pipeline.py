@@ -13,6 +13,15 @@ Safety rules (CONVENTIONS §3.2): missing or stale odometry or obstacle input, n
 failed or malformed scan, BLOCKED, REACHED and JUMP_LIMIT all give a zero command with a
 reason; non-finite inputs are rejected with a reason and the last good value is kept; the
 returned command is always finite with speed ≤ v_max, checked on every tick.
+
+Robot models: without :class:`~.unicycle.UnicycleParams` the robot is the holonomic point
+mass (command ``(vx, vy)`` in base_link). With them it is a differential-drive base
+(SPEC §7): the automaton runs with b_o inflated by the point offset l
+(:func:`~.unicycle.inflated_params`), ticks at the controlled point
+(:func:`~.unicycle.control_point`) on the perceived disks grown by l, and its u is mapped to
+``(v, ω)`` (:func:`~.unicycle.unicycle_command`); the command is then ``vx = v``, ``vy = 0``,
+``wz = ω``, checked against the body limits v_max and omega_max. Perception (disk fit,
+tracking, PoseArray radii) keeps the world's b_o: only the automaton sees the grown disks.
 """
 
 from __future__ import annotations
@@ -28,6 +37,8 @@ from .errors import HybridNavError, ParameterError
 from .geometry import ObstacleFrame, Obstacles, Vec, wedge_boundary
 from .params import ControllerParams, check_fields, param_field
 from .scan import ObstacleTracker, ScanError, ScanParams, extract_obstacles
+from .unicycle import (UnicycleParams, control_point, inflated_obstacles, inflated_params,
+                       unicycle_command)
 
 OBSTACLE_SOURCES = ('scan', 'obstacles', 'both')
 #: Ids of PoseArray obstacles in ``both`` mode start here, clear of the scan tracker's ids.
@@ -73,10 +84,11 @@ class SafetyParams:
 
 @dataclass(frozen=True)
 class Command:
-    """One tick's output: body-frame velocity for the holonomic point mass, and why.
+    """One tick's output: body-frame velocity, and why.
 
-    ``vx, vy`` are in base_link (REP-103), ``wz`` is always 0 (the point mass does not turn);
-    ``u`` is the same velocity in the odom frame. ``stop_reason`` is empty while moving.
+    Holonomic point mass: ``vx, vy`` are in base_link (REP-103) and ``wz`` is always 0 (the
+    point mass does not turn). Unicycle: ``vx = v``, ``vy = 0``, ``wz = ω``. ``u`` is the
+    automaton's world-frame command (odom frame). ``stop_reason`` is empty while moving.
     """
 
     vx: float
@@ -102,7 +114,7 @@ class Command:
 class Overlay:
     """Geometry for debug markers, in the odom frame (SPEC §3)."""
 
-    robot: Vec
+    robot: Vec                               # the controlled point (axle or look-ahead p)
     target: Vec
     detection_radius: float                  # b_o + c: detection circle around the robot
     ell: Vec | None                          # stored obstacle centre ℓ
@@ -133,11 +145,19 @@ def world_to_body(u: Sequence[float], yaw: float) -> Vec:
 
 
 class ControlPipeline:
-    """Latest inputs + hybrid controller → one :class:`Command` per control tick."""
+    """Latest inputs + hybrid controller → one :class:`Command` per control tick.
+
+    ``robot`` = None drives a holonomic point mass; :class:`UnicycleParams` drive a
+    differential-drive base (module docstring). ``params`` are the world's (perception's)
+    parameters; :attr:`control_params` are what the automaton runs with.
+    """
 
     def __init__(self, params: ControllerParams, scan_params: ScanParams | None = None,
-                 safety: SafetyParams | None = None) -> None:
+                 safety: SafetyParams | None = None,
+                 robot: UnicycleParams | None = None) -> None:
+        self.robot = robot
         self.params = params
+        self.control_params = self._inflated(params)
         self.scan_params = scan_params if scan_params is not None else ScanParams()
         self.safety = safety if safety is not None else SafetyParams()
         self.tracker = ObstacleTracker(self.scan_params)
@@ -160,16 +180,34 @@ class ControlPipeline:
         if not (math.isfinite(x) and math.isfinite(y)):
             return f'goal rejected: must be finite, got ({x}, {y})'
         if self.controller is None:
-            self.controller = HybridController(self.params, (x, y))
+            self.controller = HybridController(self.control_params, (x, y))
         else:
             self.controller.set_target((x, y))
         return None
 
     def set_params(self, params: ControllerParams) -> None:
-        """Validated controller parameters, used from the next tick on."""
-        self.params = params
+        """Validated controller parameters, used from the next tick on.
+
+        Unicycle: the automaton gets them inflated by l; raises :class:`ParameterError`
+        (nothing changes) if the inflated b_o is infeasible (SPEC §3.5).
+        """
+        control_params = self._inflated(params)
+        self.params, self.control_params = params, control_params
         if self.controller is not None:
-            self.controller.set_params(params)
+            self.controller.set_params(control_params)
+
+    def set_robot(self, robot: UnicycleParams) -> None:
+        """New unicycle limits or gains (same mapping and l), used from the next tick on."""
+        if self.robot is None or robot.point_offset != self.robot.point_offset:
+            raise ParameterError('robot', 'the robot model and its point offset are fixed '
+                                 'for the life of the pipeline', robot)
+        self.robot = robot
+
+    def _inflated(self, params: ControllerParams) -> ControllerParams:
+        """The automaton's parameters: b_o grown by the point offset l (SPEC §7a)."""
+        if self.robot is None:
+            return params
+        return inflated_params(params, self.robot.point_offset)
 
     def set_scan_params(self, params: ScanParams) -> None:
         """Validated perception parameters, used from the next scan on (tracks kept)."""
@@ -239,9 +277,9 @@ class ControlPipeline:
         problem = self._odom_problem(t) or self._obstacle_problem(t)
         if problem:
             return Command.stop(STOPPED, problem)
-        x, y, yaw = self.pose.value
+        yaw = self.pose.value[2]
         try:
-            tick = self.controller.tick((x, y), self._obstacles(), t)
+            tick = self.controller.tick(self.control_point(), self._tick_obstacles(), t)
         except HybridNavError as err:
             return Command.stop(STOPPED, f'controller rejected its input: {err}')
         if tick.events:
@@ -250,15 +288,46 @@ class ControlPipeline:
             return Command.stop(tick.mode.value, _STOP_TEXT[tick.mode], tick)
         return self._checked(tick, yaw)
 
+    def control_point(self) -> Vec:
+        """The point the automaton steers (pose required): the robot position, or p (§7)."""
+        x, y, yaw = self.pose.value
+        if self.robot is None:
+            return (x, y)
+        return control_point((x, y, yaw), self.robot)
+
+    def _tick_obstacles(self) -> Obstacles:
+        """The automaton's obstacles: the perceived ones, grown by l for a unicycle (§7a)."""
+        obstacles = self._obstacles()
+        if self.robot is None or self.robot.point_offset == 0.0:
+            return obstacles
+        return inflated_obstacles(obstacles, self.robot.point_offset)
+
     def _checked(self, tick: TickResult, yaw: float) -> Command:
-        """Body-frame command; a non-finite or over-speed u (a bug) becomes zero with a reason."""
+        """Body-frame command; a non-finite or over-limit command (a bug) becomes zero."""
         ux, uy = tick.u
         speed = math.hypot(ux, uy)
-        if not (math.isfinite(speed) and speed <= self.params.v_max * (1.0 + SPEED_SLACK)):
+        v_max = self.control_params.v_max
+        if not (math.isfinite(speed) and speed <= v_max * (1.0 + SPEED_SLACK)):
             return Command.stop(STOPPED, f'invalid command from the controller: u = {tick.u} '
-                                f'(v_max = {self.params.v_max:g}); stopped', tick)
+                                f'(v_max = {v_max:g}); stopped', tick)
+        if self.robot is not None:
+            return self._unicycle_command(tick, yaw)
         vx, vy = world_to_body(tick.u, yaw)
         return Command(vx, vy, 0.0, (ux, uy), tick.mode.value, tick, '')
+
+    def _unicycle_command(self, tick: TickResult, yaw: float) -> Command:
+        """(v, ω) of the robot's mapping (SPEC §7), zero if it breaks the body limits."""
+        robot = self.robot
+        try:
+            v, omega = unicycle_command(tick.u, yaw, robot)
+        except HybridNavError as err:
+            return Command.stop(STOPPED, f'invalid unicycle command: {err}; stopped', tick)
+        if not (abs(v) <= robot.v_max * (1.0 + SPEED_SLACK)
+                and abs(omega) <= robot.omega_max * (1.0 + SPEED_SLACK)):
+            return Command.stop(STOPPED, f'invalid unicycle command (v, omega) = ({v}, {omega}) '
+                                f'(limits {robot.v_max:g} m/s, {robot.omega_max:g} rad/s); '
+                                'stopped', tick)
+        return Command(v, 0.0, omega, (tick.u[0], tick.u[1]), tick.mode.value, tick, '')
 
     def _odom_problem(self, t: float) -> str:
         """Why the pose cannot be used at time t ('' if it can)."""
@@ -300,7 +369,10 @@ class ControlPipeline:
                                 ('obstacles', self.pose_array))}
 
     def state_dict(self, t: float) -> dict:
-        """JSON-friendly snapshot for ``~/state``: x, q, p, c, ℓ, mode, last event, reason."""
+        """JSON-friendly snapshot for ``~/state``: x, q, p, c, ℓ, mode, last event, reason.
+
+        A unicycle adds ``point`` (the controlled point) and ``twist`` ([v, ω] commanded).
+        """
         cmd = self.last_command
         state = self.controller.state.as_dict() if self.controller is not None else {}
         event = self.last_event
@@ -315,15 +387,24 @@ class ControlPipeline:
             'stop_reason': None if cmd is None else cmd.stop_reason,
             'last_event': None if event is None else {'kind': event.kind, 't': event.t},
             'scan_failure': self.scan_failure,
+            **self._unicycle_state(),
         }
+
+    def _unicycle_state(self) -> dict:
+        """The unicycle entries of :meth:`state_dict` (none for the point mass)."""
+        if self.robot is None:
+            return {}
+        cmd = self.last_command
+        return {'point': None if self.pose is None else list(self.control_point()),
+                'twist': None if cmd is None else [cmd.vx, cmd.wz]}
 
     def overlay(self) -> Overlay | None:
         """Marker geometry for the latest tick; None without pose, goal or tick."""
         if self.pose is None or self.controller is None or self.last_command is None:
             return None
-        prm, st = self.params, self.controller.state
+        prm, st = self.control_params, self.controller.state
         target = self.controller.target
-        robot = self.pose.value[:2]
+        robot = self.control_point()
         ell = wedge = None
         if st.p >= 1 and st.ell is not None:
             ell = st.ell
