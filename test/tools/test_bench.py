@@ -80,3 +80,14 @@ def test_bare_numpy_flow_computes_the_hybrid_command():
             compared += res.mode == Mode.AVOIDING
         x = x + world.params.dt * np.asarray(res.u)
     assert compared > 50
+
+
+@pytest.mark.ros
+def test_quick_latency_bench_reports_a_ratio_against_the_echo_node(tmp_path):
+    assert main(['bench', 'latency', '--quick', '--out', str(tmp_path)]) == 0
+    text = (tmp_path / 'benchmarks.md').read_text()
+    header, rows = table_rows(text, 'mode')
+    assert 'ratio (median)' in header and rows[0][0] == 'in-process'
+    cells = dict(zip([h.strip() for h in header.strip('|').split('|')], rows[0]))
+    assert float(cells['ratio (median)']) > 0.0
+    assert float(cells['controller median [ms]']) > 0.0
