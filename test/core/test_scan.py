@@ -1,4 +1,4 @@
-"""Scan → obstacle centres (REP-117 handling, clustering, fixed-radius fit, frames) and tracking."""
+"""Scan → obstacle centres (REP-117 values, clustering, fixed-radius fit, frames), tracking."""
 
 import math
 
@@ -155,13 +155,30 @@ def test_plus_inf_and_out_of_limits_values_are_free_space():
     assert res.ok and res.valid_beams == 0 and len(res.centres) == 0
 
 
-def test_nan_breaks_a_cluster_and_the_halves_merge_into_one_disk():
+def test_nan_dropouts_do_not_split_an_arc():
+    centre = (3.0, 0.0)                      # surface at 2.5 m: 4.4 cm between beams
+    ranges = disk_ranges([centre])
+    hit = np.flatnonzero(np.isfinite(ranges))
+    ranges[hit[2::5]] = np.nan
+    ranges[hit[8:11]] = np.nan               # a triple dropout: neighbours 17 cm apart
+    res = extract(ranges)
+    assert res.ok and res.clusters == 1 and len(res.centres) == 1
+    assert nearest_error(res.centres, centre) < 1e-5
+
+
+def test_no_return_beam_splits_an_arc():
     ranges = disk_ranges([(2.0, 0.0)])
     hit = np.flatnonzero(np.isfinite(ranges))
-    ranges[hit[len(hit) // 2]] = np.nan
-    res = extract(ranges)
-    assert res.ok and res.clusters == 2 and len(res.centres) == 1
-    assert nearest_error(res.centres, (2.0, 0.0)) < 1e-5
+    ranges[hit[len(hit) // 2]] = np.inf
+    assert extract(ranges).clusters == 2
+
+
+def test_nan_gap_between_distant_objects_keeps_them_apart():
+    ranges = np.full(360, np.inf, dtype=np.float32)
+    ranges[100:110] = 1.0
+    ranges[110:115] = np.nan
+    ranges[115:125] = 2.0
+    assert extract(ranges).clusters == 2
 
 
 def test_empty_scan_is_a_sensor_failure():
@@ -255,7 +272,7 @@ def test_ends_of_a_partial_scan_are_not_joined():
     # 358 beams of 1°: the two ends are 3° apart yet their points are close; no wrap link
     ranges = disk_ranges([(-2.0, 0.0)], beams=358, angle_min=-math.pi + 1.5 * FULL_INC)
     res = extract(ranges, angle_min=-math.pi + 1.5 * FULL_INC)
-    assert res.clusters == 2 and len(res.centres) == 1
+    assert res.clusters == 2
 
 
 def test_laser_offset_and_robot_pose_map_to_odom():
