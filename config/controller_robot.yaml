@@ -5,6 +5,8 @@
   ros__parameters:
     # base profile; the values below override it (read-only)
     profile: 'robot'
+    # holonomic (point mass) or unicycle (differential drive, SPEC §7) (read-only)
+    robot_model: 'holonomic'
     # b_o: safety radius = obstacle radius + robot radius (+ look-ahead, + localisation error); obstacle i is detected iff |x-o_i| <= b_o + c [m] (0, inf) (read-only)
     obstacle_radius: 0.5
     # delta: margin between the wedge boundary and the ball; r_s = b_o + delta [m] (0, inf) (read-only)
@@ -50,7 +52,7 @@
     scan:
       # smallest number of consecutive returns that makes an obstacle cluster [1] [1, inf)
       min_cluster_points: 3
-      # largest distance between consecutive returns of one cluster [m] (0, inf)
+      # largest distance between consecutive returns of one cluster, per beam step (returns with k NaN beams between them may be (k+1) times as far apart) [m] (0, inf)
       cluster_gap_m: 0.15
       # radius of the disk the lidar sees, used by the centre fit; 0 = the controller's b_o (right for the fake sensor). On a real robot set the physical obstacle radius: b_o also contains the robot radius and margins [m] [0, inf)
       fit_radius_m: 0.0

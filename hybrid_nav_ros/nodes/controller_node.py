@@ -9,10 +9,12 @@ Subscriptions (relative names): ``odom`` (nav_msgs/Odometry, reliable 10), ``sca
 Publications: ``cmd_vel`` (Twist, or TwistStamped in ``base_frame_id`` when
 ``enable_stamped_cmd_vel``), ``~/state`` (std_msgs/String JSON each tick), ``~/markers``
 (MarkerArray in ``frame_id``, only while subscribed), ``/diagnostics`` (about 1 Hz).
-Parameters: ``profile`` (read-only; base values of ControllerParams before overrides), every
-ControllerParams field, SafetyParams fields, ScanParams fields under ``scan.``,
-``enable_stamped_cmd_vel``, ``frame_id``, ``base_frame_id`` (read-only) and ``goal_x``/
-``goal_y`` (initial goal, NaN = none). ``control_rate_hz`` is read-only, so the timer never
+Parameters: ``profile`` (read-only; base values of ControllerParams before overrides),
+``robot_model`` (read-only: ``holonomic`` point mass, cmd_vel linear.x/linear.y; or
+``unicycle``, SPEC §7, cmd_vel linear.x/angular.z only, with UnicycleParams under
+``unicycle.``), every ControllerParams field, SafetyParams fields, ScanParams fields under
+``scan.``, ``enable_stamped_cmd_vel``, ``frame_id``, ``base_frame_id`` (read-only) and
+``goal_x``/``goal_y`` (initial goal, NaN = none). ``control_rate_hz`` is read-only, so the timer never
 needs re-creating. Timers use ROS time, so ``use_sim_time`` works; with sim time and no
 ``/clock`` after a few seconds of wall time the node warns.
 """
@@ -44,10 +46,11 @@ from std_msgs.msg import ColorRGBA, String
 from visualization_msgs.msg import Marker, MarkerArray
 
 from ..core.automaton import Mode
-from ..core.errors import HybridNavError
+from ..core.errors import HybridNavError, ParameterError
 from ..core.params import PROFILES, param_field, profile
 from ..core.pipeline import Command, ControlPipeline, SafetyParams, yaw_from_quaternion
 from ..core.scan import ScanParams
+from ..core.unicycle import UnicycleParams, feasibility_warnings
 from .ros_params import DataclassParameters
 
 NODE_NAME = 'controller'
@@ -57,6 +60,8 @@ CLOCK_WARN_AFTER_S = 3.0
 #: Modes whose zero command is an error worth an ERROR diagnostic.
 _ERROR_MODES = (Mode.BLOCKED.value, Mode.JUMP_LIMIT.value)
 _OK_MODES = ('IDLE', Mode.REACHED.value)
+#: Values of the read-only ``robot_model`` parameter.
+ROBOT_MODELS = ('holonomic', 'unicycle')
 
 
 @dataclass(frozen=True)
@@ -73,13 +78,25 @@ class NodeSettings:
         'base_link', '', 'body frame of cmd_vel', dynamic=False)
 
 
-def parameter_sets(profile_name: str) -> list[tuple[str, Any]]:
+def parameter_sets(profile_name: str, robot_model: str = 'holonomic'
+                   ) -> list[tuple[str, Any]]:
     """(prefix, defaults) of every dataclass the node declares, in declaration order.
 
-    Also the single source of the generated YAML files (tools.param_files).
+    A ``unicycle`` adds UnicycleParams under ``unicycle.``. Also the single source of the
+    generated YAML files (tools.param_files).
     """
-    return [('', profile(profile_name)), ('', SafetyParams()), ('scan.', ScanParams()),
+    sets = [('', profile(profile_name)), ('', SafetyParams()), ('scan.', ScanParams()),
             ('', NodeSettings())]
+    if check_robot_model(robot_model) == 'unicycle':
+        sets.append(('unicycle.', UnicycleParams()))
+    return sets
+
+
+def check_robot_model(name: str) -> str:
+    """``name`` if it is one of :data:`ROBOT_MODELS`, else :class:`ParameterError`."""
+    if name not in ROBOT_MODELS:
+        raise ParameterError('robot_model', f'choose one of {" | ".join(ROBOT_MODELS)}', name)
+    return name
 
 
 class ControllerNode(Node):
@@ -88,8 +105,10 @@ class ControllerNode(Node):
     def __init__(self, **node_kwargs: Any) -> None:
         super().__init__(NODE_NAME, **node_kwargs)
         self._declare_parameters()
-        self.pipeline = ControlPipeline(self._ctl.value, self._scan_params.value,
-                                        self._safety.value)
+        self.pipeline = ControlPipeline(
+            self._ctl.value, self._scan_params.value, self._safety.value,
+            None if self._unicycle is None else self._unicycle.value)
+        self._warn_feasibility()
         self._set_initial_goal()
         self._cmd_pub = self.create_publisher(TwistStamped if self._stamped else Twist,
                                               'cmd_vel', 10)
@@ -115,9 +134,16 @@ class ControllerNode(Node):
         name = self.declare_parameter('profile', 'robot', ParameterDescriptor(
             description=f'base parameter profile before overrides: {" | ".join(PROFILES)}',
             read_only=True)).value
+        robot_model = check_robot_model(self.declare_parameter(
+            'robot_model', 'holonomic', ParameterDescriptor(
+                description='robot model: holonomic (point mass, cmd_vel linear.x/y) or '
+                'unicycle (differential drive, cmd_vel linear.x/angular.z, SPEC §7)',
+                additional_constraints=' | '.join(ROBOT_MODELS), read_only=True)).value)
         self._params = DataclassParameters(self)
-        self._ctl, self._safety, self._scan_params, settings = (
-            self._params.declare(defaults, prefix) for prefix, defaults in parameter_sets(name))
+        bindings = [self._params.declare(defaults, prefix)
+                    for prefix, defaults in parameter_sets(name, robot_model)]
+        self._ctl, self._safety, self._scan_params, settings = bindings[:4]
+        self._unicycle = bindings[4] if robot_model == 'unicycle' else None
         self._stamped = settings.value.enable_stamped_cmd_vel
         self._frame = settings.value.frame_id
         self._base_frame = settings.value.base_frame_id
@@ -130,11 +156,20 @@ class ControllerNode(Node):
         if all(math.isfinite(v) for v in self._initial_goal):
             self._report(self.pipeline.set_goal(*self._initial_goal))
 
+    def _warn_feasibility(self) -> None:
+        """Log why a unicycle may move slower than commanded (SPEC §7a speed check)."""
+        if self._unicycle is not None:
+            for text in feasibility_warnings(self._ctl.value, self._unicycle.value):
+                self.get_logger().warning(text)
+
     def _apply_parameter_updates(self) -> None:
         """Hand validated live updates to the pipeline at the start of a tick."""
-        for binding, setter in ((self._ctl, self.pipeline.set_params),
-                                (self._scan_params, self.pipeline.set_scan_params),
-                                (self._safety, self.pipeline.set_safety)):
+        pairs = [(self._ctl, self.pipeline.set_params),
+                 (self._scan_params, self.pipeline.set_scan_params),
+                 (self._safety, self.pipeline.set_safety)]
+        if self._unicycle is not None:
+            pairs.append((self._unicycle, self.pipeline.set_robot))
+        for binding, setter in pairs:
             update = binding.take_update()
             if update is not None:
                 setter(update)

@@ -29,14 +29,18 @@ from visualization_msgs.msg import MarkerArray
 
 from hybrid_nav_ros.core.errors import ParameterError
 from hybrid_nav_ros.core.params import profile
+from hybrid_nav_ros.core.unicycle import UnicycleParams
 from hybrid_nav_ros.nodes.controller_node import ControllerNode
-from hybrid_nav_ros.tools.param_files import SHIPPED_PROFILES, file_name, render
+from hybrid_nav_ros.tools.param_files import (SHIPPED_PROFILES, file_name, render,
+                                              robot_model_of)
 from test.nodes.conftest import RosHarness, SimClock, sim_time_override
 
 ROOT = Path(__file__).resolve().parents[2]
 CONFIG = ROOT / 'config'
 DT = profile('robot').dt
 V_MAX = profile('robot').v_max
+TB_V_MAX = profile('turtlebot').v_max
+UNICYCLE = (Parameter('profile', value='turtlebot'), Parameter('robot_model', value='unicycle'))
 
 
 class Rig:
@@ -346,6 +350,8 @@ def test_shipped_params_file_loads_in_a_namespace(ros, name):
     assert rig.ctl.get_namespace() == '/r1'
     assert rig.ctl.pipeline.params == profile(name)
     assert rig.ctl.get_parameter('profile').value == name
+    unicycle = robot_model_of(name) == 'unicycle'
+    assert rig.ctl.pipeline.robot == (UnicycleParams() if unicycle else None)
 
 
 @pytest.mark.ros
@@ -376,15 +382,77 @@ def test_committed_param_files_equal_generated(name):
 
 
 @pytest.mark.ros
-def test_param_file_keys_match_declared_parameters(ros):
-    node = ros.add(ControllerNode(context=ros.context))
-    data = yaml.safe_load(render('robot'))['/**/controller']['ros__parameters']
-    keys = {f'scan.{k}' for k in data.pop('scan')} | set(data)
+@pytest.mark.parametrize('name', ['robot', 'turtlebot'])
+def test_param_file_keys_match_declared_parameters(ros, name):
+    node = ros.add(ControllerNode(context=ros.context, parameter_overrides=[
+        Parameter('robot_model', value=robot_model_of(name))]))
+    data = yaml.safe_load(render(name))['/**/controller']['ros__parameters']
+    keys = {f'{section}.{k}' for section in ('scan', 'unicycle')
+            for k in data.pop(section, {})} | set(data)
     declared = set(node.list_parameters([], 0).names) - {
         'use_sim_time', 'start_type_description_service', 'goal_x', 'goal_y'}
     assert keys == declared
     assert all(isinstance(v, float) for k, v in data.items()
                if node.get_parameter(k).type_ == Parameter.Type.DOUBLE)
+
+
+# -- unicycle robot model (SPEC §7) -----------------------------------------------------------
+def _only_v_and_omega(cmd: Twist) -> bool:
+    return (cmd.linear.y, cmd.linear.z, cmd.angular.x, cmd.angular.y) == (0.0, 0.0, 0.0, 0.0)
+
+
+@pytest.mark.ros
+def test_unicycle_publishes_linear_x_and_angular_z_within_limits(ros):
+    rig = Rig(ros, UNICYCLE)
+    robot = rig.ctl.pipeline.robot
+    assert isinstance(robot, UnicycleParams) and robot.mapping == 'lookahead'
+    rig.start_moving()
+    ahead = rig.tick()
+    assert _only_v_and_omega(ahead)
+    assert ahead.linear.x == pytest.approx(TB_V_MAX) and ahead.angular.z == pytest.approx(0.0)
+    for yaw in (math.pi / 2, math.pi, -2.0):
+        rig.odom(0.0, 0.0, yaw)
+        cmd = rig.tick()
+        assert _only_v_and_omega(cmd) and cmd.angular.z != 0.0
+        assert abs(cmd.linear.x) <= robot.v_max and abs(cmd.angular.z) <= robot.omega_max
+        state = rig.ctl.pipeline.state_dict(rig.clock.now_s)
+        assert state['twist'] == [cmd.linear.x, cmd.angular.z]
+
+
+@pytest.mark.ros
+def test_unicycle_live_limit_change_and_read_only_structure(ros):
+    rig = Rig(ros, UNICYCLE)
+    rig.start_moving()
+    assert rig.tick().linear.x == pytest.approx(TB_V_MAX)
+    assert _set(rig, 'unicycle.v_max', 0.1).successful
+    assert rig.tick().linear.x == pytest.approx(0.1)
+    for name, value, needle in [('unicycle.mapping', 'heading', 'read-only'),
+                                ('unicycle.lookahead_m', 0.3, 'read-only'),
+                                ('robot_model', 'holonomic', 'read-only'),
+                                ('unicycle.omega_max', -1.0, "'unicycle.omega_max'")]:
+        result = _set(rig, name, value)
+        assert not result.successful and needle in result.reason
+    assert rig.ctl.pipeline.robot.omega_max == UnicycleParams().omega_max
+
+
+@pytest.mark.ros
+def test_heading_mapping_node_turns_before_driving(ros):
+    rig = Rig(ros, [*UNICYCLE, Parameter('unicycle.mapping', value='heading')])
+    rig.start_moving()
+    rig.odom(0.0, 0.0, math.pi)                    # facing away from the goal
+    cmd = rig.tick()
+    assert _only_v_and_omega(cmd)
+    assert cmd.linear.x == pytest.approx(0.0, abs=1e-9) and abs(cmd.angular.z) > 1.0
+
+
+@pytest.mark.ros
+def test_bad_robot_model_and_infeasible_lookahead_fail_clearly(ros):
+    with pytest.raises(ParameterError, match="'robot_model'.*choose one of"):
+        ControllerNode(context=ros.context,
+                       parameter_overrides=[Parameter('robot_model', value='dubins')])
+    with pytest.raises(ParameterError, match="'c0'.*look-ahead"):
+        ControllerNode(context=ros.context, parameter_overrides=[
+            *UNICYCLE, Parameter('c0', value=0.25), Parameter('unicycle.lookahead_m', value=0.3)])
 
 
 # -- process level: zero twist on SIGTERM ---------------------------------------------------
