@@ -80,9 +80,12 @@ def group(records: Sequence[RunRecord], *keys: str) -> dict[tuple, list[RunRecor
 
 
 def shipped_worlds() -> list[str]:
-    """Names of the shipped worlds, paper-profile ones first."""
-    names = sorted(p.stem for p in default_worlds_dir().glob('*.yaml'))
-    return sorted(names, key=lambda n: (load_world(n).profile != 'paper', n))
+    """Names of the shipped worlds of the profiles in NOISE_LEVELS, paper profile first."""
+    names = [p.stem for p in default_worlds_dir().glob('*.yaml')]
+    profiles = {n: load_world(n).profile for n in names}
+    order = list(NOISE_LEVELS)
+    return sorted((n for n in names if profiles[n] in NOISE_LEVELS),
+                  key=lambda n: (order.index(profiles[n]), n))
 
 
 def scenario_specs(seeds: int, quick: bool) -> list[RunSpec]:
