@@ -66,6 +66,7 @@ class Evaluation:
     detections: np.ndarray                  # (m, 2) obstacle centres the controller saw
     target: tuple[float, float] | None
     min_scan_range_m: float
+    clock_offset_s: float = 0.0             # node ROS time - bag log time
     recorded_jumps: Counter = field(default_factory=Counter)
 
     # -- command comparison ---------------------------------------------------------------
@@ -177,13 +178,13 @@ def evaluate_bag(path: str | Path, params: ControllerParams,
               if states else 0.0)
     grid = _needs_grid(messages, role, params)
     run = _Replay(pipeline, offset, states, role)
-    for m, msg in messages:
-        run.feed(m, msg, grid)
+    for (m, msg), t in zip(messages, _receive_times(messages, role, states, offset, grid)):
+        run.feed(m, msg, t, grid)
     return Evaluation(
         bag=str(path), ticks=run.ticks, tolerance=tolerance,
         tick_source='grid at control_rate_hz' if grid else 'recorded cmd_vel',
         path=np.array(run.path).reshape(-1, 2), detections=np.array(run.detections).reshape(
-            -1, 2), target=pipeline.goal, min_scan_range_m=run.min_range,
+            -1, 2), target=pipeline.goal, min_scan_range_m=run.min_range, clock_offset_s=offset,
         recorded_jumps=_recorded_jumps(states))
 
 
@@ -201,8 +202,8 @@ class _Replay:
         self.next_grid_t: float | None = None
         self._initial_goal = next((s['goal'] for s in self.states if s.get('goal')), None)
 
-    def feed(self, m: BagMessage, msg: Any, grid: bool) -> None:
-        t = m.log_time_ns / 1e9 + self.offset
+    def feed(self, m: BagMessage, msg: Any, t: float, grid: bool) -> None:
+        """One message at node time ``t``: an input, or (a cmd_vel) a tick."""
         kind = self.role[m.topic]
         if grid:
             self._grid_ticks_until(t)
@@ -251,6 +252,30 @@ class _Replay:
         self.ticks.append(Tick(t, (command.vx, command.vy), command.mode, events, recorded,
                                None if state is None else state.get('mode'),
                                None if pose is None else pose.value[:2]))
+
+
+def _receive_times(messages: Sequence[tuple[BagMessage, Any]], role: dict[str, str],
+                   states: list[tuple[BagMessage, dict]], offset: float,
+                   grid: bool) -> list[float]:
+    """Node time of each message: log time + offset, never after the tick that follows it.
+
+    An input logged before a ``cmd_vel`` reached the node before that tick; recorder
+    latency jitter can put its shifted log time a little after the tick's recorded ``t``,
+    which the pipeline would reject as "received in the future", so it is clamped.
+    """
+    times = [m.log_time_ns / 1e9 + offset for m, _ in messages]
+    if grid:
+        return times
+    tick_times = [s['t'] for _, s in states]
+    ticks_seen = sum(1 for m, _ in messages if role[m.topic] == 'cmd_vel')
+    next_tick = math.inf
+    for k in range(len(messages) - 1, -1, -1):
+        if role[messages[k][0].topic] == 'cmd_vel':
+            ticks_seen -= 1
+            next_tick = tick_times[ticks_seen] if ticks_seen < len(tick_times) else times[k]
+        else:
+            times[k] = min(times[k], next_tick)
+    return times
 
 
 def _find_topics(bag: BagReader) -> dict[str, str]:
