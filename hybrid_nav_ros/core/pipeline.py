@@ -41,6 +41,8 @@ from .unicycle import (UnicycleParams, control_point, inflated_obstacles, inflat
                        unicycle_command)
 
 OBSTACLE_SOURCES = ('scan', 'obstacles', 'both')
+#: Robot models of the ROS loop: the point mass ẋ = u, or a differential-drive base (§7).
+ROBOT_MODELS = ('holonomic', 'unicycle')
 #: Ids of PoseArray obstacles in ``both`` mode start here, clear of the scan tracker's ids.
 POSE_ARRAY_ID_OFFSET = 1_000_000
 #: Relative slack of the speed check (saturation rescales in floating point).

@@ -48,7 +48,8 @@ from visualization_msgs.msg import Marker, MarkerArray
 from ..core.automaton import Mode
 from ..core.errors import HybridNavError, ParameterError
 from ..core.params import PROFILES, param_field, profile
-from ..core.pipeline import Command, ControlPipeline, SafetyParams, yaw_from_quaternion
+from ..core.pipeline import (ROBOT_MODELS, Command, ControlPipeline, SafetyParams,
+                             yaw_from_quaternion)
 from ..core.scan import ScanParams
 from ..core.unicycle import UnicycleParams, feasibility_warnings
 from .ros_params import DataclassParameters
@@ -60,8 +61,6 @@ CLOCK_WARN_AFTER_S = 3.0
 #: Modes whose zero command is an error worth an ERROR diagnostic.
 _ERROR_MODES = (Mode.BLOCKED.value, Mode.JUMP_LIMIT.value)
 _OK_MODES = ('IDLE', Mode.REACHED.value)
-#: Values of the read-only ``robot_model`` parameter.
-ROBOT_MODELS = ('holonomic', 'unicycle')
 
 
 @dataclass(frozen=True)
