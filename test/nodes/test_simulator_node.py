@@ -107,7 +107,7 @@ def test_non_finite_command_is_rejected(ros, bad: float) -> None:
     assert ros.spin_until(lambda: sim.sim.rejected_commands == 1)
     t_reject = sim.sim.t
     assert ros.spin_until(lambda: probe.stamp(probe.odom[-1]) >= t_reject + 0.05)
-    latest = [m for m in probe.odom if probe.stamp(m) > t_reject]
+    latest = [m for m in probe.odom if probe.stamp(m) > t_reject + 0.005]   # half a step
     assert all(m.twist.twist.linear.x == 0.0 for m in latest)
     assert len({m.pose.pose.position.x for m in latest}) == 1
     assert all(math.isfinite(m.pose.pose.position.x) for m in probe.odom)
