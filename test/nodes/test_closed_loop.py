@@ -80,7 +80,8 @@ def test_timeout_in_sim_time_ends_the_run(ros) -> None:
     assert 0.0 < result.path_length_m < 0.3 * 2.5
 
 
-def test_cli_json_summary_has_offline_keys_and_plot(tmp_path, capsys) -> None:
+def test_cli_json_summary_has_offline_keys_and_plot(tmp_path, capsys, monkeypatch) -> None:
+    monkeypatch.chdir(tmp_path)               # anything bringup writes by default lands here
     figure = tmp_path / 'run.png'
     code = bringup.main(['robot_1_single', '--real-time-factor', str(AS_FAST_AS_POSSIBLE),
                          '--json', '--plot', str(figure), '--set', 'v_max=0.35'])
