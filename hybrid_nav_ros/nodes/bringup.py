@@ -46,6 +46,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 from std_msgs.msg import String, UInt32
 
+from ..bags import timestamped_bag_path
 from ..core.automaton import JUMP_KINDS, HybridState, JumpEvent, Mode
 from ..core.errors import HybridNavError
 from ..core.params import describe
@@ -56,6 +57,7 @@ from ..tools.offline import add_parameter_options, parse_overrides, summary_line
 from ..tools.plotting import plot_run
 from .controller_node import ControllerNode
 from .range_sensor_node import RangeSensorNode
+from .recorder_node import recorder_factory, replay_hint
 from .simulator_node import LATCHED, SimulatorNode, install_signal_handlers
 
 #: Modes of ``~/state`` that end a run.
@@ -89,6 +91,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help='cmd_vel as TwistStamped on simulator and controller')
     parser.add_argument('--plot', metavar='PATH', help='write the paper-style figure here')
     parser.add_argument('--json', action='store_true', help='print one JSON object on stdout')
+    parser.add_argument('--record', default='bags', metavar='DIR',
+                        help='record the run to DIR/<world>_<date>_<time> (default: bags)')
+    parser.add_argument('--no-record', action='store_true', help='do not record a bag')
     return parser
 
 
@@ -317,14 +322,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     rclpy.init(args=['bringup', *argv], context=context,
                signal_handler_options=SignalHandlerOptions.NO)
     install_signal_handlers()
+    bag = None if args.no_record else timestamped_bag_path(args.record, world.name)
     try:
-        result = run(world, options, context)
+        result = run(world, options, context,
+                     extra_nodes=[] if bag is None else [recorder_factory(bag)])
     except HybridNavError as err:
         print(f'bringup: {err}', file=sys.stderr)
         return 2
     finally:
         rclpy.try_shutdown(context=context)
     _report(result, world, args)
+    if bag is not None:
+        print(replay_hint(bag, world.params, options.source), file=sys.stderr)
     return 0 if result.reached else 1
 
 

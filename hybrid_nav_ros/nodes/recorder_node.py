@@ -17,7 +17,10 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
+
+from rclpy.context import Context
+from rclpy.parameter import Parameter
 
 from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
@@ -27,6 +30,7 @@ from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, Q
 
 from ..bags import BagTypeError, BagWriter, timestamped_bag_path
 from ..bags.playback import RecorderParams, split_topics
+from ..core.params import ControllerParams, profile
 from .player_node import message_class
 from .ros_params import DataclassParameters
 from .simulator_node import run_node
@@ -66,6 +70,7 @@ class RecorderNode(Node):
         self._recorded_subs: dict[str, Any] = {}
         self._skipped: set[str] = set()
         self._closed = False
+        self._before_clock: list[tuple[str, bytes]] = []
         self.get_logger().info(f'recording {", ".join(self._wanted)} to {self.path} '
                                f'({self.params.storage})')
         self._discover()
@@ -105,7 +110,16 @@ class RecorderNode(Node):
         self.get_logger().info(f'recording {topic} [{msgtype}]')
 
     def _write(self, topic: str, data: bytes) -> None:
-        self._writer.write(topic, self.get_clock().now().nanoseconds, data)
+        """Write with the receive time; under sim time, messages before the first /clock
+        (time 0) are held and written with the first real time instead of a bogus 0."""
+        now = self.get_clock().now().nanoseconds
+        if now == 0:
+            self._before_clock.append((topic, data))
+            return
+        for held_topic, held in self._before_clock:
+            self._writer.write(held_topic, now, held)
+        self._before_clock.clear()
+        self._writer.write(topic, now, data)
 
     def close(self) -> dict[str, int]:
         """Stop recording and finalise the bag (idempotent); returns counts per topic."""
@@ -126,6 +140,37 @@ class RecorderNode(Node):
         """Close the bag, then the node."""
         self.close()
         super().destroy_node()
+
+
+def recorder_factory(path: Path, storage: str = 'mcap') -> Callable[[Context, Any], Node]:
+    """A bringup ``extra_nodes`` factory: a recorder writing the run to ``path``.
+
+    It runs on sim time like bringup's nodes, so log times are the controller's own times
+    and playback at rate 1 reproduces the simulated pace whatever the real-time factor.
+    """
+    def make(context: Context, _world: Any) -> RecorderNode:
+        return RecorderNode(context=context, parameter_overrides=[
+            Parameter('output', value=str(path)), Parameter('storage', value=storage),
+            Parameter('use_sim_time', value=True)])
+    return make
+
+
+def replay_hint(path: Path, params: ControllerParams, obstacle_source: str = 'scan') -> str:
+    """How to inspect, replay and re-evaluate a recorded run, with its exact parameters.
+
+    The evaluate command repeats every controller parameter that differs from the ``robot``
+    profile, so the re-run uses the configuration the recorded controller had.
+    """
+    base = profile('robot').to_dict()
+    sets = [f'--set {k}={v!r}' for k, v in params.to_dict().items() if v != base[k]]
+    if obstacle_source != 'scan':
+        sets.append(f'--set obstacle_source={obstacle_source}')
+    evaluate = ' '.join(['hybrid-nav evaluate', str(path), *sets, '--plot', f'{path}.png'])
+    return '\n'.join([
+        f'recorded this run to {path}',
+        f'  inspect:  hybrid-nav bag-info {path}',
+        f'  replay:   player --ros-args -p bag:={path} -p clock:=true',
+        f'  evaluate: {evaluate}'])
 
 
 def main(args: list[str] | None = None) -> int:
