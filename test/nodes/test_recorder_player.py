@@ -21,8 +21,9 @@ import pytest
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
+from std_msgs.msg import String
 
-from hybrid_nav_ros.bags import BagReader, BagTopicError, BagEmptyError, BagReadError
+from hybrid_nav_ros.bags import BagEmptyError, BagReader, BagReadError, BagTopicError
 from hybrid_nav_ros.bags.evaluate import evaluate_bag
 from hybrid_nav_ros.core.params import profile
 from hybrid_nav_ros.core.worlds import load_world
@@ -156,7 +157,6 @@ def test_replay_into_live_controller_matches_recorded_commands_and_modes(ros, re
         P('use_sim_time', value=True), P('goal_x', value=goal[0]), P('goal_y', value=goal[1])]))
     ticks: list[tuple[float, str, tuple]] = []
     probe = ros.node('probe')
-    from std_msgs.msg import String
     probe.create_subscription(String, '/controller/state', lambda m: ticks.append(
         (json.loads(m.data)['t'], json.loads(m.data)['mode'], json.loads(m.data)['u'])), 100)
     player = _play(ros, bag, topics='odom,scan,obstacles', clock=True)
