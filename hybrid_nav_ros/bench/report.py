@@ -86,7 +86,9 @@ def _preamble(results: BenchResults) -> list[str]:
              f'position, in 1 s means, stayed within {STALL_FRACTION:g}·b_o for '
              f'{STALL_WINDOW_S:g} s; the run is cut there); **timeout** (none of these '
              'before the horizon). *ratio* = path length / exact shortest path among the '
-             'disks (tangent graph, `core.shortest_path`), over reached runs. For '
+             'disks (tangent graph, `core.shortest_path`), into the goal-tolerance disk, over '
+             'reached runs; runs stop when the *measured* position is within tol_goal, so '
+             'with noise a ratio can dip below 1 by about σ/(path length). For '
              '`vortex-cross` and `cbt-hybrid` the *q sw.* column counts flips of their '
              'side choice (σ_i, j).', '']
     return lines
