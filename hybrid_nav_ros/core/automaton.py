@@ -87,7 +87,7 @@ class HybridController:
 
     def __init__(self, params: ControllerParams, target: Sequence[float]) -> None:
         self.params = params
-        self.target: Vec = _finite_point(target, 'target')
+        self.target: Vec = finite_point(target, 'target')
         self.state = HybridState(c=params.c0)
         self._flow_obstacle: tuple[ObstacleFrame, float, float] | None = None
 
@@ -99,7 +99,7 @@ class HybridController:
 
     def set_target(self, target: Sequence[float]) -> None:
         """New target. The obstacle frame depends on it (SPEC §3.2), so the state resets."""
-        self.target = _finite_point(target, 'target')
+        self.target = finite_point(target, 'target')
         self.reset()
 
     def set_params(self, params: ControllerParams) -> None:
@@ -111,7 +111,7 @@ class HybridController:
     # -- the tick -----------------------------------------------------------------------
     def tick(self, x: Sequence[float], obstacles: Obstacles, t: float = 0.0) -> TickResult:
         """Jumps (priority D1b > D1a > D2 > D3), then the flow map, for measured x."""
-        x = _finite_point(x, 'position')
+        x = finite_point(x, 'position')
         if not obstacles.is_finite():
             raise HybridNavError('obstacles: centres and radii must be finite')
         prm = self.params
@@ -176,7 +176,7 @@ class HybridController:
             g = attraction_gradient(x, self.target, prm.attraction_cap)
             u = (-prm.k * g[0], -prm.k * g[1])
             v = attraction(x, self.target, prm.attraction_cap)
-            return TickResult(_saturate(u, prm.v_max), Mode.GO_TO_GOAL, st, events, v, ())
+            return TickResult(saturate(u, prm.v_max), Mode.GO_TO_GOAL, st, events, v, ())
         frame = ObstacleFrame.toward(st.ell, self.target)
         r_s = prm.safety_radius(st.ell_radius)
         d, g = wedge_distance(x, frame, st.q, r_s)
@@ -204,7 +204,7 @@ class HybridController:
         v = attraction(x, self.target, prm.attraction_cap) + \
             prm.kappa_b * length * barrier(d / length)                 # eq. (8)
         self._flow_obstacle = (frame, r_s, length)
-        return TickResult(_saturate(u, prm.v_max), Mode.AVOIDING, st, events, v, detected)
+        return TickResult(saturate(u, prm.v_max), Mode.AVOIDING, st, events, v, detected)
 
     def _potential(self, x: Vec, frame: ObstacleFrame, q: int, radius: float) -> float:
         """V_q(x, ℓ) of eq. (8) for |P(x, c)| = 1 (+inf where d̃_q ≤ 0)."""
@@ -258,7 +258,7 @@ class _Scene:
         return tuple(found)
 
 
-def _saturate(u: Vec, v_max: float) -> Vec:
+def saturate(u: Vec, v_max: float) -> Vec:
     """Scale u to |u| ≤ v_max, keeping its direction (still a descent direction)."""
     n = math.hypot(u[0], u[1])
     if n > v_max:
@@ -266,7 +266,8 @@ def _saturate(u: Vec, v_max: float) -> Vec:
     return u
 
 
-def _finite_point(p: Sequence[float], name: str) -> Vec:
+def finite_point(p: Sequence[float], name: str) -> Vec:
+    """``p`` as two floats, or HybridNavError naming ``name`` if malformed or non-finite."""
     try:
         a, b = float(p[0]), float(p[1])
     except (TypeError, ValueError, IndexError):

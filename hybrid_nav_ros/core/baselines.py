@@ -36,8 +36,8 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .automaton import HybridController, HybridState, Mode, TickResult, _finite_point, \
-    _saturate
+from .automaton import (HybridController, HybridState, Mode, TickResult, finite_point,
+                        saturate)
 from .errors import HybridNavError
 from .geometry import Obstacles, Vec
 from .params import ControllerParams, check_fields, describe, param_field
@@ -122,7 +122,7 @@ class PointBaseline(abc.ABC):
 
     def __init__(self, params: ControllerParams, target: Sequence[float]) -> None:
         self.params = params
-        self.target: Vec = _finite_point(target, 'target')
+        self.target: Vec = finite_point(target, 'target')
         self.side_switches = 0
 
     def reset(self) -> None:
@@ -131,7 +131,7 @@ class PointBaseline(abc.ABC):
 
     def set_target(self, target: Sequence[float]) -> None:
         """New target; per-run memory resets as for the hybrid controller."""
-        self.target = _finite_point(target, 'target')
+        self.target = finite_point(target, 'target')
         self.reset()
 
     def set_params(self, params: ControllerParams) -> None:
@@ -140,7 +140,7 @@ class PointBaseline(abc.ABC):
 
     def tick(self, x: Sequence[float], obstacles: Obstacles, t: float = 0.0) -> TickResult:
         """Command for measured x; raises HybridNavError on non-finite input (no motion)."""
-        x = _finite_point(x, 'position')
+        x = finite_point(x, 'position')
         if not obstacles.is_finite():
             raise HybridNavError('obstacles: centres and radii must be finite')
         state = HybridState(c=self.params.c0)
@@ -150,7 +150,7 @@ class PointBaseline(abc.ABC):
         if not (math.isfinite(u[0]) and math.isfinite(u[1])):
             return TickResult((0.0, 0.0), Mode.BLOCKED, state)
         mode = Mode.AVOIDING if influenced else Mode.GO_TO_GOAL
-        return TickResult(_saturate(u, self.params.v_max), mode, state)
+        return TickResult(saturate(u, self.params.v_max), mode, state)
 
     @abc.abstractmethod
     def _command(self, x: np.ndarray, obstacles: Obstacles) -> tuple[Vec, bool]:
@@ -267,7 +267,7 @@ class CbfQpController(PointBaseline):
 
     def _command(self, x: np.ndarray, obstacles: Obstacles) -> tuple[Vec, bool]:
         prm, c = self.params, self.constants
-        nominal = _saturate(tuple(self._attraction(x, prm.k).tolist()), prm.v_max)
+        nominal = saturate(tuple(self._attraction(x, prm.k).tolist()), prm.v_max)
         if not len(obstacles):
             return nominal, False
         rel = x - obstacles.centres

@@ -7,6 +7,7 @@ import json
 import math
 from pathlib import Path
 
+from ..core.baselines import CONTROLLERS, make_controller
 from ..core.errors import HybridNavError
 from ..core.simulation import RunResult, simulate
 from ..core.worlds import World, default_worlds_dir, load_world
@@ -18,6 +19,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     run = subparsers.add_parser('run', help='simulate one world offline')
     run.add_argument('world', help='world YAML path, or the name of a shipped world')
     add_parameter_options(run)
+    run.add_argument('--controller', default='hybrid', choices=list(CONTROLLERS),
+                     help='the hybrid controller (default) or a SPEC §6 baseline')
     run.add_argument('--noise', type=float, default=0.0, metavar='SIGMA',
                      help='std. dev. of position measurement noise [m]')
     run.add_argument('--seed', type=int, default=None, help='noise seed')
@@ -67,7 +70,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.noise) and args.noise >= 0.0):
         raise HybridNavError(f'--noise must be a finite number >= 0, got {args.noise}')
     world = load_world(args.world, args.profile, parse_overrides(args.overrides))
-    result = simulate(world, noise_sigma=args.noise, seed=args.seed, max_time_s=args.max_time)
+    controller = make_controller(args.controller, world.params, world.target)
+    result = simulate(world, controller, noise_sigma=args.noise, seed=args.seed,
+                      max_time_s=args.max_time, name=args.controller)
     if args.plot:
         plot_run(result, world, args.plot)
     if args.json:

@@ -65,3 +65,12 @@ def test_plot_and_figures_write_pngs(tmp_path, capsys):
     lines = capsys.readouterr().out.strip().splitlines()
     made = sorted(p.stem for p in (tmp_path / 'figs').glob('*.png'))
     assert len(made) == 7 and all('reached=True' in line for line in lines[1:])
+
+
+def test_controller_option_selects_a_baseline(capsys):
+    """APF stops at the saddle behind the obstacle (SPEC §6.1); the hybrid passes it."""
+    assert main(['run', 'paper_1_single', '--json', '--controller', 'apf',
+                 '--max-time', '12']) == 0
+    apf = json.loads(capsys.readouterr().out)
+    assert apf['controller'] == 'apf' and not apf['reached'] and apf['path_length_m'] < 0.5
+    assert main(['run', 'paper_1_single', '--controller', 'warp']) == 2
