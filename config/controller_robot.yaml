@@ -56,6 +56,8 @@
       cluster_gap_m: 0.15
       # radius of the disk the lidar sees, used by the centre fit; 0 = the controller's b_o (right for the fake sensor). On a real robot set the physical obstacle radius: b_o also contains the robot radius and margins [m] [0, inf)
       fit_radius_m: 0.0
+      # a cluster whose fitted circle misses one of its returns by more than this is taken for several disks and split in two (recursively); about 5x the lidar's range noise sigma (default: sigma <= 2 cm); 0 disables splitting [m] [0, inf)
+      split_residual_m: 0.1
       # x of the laser frame in base_link (static mount, no tf2) [m] (-inf, inf) (read-only)
       laser_x_m: 0.0
       # y of the laser frame in base_link (static mount, no tf2) [m] (-inf, inf) (read-only)

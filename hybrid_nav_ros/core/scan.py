@@ -15,6 +15,10 @@ Pipeline of :func:`extract_obstacles`, for one ``sensor_msgs/LaserScan``:
 3. Centre of each cluster: least-squares fit of a disk of KNOWN radius R,
    ``min_c Σ (|p_i − c| − R)²``, by Gauss–Newton from the mean of the points pushed back by R
    along the mean bearing; the centre is kept on the far side of the points (mirror guard).
+   A cluster that one disk does not explain (a return more than ``split_residual_m`` off the
+   fitted circle: e.g. disks whose surfaces are closer than ``cluster_gap_m``) is cut at its
+   most concave point and the parts are fitted again; neighbouring parts with nearly the same
+   centre are merged back (split and merge, see :func:`_disk_centres`).
 4. Laser frame → ``base_link`` (static offset, no tf2) → ``odom`` (robot pose).
 
 :class:`ObstacleTracker` turns per-scan centres (or externally supplied ones, e.g. a
@@ -22,7 +26,9 @@ Pipeline of :func:`extract_obstacles`, for one ``sensor_msgs/LaserScan``:
 seen, so the controller's frozen ℓ (jump G1a) keeps its identity.
 
 Points are complex numbers (x + iy): a rotation is one multiplication, which keeps the hot path
-short (a full 360-beam extraction takes about 60 µs on the 2-core development machine).
+short (a full 360-beam extraction takes about 60 µs on the 2-core development machine, about
+10 µs more for the split test; a scan whose clusters are cut costs one fit and one concavity
+pass more per round of cuts, about 2.2x overall for a cluster of three disks).
 """
 
 from __future__ import annotations
@@ -46,6 +52,18 @@ FULL_TURN = 2.0 * math.pi
 FIT_ITERATIONS = 3
 #: Levenberg-style damping, relative to n², of the determinant of the 2×2 normal matrix.
 FIT_DAMPING = 1e-9
+#: Default of ``ScanParams.split_residual_m`` [m]: 5 σ of 2 cm range noise. Measured along the
+#: paper_3 path (disks 8 mm apart): one-disk clusters leave at most 3.0 cm noise-free and 7.7 cm
+#: with σ = 2 cm (−inf returns counted both ways); clusters of two merged disks leave 19-26 cm.
+SPLIT_RESIDUAL_M = 0.1
+#: Rounds of splitting: a cluster becomes at most 2**MAX_SPLIT_ROUNDS disks (bounds the cost on
+#: walls and other non-disk objects, which are then covered by a chain of disks).
+MAX_SPLIT_ROUNDS = 4
+#: Length of the chord that measures concavity in :func:`_cut_indices`, in fit radii.
+CUT_CHORD_RADII = 1.0
+#: Neighbouring parts of a cut cluster whose centres are nearer than this many fit radii are
+#: one disk (two distinct disks of radius R have centres about 2R apart).
+MERGE_RADII = 0.5
 
 
 class ScanError(HybridNavError):
@@ -71,6 +89,10 @@ class ScanParams:
         0.0, 'm', 'radius of the disk the lidar sees, used by the centre fit; 0 = the '
         "controller's b_o (right for the fake sensor). On a real robot set the physical "
         'obstacle radius: b_o also contains the robot radius and margins', low=0.0)
+    split_residual_m: float = param_field(
+        SPLIT_RESIDUAL_M, 'm', 'a cluster whose fitted circle misses one of its returns by more '
+        'than this is taken for several disks and split in two (recursively); about 5x the '
+        "lidar's range noise sigma (default: sigma <= 2 cm); 0 disables splitting", low=0.0)
     laser_x_m: float = param_field(
         0.0, 'm', 'x of the laser frame in base_link (static mount, no tf2)', dynamic=False)
     laser_y_m: float = param_field(
@@ -122,8 +144,8 @@ class ScanResult:
     ``failure`` is empty for a usable scan, otherwise the reason the scan must be treated as a
     sensor failure (the controller then stops): an empty ``ranges`` array, or a NaN fraction
     above ``max_nan_fraction``. Centres are still computed from the remaining beams of a
-    failed scan, for display only. ``clusters`` counts the kept clusters (one per centre,
-    unless a fit is not finite).
+    failed scan, for display only. ``clusters`` counts the kept clusters before splitting: a
+    cluster of several nearly touching disks gives one centre per disk.
     """
 
     centres: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
@@ -166,9 +188,10 @@ def extract_obstacles(ranges: Sequence[float] | np.ndarray, angle_min: float,
     points = dist * _beam_directions(float(angle_min), float(angle_increment), len(r))[beam_index]
     no_returns = np.cumsum(r > range_max)
     wraps = _covers_full_circle(len(r), angle_increment)
-    points, starts, sizes = _clusters(points, beam_index, len(r), no_returns[beam_index],
-                                      int(no_returns[-1]), wraps, params)
-    centres = _fit_disk_centres(points, starts, sizes, params.fit_radius(radius))
+    order, starts, sizes = _clusters(points, beam_index, len(r), no_returns[beam_index],
+                                     int(no_returns[-1]), wraps, params)
+    centres = _disk_centres(points[order], too_close[beam_index][order], starts, sizes,
+                            params.fit_radius(radius), params)
     world = _laser_to_odom(centres, pose, params)
     world = world[np.isfinite(world)]
     return ScanResult(world.view(float).reshape(-1, 2), len(r), len(beam_index), len(sizes),
@@ -223,11 +246,11 @@ def _clusters(points: np.ndarray, beam_index: np.ndarray, beams: int, no_returns
     between do not break a link: NaN says nothing about its direction (REP-117 "invalid
     reading"), and breaking on it would split every arc hit by a dropout into short fragments
     that fit badly (measured with 10 % dropouts: 3-10 point fragments gave extra centres up to
-    0.7 m off). Returns the kept points cluster after cluster, each cluster's start index and
-    its size.
+    0.7 m off). Returns the indices of the kept returns cluster after cluster, each cluster's
+    start in them and its size.
     """
     if len(points) < params.min_cluster_points:
-        return points[:0], np.zeros(0, dtype=int), np.zeros(0, dtype=int)
+        return np.zeros(0, dtype=int), np.zeros(0, dtype=int), np.zeros(0, dtype=int)
     steps = beam_index[1:] - beam_index[:-1]
     broken = ((no_returns[1:] != no_returns[:-1])
               | (np.abs(points[1:] - points[:-1]) > params.cluster_gap_m * steps))
@@ -235,24 +258,139 @@ def _clusters(points: np.ndarray, beam_index: np.ndarray, beams: int, no_returns
     wrap_step = beam_index[0] + beams - beam_index[-1]
     wrap_linked = (wraps and no_returns[0] == 0 and no_returns[-1] == total_no_returns
                    and abs(points[-1] - points[0]) <= params.cluster_gap_m * wrap_step)
+    order = np.arange(len(points))
     if wrap_linked and len(breaks):
         # the first cluster continues the last one: move it behind the last
-        points = np.concatenate((points[breaks[0]:], points[:breaks[0]]))
+        order = np.roll(order, -breaks[0])
         starts = breaks - breaks[0]
     else:
         starts = np.concatenate(((0,), breaks))
     sizes = np.concatenate((starts[1:], (len(points),))) - starts
     keep = sizes >= params.min_cluster_points
     if not keep.all():
-        points = points[np.repeat(keep, sizes)]
+        order = order[np.repeat(keep, sizes)]
         sizes = sizes[keep]
         starts = np.cumsum(sizes) - sizes
-    return points, starts, sizes
+    return order, starts, sizes
+
+
+def _disk_centres(points: np.ndarray, too_close: np.ndarray, starts: np.ndarray,
+                  sizes: np.ndarray, radius: float, params: ScanParams) -> np.ndarray:
+    """Disk centres of the clusters, cutting clusters that one disk cannot explain.
+
+    Why: disks closer than ``cluster_gap_m`` (paper_3: 8 mm apart) form one cluster, and one
+    disk fitted to two lies between them, about b_o off. Rule (split and merge): every
+    segment (at first: every cluster) gets the fixed-radius fit of :func:`_fit_disk_centres`;
+    a segment whose misfit (:func:`_misfits`) exceeds ``split_residual_m`` and that has at
+    least 2·``min_cluster_points`` points is cut in two at its most concave point
+    (:func:`_cut_indices`; both parts keep ``min_cluster_points`` or more), and the parts are
+    fitted and checked again, for at most :data:`MAX_SPLIT_ROUNDS` rounds. Finally
+    neighbouring parts of one cluster whose centres are within :data:`MERGE_RADII`·R are one
+    disk cut in the wrong place (or a false split from noise) and are merged back
+    (:func:`_merge_parts`).
+    """
+    centres, residuals = _fit_disk_centres(points, starts, sizes, radius)
+    if params.split_residual_m <= 0.0 or not len(sizes):
+        return centres
+    split = _to_split(residuals, too_close, starts, sizes, params)
+    if not split.any():
+        return centres
+    is_cut = np.zeros(len(starts), dtype=bool)
+    reach = _chord_reach(points, 0.5 * CUT_CHORD_RADII * radius)
+    for _ in range(MAX_SPLIT_ROUNDS):
+        cuts = _cut_indices(points, reach, starts, sizes, split, params.min_cluster_points)
+        order = np.argsort(np.concatenate((starts, cuts)), kind='stable')
+        starts = np.concatenate((starts, cuts))[order]
+        is_cut = np.concatenate((is_cut, np.ones(len(cuts), dtype=bool)))[order]
+        sizes = np.diff(np.append(starts, len(points)))
+        centres, residuals = _fit_disk_centres(points, starts, sizes, radius)
+        split = _to_split(residuals, too_close, starts, sizes, params)
+        if not split.any():
+            break
+    return _merge_parts(centres, sizes, is_cut, MERGE_RADII * radius)
+
+
+def _to_split(residuals: np.ndarray, too_close: np.ndarray, starts: np.ndarray,
+              sizes: np.ndarray, params: ScanParams) -> np.ndarray:
+    """Segments one disk does not explain and that are long enough to give two clusters."""
+    return ((_misfits(residuals, too_close, starts) > params.split_residual_m)
+            & (sizes >= 2 * params.min_cluster_points))
+
+
+def _misfits(residuals: np.ndarray, too_close: np.ndarray, starts: np.ndarray) -> np.ndarray:
+    """Per segment, the largest distance of a return from its fitted circle.
+
+    ``residuals`` are |p − c| − R of the fit. A too-close return (−inf, placed at range_min)
+    only says the surface is nearer than it, so it counts only when it lies outside the
+    circle, ``max(|p − c| − R, 0)``; every other return counts ``||p − c| − R|``.
+    """
+    misfit = np.abs(residuals)
+    if too_close.any():
+        misfit[too_close] = np.maximum(residuals[too_close], 0.0)
+    return np.maximum.reduceat(misfit, starts)
+
+
+def _chord_reach(points: np.ndarray, half: float) -> tuple[np.ndarray, np.ndarray]:
+    """For each point, the indices of the points about ``half`` before and after it.
+
+    Distances run along the points, measured sideways (|p|·sin Δθ per step), so that range
+    noise does not stretch them; segment bounds are applied by :func:`_cut_indices`.
+    """
+    step = np.abs((points[1:] * points[:-1].conj()).imag) / np.maximum(
+        np.abs(points[:-1]), np.finfo(float).tiny)
+    along = np.concatenate(((0.0,), np.cumsum(step)))
+    return (np.searchsorted(along, along - half, side='right') - 1,
+            np.searchsorted(along, along + half, side='left'))
+
+
+def _cut_indices(points: np.ndarray, reach: tuple[np.ndarray, np.ndarray], starts: np.ndarray,
+                 sizes: np.ndarray, split: np.ndarray, min_points: int) -> np.ndarray:
+    """Where to cut each ``split`` segment: at its most concave point (the index of the first
+    point of the second part).
+
+    Seen from the sensor a disk bulges toward it, and where two disks meet the surface turns
+    away from it. The concavity at point i is its signed distance beyond the chord between
+    the points ``reach`` before and after it (:func:`_chord_reach`, R/2 to either side,
+    :data:`CUT_CHORD_RADII`; clipped to the segment), positive away from the sensor. A chord
+    of about R spans enough surface that range noise of 1-2 cm does not hide the corner
+    (measured on the paper_3 path: the cut lands within 5 cm of the true junction in 100 %
+    of the clusters with σ = 1 cm and 91 % with 2 cm, against 16 % for a chord of 4 beams).
+    Cuts keep ``min_points`` points on either side.
+    """
+    ends = starts + sizes
+    segment = np.repeat(np.arange(len(starts)), sizes)
+    first, last = starts[segment], ends[segment] - 1
+    before = points[np.maximum(reach[0], first)]
+    chord = points[np.minimum(reach[1], last)] - before
+    offset = (chord.conjugate() * (points - before)).imag
+    sensor_side = (chord.conjugate() * -before).imag
+    with np.errstate(divide='ignore', invalid='ignore'):
+        concavity = -offset * np.sign(sensor_side) / np.abs(chord)
+    concavity[~np.isfinite(concavity)] = np.finfo(float).min     # a zero chord: worst place
+    index = np.arange(len(points))
+    concavity[(index - first < min_points) | (last + 1 - index < min_points)] = -math.inf
+    return np.array([start + int(np.argmax(concavity[start:end]))
+                     for start, end in zip(starts[split].tolist(), ends[split].tolist())],
+                    dtype=int)
+
+
+def _merge_parts(centres: np.ndarray, sizes: np.ndarray, is_cut: np.ndarray,
+                 distance: float) -> np.ndarray:
+    """Merge each part into its predecessor when a cut separates them and their centres are
+    less than ``distance`` apart: the size-weighted mean of a run of such parts."""
+    joins = is_cut[1:] & (np.abs(np.diff(centres)) < distance)
+    if not joins.any():
+        return centres
+    group = np.cumsum(np.concatenate(((True,), ~joins))) - 1
+    weight = np.bincount(group, weights=sizes)
+    return (np.bincount(group, weights=sizes * centres.real)
+            + 1j * np.bincount(group, weights=sizes * centres.imag)) / weight
 
 
 def _fit_disk_centres(points: np.ndarray, starts: np.ndarray, sizes: np.ndarray,
-                      radius: float) -> np.ndarray:
-    """Least-squares centres of disks of known radius R, one per contiguous cluster.
+                      radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """Least-squares centres of disks of known radius R, one per contiguous cluster, and the
+    residuals |p_i − c| − R of the points.
 
     Minimises Σ_i (|p_i − c| − R)² per cluster by Gauss–Newton. With u_i = (p_i − c)/|p_i − c|
     the step solves (Σ u_i u_iᵀ) δ = g, g = Σ u_i (|p_i − c| − R). In complex numbers
@@ -261,9 +399,13 @@ def _fit_disk_centres(points: np.ndarray, starts: np.ndarray, sizes: np.ndarray,
     u_i are parallel). Initial guess: the cluster mean pushed back by R along its bearing
     from the sensor; after the fit a centre on the sensor's side of the points (the mirror
     solution) is reflected to the far side.
+
+    The residuals are those of the last Gauss–Newton step, i.e. at the centre before it: they
+    differ from the residuals at the returned centre by at most the length of that step
+    (≲ 1 mm on a single disk, see :data:`FIT_ITERATIONS`), and cost nothing extra.
     """
     if not len(sizes):
-        return np.zeros(0, dtype=complex)
+        return np.zeros(0, dtype=complex), np.zeros(0)
     labels = np.repeat(np.arange(len(sizes)), sizes)
     counts = sizes.tolist()
     means = [total / n for total, n in zip(np.add.reduceat(points, starts).tolist(), counts)]
@@ -273,11 +415,13 @@ def _fit_disk_centres(points: np.ndarray, starts: np.ndarray, sizes: np.ndarray,
         offset = points - np.array(centres)[labels]
         dist = np.abs(offset)
         unit = offset / dist
+        residuals = dist - radius
         squares = np.add.reduceat(unit * unit, starts).tolist()
-        gradients = np.add.reduceat(unit * (dist - radius), starts).tolist()
+        gradients = np.add.reduceat(unit * residuals, starts).tolist()
         centres = [c + _gauss_newton_step(n, g, s)
                    for c, n, g, s in zip(centres, counts, gradients, squares)]
-    return np.array([_far_side(c, m, b) for c, m, b in zip(centres, means, bearings)])
+    return (np.array([_far_side(c, m, b) for c, m, b in zip(centres, means, bearings)]),
+            residuals)
 
 
 def _gauss_newton_step(n: int, g: complex, s: complex) -> complex:

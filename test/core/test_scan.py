@@ -135,6 +135,102 @@ def test_fit_radius_overrides_b_o():
     assert nearest_error(biased.centres, (1.5, -1.0)) > 0.1
 
 
+# -- nearly touching disks: split and merge ----------------------------------------------------
+B_O = 0.3
+GAP = 0.008                                       # paper_3_four_down: o1-o2 surfaces 8 mm apart
+PAIR = [(1.0, 0.5), (1.0 + 2 * B_O + GAP, 0.5)]
+
+
+def pair_poses():
+    """30 poses 0.3-2.5 m from the pair that see both disks. From about 60-120° off the line of
+    centres their returns form ONE cluster in about half of the poses (no range jump at the
+    junction); in the others a jump already separates them."""
+    mid = np.mean(PAIR, axis=0)
+    for dist in (0.3, 0.5, 1.0, 1.8, 2.5):
+        for deg in (60, 70, 80, 100, 110, 120):
+            b = math.radians(deg)
+            yield (mid[0] + (B_O + dist) * math.cos(b), mid[1] + (B_O + dist) * math.sin(b),
+                   0.4)
+
+
+def with_too_close(ranges):
+    """Encode hits nearer than range_min as −inf, as a real lidar (and core.raycast) does."""
+    ranges = ranges.copy()
+    ranges[ranges < RANGE_MIN] = -np.inf
+    return ranges
+
+
+def test_one_disk_fitted_to_two_touching_ones_is_far_off_without_splitting():
+    pose = (1.3, 1.6, 0.4)
+    ranges = disk_ranges(PAIR, radius=B_O, sensor=pose)
+    merged = extract(ranges, pose=pose, radius=B_O, params=ScanParams(split_residual_m=0.0))
+    assert merged.clusters == 1 and len(merged.centres) == 1
+    assert min(nearest_error(merged.centres, c) for c in PAIR) > 0.15
+
+
+@pytest.mark.parametrize('noise, tolerance', [(0.0, 0.015), (0.01, 0.025), (0.02, 0.04)])
+def test_disks_8_mm_apart_give_two_centres_from_every_pose(noise, tolerance):
+    # measured centre errors over these 30 poses (x 10 seeds with noise), 17/30 (160-164/300)
+    # merged clusters: noise-free median 0, max 7.6 mm (a junction return or two on the wrong
+    # side of the cut); sigma 1 cm: median 2.9 mm, max 12.8 mm; sigma 2 cm: median 5.7 mm,
+    # p95 15 mm, max 24.5 mm
+    rng = np.random.default_rng(17)
+    errors, merged = [], 0
+    for pose in pair_poses():
+        for _ in range(10 if noise else 1):
+            ranges = disk_ranges(PAIR, radius=B_O, sensor=pose, noise=noise, rng=rng)
+            res = extract(with_too_close(ranges), pose=pose, radius=B_O)
+            assert len(res.centres) == 2, pose
+            merged += res.clusters == 1
+            errors += [nearest_error(res.centres, c) for c in PAIR]
+    assert merged >= 0.4 * len(errors) / 2       # one cluster: the split has to separate them
+    assert max(errors) < tolerance
+    assert np.median(errors) < tolerance / 4
+
+
+def test_chain_of_nearly_touching_disks_gives_one_centre_each():
+    # paper_3_four_down from beside its second disk: three disks 8 mm and 2 mm apart in view
+    chain = [(0.7, 2.1), (1.3, 2.0), (1.9, 1.9), (2.5, 1.85)]
+    pose = (2.0, 2.5, 1.0)
+    rng = np.random.default_rng(4)
+    for noise in (0.0, 0.01):
+        ranges = disk_ranges(chain, radius=B_O, sensor=pose, noise=noise, rng=rng)
+        res = extract(with_too_close(ranges), pose=pose, radius=B_O)
+        assert len(res.centres) == 4
+        for centre in chain:
+            assert nearest_error(res.centres, centre) < 0.02
+
+
+def test_single_disk_under_two_cm_noise_is_never_split():
+    # 100 seeds, surface 5 cm (inside range_min: -inf beams) to 3 m away; measured largest
+    # misfit of one disk: 7.7 cm < split_residual_m = 10 cm
+    rng = np.random.default_rng(23)
+    for _ in range(100):
+        gap, bearing = rng.uniform(0.05, 3.0), rng.uniform(-math.pi, math.pi)
+        centre = ((B_O + gap) * math.cos(bearing), (B_O + gap) * math.sin(bearing))
+        ranges = disk_ranges([centre], radius=B_O, noise=0.02, rng=rng)
+        res = extract(with_too_close(ranges), radius=B_O)
+        assert len(res.centres) == 1, (gap, bearing)
+        assert nearest_error(res.centres, centre) < 0.05
+
+
+def test_an_outlier_splits_a_disk_and_the_parts_merge_back():
+    centre = (1.5, 0.0)
+    ranges = disk_ranges([centre], radius=B_O)
+    hit = np.flatnonzero(np.isfinite(ranges))
+    ranges[hit[len(hit) // 3]] += 0.12          # 12 cm behind the surface: same cluster
+    res = extract(ranges, radius=B_O)
+    assert res.clusters == 1 and len(res.centres) == 1
+    assert nearest_error(res.centres, centre) < 0.02      # the outlier pulls by about 1 cm
+
+
+def test_split_residual_is_a_live_non_negative_length():
+    info = {i.name: i for i in describe(ScanParams)}['split_residual_m']
+    assert info.unit == 'm' and info.dynamic
+    with pytest.raises(ParameterError, match='split_residual_m'):
+        ScanParams(split_residual_m=-0.01)
+
+
 # -- REP-117 special values and degenerate scans -----------------------------------------------
 def test_minus_inf_is_an_obstacle_at_range_min():
     ranges = np.full(360, np.inf, dtype=np.float32)

@@ -25,19 +25,13 @@ pytestmark = pytest.mark.ros
 AS_FAST_AS_POSSIBLE = 50.0
 WORLDS = sorted(p.stem for p in default_worlds_dir().glob('*.yaml')
                 if p.stem.startswith(('paper_', 'robot_')))
-#: Core scan perception merges disks 8 mm apart (paper_3: o1-o2); offline with the same
-#: perception it collides too, so this is not a property of the ROS loop.
-SCAN_PERCEPTION_LIMIT = {'paper_3_four_down'}
 
 
 def cases() -> list:
     out = []
     for name in WORLDS:
         for source in ('scan', 'obstacles'):
-            marks = [pytest.mark.xfail(reason='core.scan merges nearly touching disks (see '
-                                       'SCAN_PERCEPTION_LIMIT)', strict=False)] \
-                if source == 'scan' and name in SCAN_PERCEPTION_LIMIT else []
-            out.append(pytest.param(name, source, marks=marks, id=f'{name}-{source}'))
+            out.append(pytest.param(name, source, id=f'{name}-{source}'))
     return out
 
 
