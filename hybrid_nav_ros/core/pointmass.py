@@ -1,4 +1,5 @@
-"""The simulated robot of the ROS loop: a point mass ẋ = u (eq. 1) among the true disks.
+"""The simulated robot of the ROS loop: a point mass ẋ = u (eq. 1), or a differential-drive
+base (SPEC §7, :class:`UnicycleSim`), among the true disks.
 
 :class:`PointMassSim` is what the ``simulator`` node steps. It owns the true pose and the
 simulated time; the node only turns ``cmd_vel`` into :meth:`PointMassSim.set_command` calls
@@ -16,6 +17,10 @@ and :meth:`PointMassSim.step` results into ``/clock`` and ``odom``.
   simulator does, so a contact between samples is not missed. A collision is counted when
   the robot goes from free space into a disk; the robot is never moved out (no teleport),
   so a controller error stays visible in the trajectory. The least clearance is kept.
+
+:class:`UnicycleSim` has the same interface for ``robot_model: unicycle``: it takes linear.x
+= v and angular.z = ω, moves by the exact arcs of :class:`~.unicycle.UnicycleModel` (body
+limits, optional acceleration limits), turns its yaw, and checks *body* contact.
 """
 
 from __future__ import annotations
@@ -24,10 +29,12 @@ import math
 from dataclasses import dataclass
 from typing import Sequence
 
+from .errors import ParameterError
 from .geometry import Obstacles, Vec
 from .params import check_fields, param_field
-from .pipeline import world_to_body
+from .pipeline import ROBOT_MODELS, world_to_body
 from .simulation import segment_clearance
+from .unicycle import UnicycleModel, UnicycleParams, arc_sagitta, body_obstacles
 
 
 @dataclass(frozen=True)
@@ -53,9 +60,19 @@ class SimulatorParams:
     enable_stamped_cmd_vel: bool = param_field(
         False, '', 'subscribe to cmd_vel as geometry_msgs/TwistStamped instead of Twist '
         '(Nav2 Jazzy convention, CONVENTIONS §2.2)', dynamic=False)
+    robot_model: str = param_field(
+        'holonomic', '', "simulated robot: 'holonomic' point mass (cmd_vel linear.x/y) or "
+        "'unicycle' differential drive (linear.x, angular.z; SPEC §7) with the unicycle.* "
+        'parameters', dynamic=False)
+    start_yaw_rad: float = param_field(
+        0.0, 'rad', 'initial heading of the robot in odom', low=-math.pi, high=math.pi,
+        dynamic=False)
 
     def __post_init__(self) -> None:
         check_fields(self)
+        if self.robot_model not in ROBOT_MODELS:
+            raise ParameterError('robot_model', f'choose one of {" | ".join(ROBOT_MODELS)}',
+                                 self.robot_model)
 
     @property
     def step_s(self) -> float:
@@ -70,13 +87,18 @@ class SimulatorParams:
 
 @dataclass(frozen=True)
 class StepResult:
-    """What one step did: the new time and pose, the velocity applied, contact status."""
+    """What one step did: the new time and pose, the velocity applied, contact status.
+
+    ``applied_body`` is the body-frame (linear.x, linear.y) applied over the step and ``wz``
+    its angular.z (always 0 for the point mass).
+    """
 
     t: float
     x: Vec
     applied_body: Vec
     clearance: float
     new_collision: bool
+    wz: float = 0.0
 
 
 def body_to_world(v_body: Sequence[float], yaw: float) -> Vec:
@@ -145,12 +167,61 @@ class PointMassSim:
         x0 = self.x
         x1 = (x0[0] + self.step_s * vx, x0[1] + self.step_s * vy)
         clearance = segment_clearance(x0, x1, self.obstacles)
+        new_collision = self._advance(x1, clearance)
+        return StepResult(self.t, x1, u_body, clearance, new_collision)
+
+    def _advance(self, x1: Vec, clearance: float) -> bool:
+        """Move to ``x1`` after a step of least clearance ``clearance``: contact, path, time.
+
+        Returns True when the step entered a disk from free space (a new collision).
+        """
         self.min_clearance_m = min(self.min_clearance_m, clearance)
         contact = clearance < 0.0
         new_collision = contact and not self._in_contact
         self.collisions += int(new_collision)
         self._in_contact = contact
-        self.path_length_m += math.hypot(x1[0] - x0[0], x1[1] - x0[1])
+        self.path_length_m += math.hypot(x1[0] - self.x[0], x1[1] - self.x[1])
         self.x = x1
         self.steps += 1
-        return StepResult(self.t, x1, u_body, clearance, new_collision)
+        return new_collision
+
+
+class UnicycleSim(PointMassSim):
+    """A differential-drive base among the true disks, with the interface of PointMassSim.
+
+    * Command: linear.x = v and angular.z = ω of the Twist (the other fields are checked
+      for finiteness, not used), held and timed out exactly like the point mass's command.
+    * Motion: :class:`~.unicycle.UnicycleModel` (clipped to v_max and omega_max, optional
+      acceleration limits, exact arcs); ``yaw`` is the model's heading.
+    * Contact is *body* contact: ``obstacles`` holds the physical disks grown by the robot
+      radius (:func:`~.unicycle.body_obstacles`, radii b_o − margin), so the axle's clearance
+      from them is the body clearance; over each arc it is bounded below by the chord's
+      clearance minus the sagitta (:func:`~.unicycle.arc_sagitta`).
+    """
+
+    def __init__(self, start: Sequence[float], obstacles: Obstacles, step_s: float,
+                 cmd_timeout_s: float, robot: UnicycleParams, yaw: float = 0.0) -> None:
+        super().__init__(start, body_obstacles(obstacles, robot), step_s, cmd_timeout_s, yaw)
+        self.model = UnicycleModel(robot, (self.x[0], self.x[1], self.yaw))
+
+    def set_robot(self, robot: UnicycleParams) -> None:
+        """New limits (live parameter update); pose and current velocity are kept."""
+        self.model.params = robot
+
+    def set_command(self, twist_fields: Sequence[float]) -> bool:
+        """Take (v, ω) = (linear.x, angular.z) of the six Twist fields; see PointMassSim."""
+        if not super().set_command(twist_fields):
+            return False
+        self._command = (float(twist_fields[0]), float(twist_fields[5]))
+        return True
+
+    def step(self) -> StepResult:
+        """Advance one step along the exact arc of the applied (v, ω)."""
+        v_cmd, omega_cmd = self.applied_command()
+        x0 = self.x
+        x, y, self.yaw = self.model.step(v_cmd, omega_cmd, self.step_s)
+        v, omega = self.model.body_twist()
+        clearance = (segment_clearance(x0, (x, y), self.obstacles)
+                     - arc_sagitta(v, omega, self.step_s))
+        new_collision = self._advance((x, y), clearance)
+        return StepResult(self.t, (x, y), (v, 0.0), clearance, new_collision, omega)

@@ -1,15 +1,22 @@
-"""``simulator`` node: the point mass of :mod:`..core.pointmass` behind cmd_vel → odom + /clock.
+"""``simulator`` node: the robot of :mod:`..core.pointmass` behind cmd_vel → odom + /clock.
+
+Robot (read-only ``robot_model``): ``holonomic``, the point mass (cmd_vel linear.x/y, the
+yaw stays ``start_yaw_rad``); or ``unicycle``, a differential-drive base (SPEC §7) that takes
+linear.x = v and angular.z = ω, with the limits of the ``unicycle.*`` parameters
+(UnicycleParams: v_max, omega_max, acceleration limits live; robot radius and margin fixed).
 
 Topics (relative names, so ``-r __ns:=/robot1`` namespaces everything but ``/clock``):
 
 * ``cmd_vel`` ← ``geometry_msgs/Twist``, or ``TwistStamped`` when the read-only parameter
   ``enable_stamped_cmd_vel`` is true (one type only, as Nav2's loopback simulator does).
 * ``odom`` → ``nav_msgs/Odometry`` once per step: frame ``odom`` (= the world frame of the
-  world file), child ``base_link``, twist in the body frame = the command applied over the
-  step (zero after ``cmd_timeout_s`` without a command, or after a rejected one).
+  world file), child ``base_link``, the true orientation (yaw quaternion), twist in the body
+  frame = the velocity applied over the step, (vx, vy, 0) or (v, 0, ω) (zero after
+  ``cmd_timeout_s`` without a command, or after a rejected one).
 * ``/clock`` → ``rosgraph_msgs/Clock`` once per step, when ``publish_clock`` is true.
 * ``~/collisions`` → ``std_msgs/UInt32``, transient-local: the number of entries into a true
-  obstacle disk so far; each new one is also logged as a warning.
+  obstacle disk so far (for the unicycle: body contact with a physical obstacle); each new
+  one is also logged as a warning.
 
 Time: the simulator owns simulated time and never reads ROS time. A steady (wall) timer with
 period ``1/(sim_rate_hz * real_time_factor)`` advances the simulation by one step of
@@ -37,7 +44,9 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import UInt32
 
 from ..core.errors import HybridNavError
-from ..core.pointmass import PointMassSim, SimulatorParams, StepResult, yaw_to_quaternion
+from ..core.pointmass import (PointMassSim, SimulatorParams, StepResult, UnicycleSim,
+                              yaw_to_quaternion)
+from ..core.unicycle import UnicycleParams
 from ..core.worlds import World, load_world
 from .ros_params import DataclassParameters
 
@@ -54,8 +63,9 @@ class SimulatorNode(Node):
         self._binding = self._ros_params.declare(SimulatorParams())
         params = self._binding.value
         self.world: World = load_world(params.world)
-        self.sim = PointMassSim(self.world.start, self.world.obstacles, params.step_s,
-                                params.cmd_timeout_s)
+        self._unicycle = (self._ros_params.declare(UnicycleParams(), 'unicycle.')
+                          if params.robot_model == 'unicycle' else None)
+        self.sim = self._make_sim(params)
         self._stamped = params.enable_stamped_cmd_vel
         self._odom_pub = self.create_publisher(Odometry, 'odom', 10)
         self._clock_pub = (self.create_publisher(ClockMsg, '/clock', 10)
@@ -70,10 +80,18 @@ class SimulatorNode(Node):
             self.get_logger().warning('use_sim_time is ignored: the simulator publishes its '
                                       'own time on /clock and never follows it')
         self.get_logger().info(
-            f'world {self.world.name!r} from {self.world.source}: start {self.world.start}, '
+            f'world {self.world.name!r} from {self.world.source}: {params.robot_model} robot '
+            f'at {self.world.start}, yaw {params.start_yaw_rad:g}, '
             f'{len(self.world.obstacles)} obstacles, {params.sim_rate_hz:g} Hz x '
             f'{params.real_time_factor:g} real time, cmd_vel as '
             f'{"TwistStamped" if self._stamped else "Twist"}')
+
+    def _make_sim(self, params: SimulatorParams) -> PointMassSim:
+        """The point mass, or the unicycle with the declared UnicycleParams."""
+        args = (self.world.start, self.world.obstacles, params.step_s, params.cmd_timeout_s)
+        if self._unicycle is None:
+            return PointMassSim(*args, yaw=params.start_yaw_rad)
+        return UnicycleSim(*args, self._unicycle.value, yaw=params.start_yaw_rad)
 
     @property
     def params(self) -> SimulatorParams:
@@ -103,11 +121,15 @@ class SimulatorNode(Node):
             self._collisions_pub.publish(UInt32(data=self.sim.collisions))
             self.get_logger().warning(
                 f'collision #{self.sim.collisions} at t = {result.t:.3f} s, x = '
-                f'({result.x[0]:.3f}, {result.x[1]:.3f}): entered a true obstacle disk by '
+                f'({result.x[0]:.3f}, {result.x[1]:.3f}): entered a true '
+                f'{"obstacle with the robot body" if self._unicycle else "obstacle disk"} by '
                 f'{-result.clearance:.4f} m')
 
     def _apply_parameter_update(self) -> None:
-        """Live updates (cmd_timeout_s, real_time_factor) validated by the bridge."""
+        """Live updates (cmd_timeout_s, real_time_factor, unicycle limits) from the bridge."""
+        robot = None if self._unicycle is None else self._unicycle.take_update()
+        if robot is not None:
+            self.sim.set_robot(robot)
         new = self._binding.take_update()
         if new is None:
             return
@@ -124,6 +146,7 @@ class SimulatorNode(Node):
         msg.pose.pose.position.x, msg.pose.pose.position.y = result.x
         msg.pose.pose.orientation.z, msg.pose.pose.orientation.w = yaw_to_quaternion(self.sim.yaw)
         msg.twist.twist.linear.x, msg.twist.twist.linear.y = result.applied_body
+        msg.twist.twist.angular.z = result.wz
         return msg
 
 

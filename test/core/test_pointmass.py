@@ -1,5 +1,6 @@
-"""The point-mass simulator of the ROS loop: hold, timeout, bad commands, contact counting."""
+"""The simulated robots of the ROS loop: hold, timeout, bad commands, contact, unicycle."""
 
+import dataclasses
 import math
 
 import pytest
@@ -7,8 +8,9 @@ import pytest
 from hybrid_nav_ros.core.errors import ParameterError
 from hybrid_nav_ros.core.geometry import Obstacles
 from hybrid_nav_ros.core.pipeline import world_to_body, yaw_from_quaternion
-from hybrid_nav_ros.core.pointmass import (PointMassSim, SimulatorParams, body_to_world,
-                                          yaw_to_quaternion)
+from hybrid_nav_ros.core.pointmass import (PointMassSim, SimulatorParams, UnicycleSim,
+                                          body_to_world, yaw_to_quaternion)
+from hybrid_nav_ros.core.unicycle import UnicycleParams, arc_step
 
 STEP = 0.01
 ONE_DISK = Obstacles.from_points([(1.0, 0.0)], 0.5)
@@ -136,3 +138,70 @@ def test_yaw_quaternion_round_trip(yaw: float) -> None:
     z, w = yaw_to_quaternion(yaw)
     assert z * z + w * w == pytest.approx(1.0)
     assert yaw_from_quaternion(0.0, 0.0, z, w) == pytest.approx(yaw)
+
+
+# -- differential-drive base (robot_model unicycle, SPEC §7) -----------------------------------
+TB = UnicycleParams()
+
+
+def test_unicycle_sim_follows_exact_arcs_and_turns_its_yaw() -> None:
+    sim = UnicycleSim((0.0, 0.0), Obstacles(), STEP, 1.0, TB, yaw=0.3)
+    assert sim.set_command((0.2, 0.7, 0.0, 0.0, 0.0, 0.5))        # linear.y is ignored
+    pose = (0.0, 0.0, 0.3)
+    for _ in range(100):
+        result = sim.step()
+        pose = arc_step(pose, 0.2, 0.5, STEP)
+    assert (*sim.x, sim.yaw) == pytest.approx(pose, abs=1e-12)
+    assert result.applied_body == (0.2, 0.0) and result.wz == 0.5
+    assert sim.path_length_m == pytest.approx(0.2, rel=1e-4)       # chords of a 1 s arc
+
+
+def test_unicycle_sim_clips_to_body_limits_and_applies_acceleration_limits() -> None:
+    sim = UnicycleSim((0.0, 0.0), Obstacles(), STEP, 1.0, TB)
+    sim.set_command((2.0, 0.0, 0.0, 0.0, 0.0, -9.0))
+    result = sim.step()
+    assert result.applied_body == (TB.v_max, 0.0) and result.wz == -TB.omega_max
+    slow = UnicycleSim((0.0, 0.0), Obstacles(), STEP, 1.0,
+                       dataclasses.replace(TB, v_accel_limit=1.0))
+    slow.set_command((0.3, 0.0, 0.0, 0.0, 0.0, 0.0))
+    assert [slow.step().applied_body[0] for _ in range(3)] == pytest.approx([0.01, 0.02, 0.03])
+    slow.set_robot(dataclasses.replace(TB, v_max=0.015))
+    assert slow.step().applied_body[0] == 0.015
+
+
+def test_unicycle_sim_rejects_non_finite_and_times_out_commands() -> None:
+    sim = UnicycleSim((0.0, 0.0), Obstacles(), STEP, 0.05, TB)
+    sim.set_command((0.2, 0.0, 0.0, 0.0, 0.0, 0.1))
+    sim.step()
+    assert not sim.set_command((0.2, 0.0, 0.0, 0.0, 0.0, math.nan))
+    x = sim.x
+    assert sim.step().applied_body == (0.0, 0.0) and sim.x == x and sim.rejected_commands == 1
+    sim.set_command((0.2, 0.0, 0.0, 0.0, 0.0, 0.0))
+    for _ in range(10):
+        result = sim.step()
+    assert result.applied_body == (0.0, 0.0) and result.wz == 0.0   # stale after 0.05 s
+
+
+def test_unicycle_sim_counts_body_contact_not_b_o_contact() -> None:
+    # b_o = 0.43 = r_obs 0.2 + robot 0.18 + margin 0.05: the body touches at |c - o| = 0.38.
+    disk = Obstacles.from_points([(1.0, 0.0)], 0.43)
+    sim = UnicycleSim((0.0, 0.0), disk, STEP, 10.0, TB)
+    assert sim.min_clearance_m == pytest.approx(1.0 - 0.38)
+    sim.set_command((0.3, 0.0, 0.0, 0.0, 0.0, 0.0))
+    entered_b_o = None
+    for _ in range(400):                                              # 1.2 m at most
+        sim.step()
+        if entered_b_o is None and sim.x[0] > 1.0 - 0.43:
+            entered_b_o = sim.x[0]
+        if sim.collisions:
+            break
+    assert sim.collisions == 1 and entered_b_o is not None and entered_b_o < sim.x[0]
+    assert sim.x[0] == pytest.approx(1.0 - 0.38, abs=0.3 * STEP)
+
+
+def test_simulator_params_robot_model_and_start_yaw() -> None:
+    assert SimulatorParams().robot_model == 'holonomic'
+    with pytest.raises(ParameterError, match='robot_model'):
+        SimulatorParams(robot_model='dubins')
+    with pytest.raises(ParameterError, match='start_yaw_rad'):
+        SimulatorParams(start_yaw_rad=4.0)
