@@ -4,7 +4,14 @@ Usage::
 
     bringup WORLD [--profile NAME] [--set NAME=VALUE ...] [--source scan|obstacles]
             [--timeout S] [--real-time-factor F] [--stamped] [--plot PATH] [--json]
+            [--robot-model holonomic|unicycle] [--mapping lookahead|heading]
             [--ros-args ...]
+
+Robot model: the point mass (``holonomic``), or a differential-drive base (``unicycle``,
+SPEC §7) whose controller maps u to (v, ω) by ``--mapping``; the simulator then checks body
+contact and the robot starts facing the target. The default is the model of the world's
+profile (``unicycle`` for the ``turtlebot`` profile of the turtlebot_* worlds, else
+``holonomic``), e.g. ``bringup turtlebot_2_two --mapping heading``.
 
 The three nodes of the ROS loop run on one ``SingleThreadedExecutor`` with a fourth node,
 ``bringup`` (:class:`RunMonitor`), which publishes the world's target once on ``goal_pose``
@@ -50,10 +57,13 @@ from ..bags import timestamped_bag_path
 from ..core.automaton import JUMP_KINDS, HybridState, JumpEvent, Mode
 from ..core.errors import HybridNavError
 from ..core.params import describe
+from ..core.pipeline import ROBOT_MODELS
 from ..core.raycast import RangeSensorParams
 from ..core.simulation import RunResult, Trajectory
+from ..core.unicycle import MAPPINGS
 from ..core.worlds import World, load_world
 from ..tools.offline import add_parameter_options, parse_overrides, summary_line
+from ..tools.param_files import robot_model_of
 from ..tools.plotting import plot_run
 from .controller_node import ControllerNode
 from .range_sensor_node import RangeSensorNode
@@ -91,6 +101,12 @@ def build_parser() -> argparse.ArgumentParser:
                         help='cmd_vel as TwistStamped on simulator and controller')
     parser.add_argument('--plot', metavar='PATH', help='write the paper-style figure here')
     parser.add_argument('--json', action='store_true', help='print one JSON object on stdout')
+    parser.add_argument('--robot-model', choices=ROBOT_MODELS, default=None,
+                        help='holonomic point mass or unicycle (differential drive, SPEC §7); '
+                        'default: the world profile\'s (unicycle for turtlebot)')
+    parser.add_argument('--mapping', choices=MAPPINGS, default='lookahead',
+                        help='unicycle: u -> (v, omega) by the look-ahead point (default) or '
+                        'heading alignment')
     parser.add_argument('--record', default='bags', metavar='DIR',
                         help='record the run to DIR/<world>_<date>_<time> (default: bags)')
     parser.add_argument('--no-record', action='store_true', help='do not record a bag')
@@ -105,16 +121,28 @@ class RunOptions:
     timeout_s: float | None = None
     real_time_factor: float = 1.0
     stamped: bool = False
+    robot_model: str | None = None       # None: the world profile's (robot_model_of)
+    mapping: str = 'lookahead'           # unicycle only
 
     def __post_init__(self) -> None:
         if self.source not in ('scan', 'obstacles'):
             raise HybridNavError(f'source must be scan or obstacles, got {self.source!r}')
+        if self.robot_model not in (None, *ROBOT_MODELS):
+            raise HybridNavError(f'robot model must be one of {ROBOT_MODELS}, got '
+                                 f'{self.robot_model!r}')
+        if self.mapping not in MAPPINGS:
+            raise HybridNavError(f'mapping must be one of {MAPPINGS}, got {self.mapping!r}')
         if self.timeout_s is not None and not (math.isfinite(self.timeout_s)
                                                and self.timeout_s > 0.0):
             raise HybridNavError(f'--timeout must be a finite number > 0, got {self.timeout_s}')
         if not (math.isfinite(self.real_time_factor) and self.real_time_factor > 0.0):
             raise HybridNavError('--real-time-factor must be a finite number > 0, got '
                                  f'{self.real_time_factor}')
+
+    def model_for(self, world: World) -> str:
+        """The robot model of a run on ``world``: the option, else the profile's."""
+        return self.robot_model if self.robot_model is not None else robot_model_of(
+            world.profile)
 
 
 @dataclass
@@ -227,7 +255,23 @@ def controller_overrides(world: World, options: RunOptions) -> list[Parameter]:
     values += [Parameter('obstacle_source', value=options.source),
                Parameter('enable_stamped_cmd_vel', value=options.stamped),
                Parameter('use_sim_time', value=True)]
+    return values + robot_overrides(world, options)
+
+
+def robot_overrides(world: World, options: RunOptions) -> list[Parameter]:
+    """``robot_model`` (and the unicycle's mapping), the same for controller and simulator."""
+    model = options.model_for(world)
+    values = [Parameter('robot_model', value=model)]
+    if model == 'unicycle':
+        values.append(Parameter('unicycle.mapping', value=options.mapping))
     return values
+
+
+def start_yaw(world: World, robot_model: str) -> float:
+    """Initial heading: the unicycle faces the target (as offline), the point mass 0."""
+    if robot_model != 'unicycle':
+        return 0.0
+    return math.atan2(world.target[1] - world.start[1], world.target[0] - world.start[0])
 
 
 def scan_rate_hz(world: World) -> float:
@@ -248,7 +292,9 @@ def make_nodes(context: Context, world: World, options: RunOptions) -> list[Node
     simulator = SimulatorNode(context=context, parameter_overrides=[
         world_file, Parameter('use_sim_time', value=False),
         Parameter('real_time_factor', value=options.real_time_factor),
-        Parameter('enable_stamped_cmd_vel', value=options.stamped)])
+        Parameter('enable_stamped_cmd_vel', value=options.stamped),
+        Parameter('start_yaw_rad', value=start_yaw(world, options.model_for(world))),
+        *robot_overrides(world, options)])
     sensor = RangeSensorNode(context=context, parameter_overrides=[
         world_file, sim_time, Parameter('scan_rate_hz', value=scan_rate_hz(world))])
     controller = ControllerNode(context=context,
@@ -288,7 +334,8 @@ def run(world: World, options: RunOptions, context: Context, *,
         controller.publish_stop()
         executor.spin_once(timeout_sec=0.0)
         end_t = monitor.outcome.end_t if monitor.outcome.end_t is not None else monitor.now_s()
-        result = _result(world, monitor.outcome, simulator, end_t)
+        result = _result(world, monitor.outcome, simulator, end_t,
+                         _controller_name(world, options))
         for node in nodes:
             executor.remove_node(node)
             node.destroy_node()
@@ -296,11 +343,22 @@ def run(world: World, options: RunOptions, context: Context, *,
     return result
 
 
-def _result(world: World, out: _Outcome, simulator: SimulatorNode, end_t: float) -> RunResult:
-    """RunResult with the summary fields of ``hybrid-nav run`` (true path from the simulator)."""
+def _controller_name(world: World, options: RunOptions) -> str:
+    """``hybrid-ros``, or ``hybrid-ros-unicycle-<mapping>``."""
+    if options.model_for(world) == 'unicycle':
+        return f'hybrid-ros-unicycle-{options.mapping}'
+    return 'hybrid-ros'
+
+
+def _result(world: World, out: _Outcome, simulator: SimulatorNode, end_t: float,
+            controller: str) -> RunResult:
+    """RunResult with the summary fields of ``hybrid-nav run`` (true path from the simulator).
+
+    For the unicycle, ``min_clearance_m`` and ``collided`` are about the robot body.
+    """
     truth = simulator.sim
     return RunResult(
-        world=world.name, controller='hybrid-ros', reached=out.final_mode == Mode.REACHED.value,
+        world=world.name, controller=controller, reached=out.final_mode == Mode.REACHED.value,
         collided=out.collided or truth.collisions > 0,
         blocked=out.final_mode == Mode.BLOCKED.value, time_s=end_t,
         path_length_m=truth.path_length_m, min_clearance_m=truth.min_clearance_m,
@@ -313,7 +371,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(remove_ros_args(['bringup', *argv])[1:])
     try:
-        options = RunOptions(args.source, args.timeout, args.real_time_factor, args.stamped)
+        options = RunOptions(args.source, args.timeout, args.real_time_factor, args.stamped,
+                             args.robot_model, args.mapping)
         world = load_world(args.world, args.profile, parse_overrides(args.overrides))
     except HybridNavError as err:
         print(f'bringup: {err}', file=sys.stderr)
