@@ -23,10 +23,11 @@ from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import LaserScan
 
+from hybrid_nav_ros.core.errors import HybridNavError
 from hybrid_nav_ros.core.pipeline import yaw_from_quaternion
 from hybrid_nav_ros.core.unicycle import UnicycleParams, simulate_unicycle, wrap_angle
 from hybrid_nav_ros.core.worlds import load_world
-from hybrid_nav_ros.nodes.bringup import RunOptions, run
+from hybrid_nav_ros.nodes.bringup import RunOptions, controller_overrides, run, start_yaw
 from hybrid_nav_ros.nodes.range_sensor_node import RangeSensorNode
 from hybrid_nav_ros.nodes.simulator_node import SimulatorNode
 
@@ -164,3 +165,17 @@ def test_non_finite_command_stops_the_unicycle(ros) -> None:
     assert ros.spin_until(lambda: sim.sim.rejected_commands == 1)
     assert ros.spin_until(lambda: odom[-1].twist.twist.linear.x == 0.0
                           and odom[-1].twist.twist.angular.z == 0.0)
+
+
+def test_turtlebot_worlds_default_to_the_unicycle_and_both_nodes_get_the_model() -> None:
+    turtlebot, robot = load_world('turtlebot_2_two'), load_world('robot_2_two')
+    assert RunOptions().model_for(turtlebot) == 'unicycle'
+    assert RunOptions().model_for(robot) == 'holonomic'
+    assert RunOptions(robot_model='holonomic').model_for(turtlebot) == 'holonomic'
+    values = {p.name: p.value for p in controller_overrides(
+        turtlebot, RunOptions(mapping='heading'))}
+    assert values['robot_model'] == 'unicycle' and values['unicycle.mapping'] == 'heading'
+    assert 'unicycle.mapping' not in {p.name for p in controller_overrides(robot, RunOptions())}
+    assert start_yaw(turtlebot, 'unicycle') == 0.0 and start_yaw(robot, 'holonomic') == 0.0
+    with pytest.raises(HybridNavError, match='mapping'):
+        RunOptions(mapping='dubins')
