@@ -7,7 +7,7 @@
     profile: 'turtlebot'
     # holonomic (point mass) or unicycle (differential drive, SPEC §7) (read-only)
     robot_model: 'unicycle'
-    # b_o: safety radius = obstacle radius + robot radius (+ look-ahead, + localisation error); obstacle i is detected iff |x-o_i| <= b_o + c [m] (0, inf) (read-only)
+    # b_o: safety radius = obstacle radius + robot radius (+ localisation error; a unicycle adds its look-ahead l itself); obstacle i is detected iff |x-o_i| <= b_o + c [m] (0, inf) (read-only)
     obstacle_radius: 0.43
     # delta: margin between the wedge boundary and the ball; r_s = b_o + delta [m] (0, inf) (read-only)
     delta: 0.05

@@ -1,4 +1,4 @@
-"""``hybrid-nav bench all|scenarios|montecarlo|hysteresis|compute|latency``.
+"""``hybrid-nav bench all|scenarios|montecarlo|hysteresis|compute|latency|unicycle``.
 
 Runs the chosen suites, prints the headline figures, and writes ``<out>/benchmarks.md``
 with the plots ``<out>/bench_*.png`` (default ``docs/``). ``--quick`` is the CI smoke test:
@@ -16,9 +16,10 @@ from ..core.errors import HybridNavError
 from . import suites
 from .compute import run_compute
 from .report import BenchResults, write_report
+from .unicycle import run_unicycle
 from .suites import group, summarize
 
-SUITES = ('scenarios', 'montecarlo', 'hysteresis', 'compute', 'latency')
+SUITES = ('scenarios', 'montecarlo', 'hysteresis', 'compute', 'latency', 'unicycle')
 DEFAULT_N = 1000
 DEFAULT_SEEDS = 20
 QUICK_N = 10
@@ -81,6 +82,8 @@ def _run_suite(suite: str, results: BenchResults, n: int, seeds: int,
         results.hysteresis = suites.run_hysteresis(seeds, args.workers)
     elif suite == 'compute':
         results.compute = run_compute(args.quick)
+    elif suite == 'unicycle':
+        results.unicycle = run_unicycle(seeds, args.quick)
     else:
         from .latency import run_latency
         results.latency, results.latency_note = run_latency(args.quick)
@@ -97,6 +100,10 @@ def _print_headline(results: BenchResults) -> None:
         figures = results.compute[1]
         print(f'compute: hybrid/bare = {figures["hybrid_over_bare"]:.2f}, scan→command '
               f'360 beams median {figures["pipeline360_median_us"]:.0f} µs')
+    for row in results.unicycle or ():
+        print(f'unicycle: {row["world"]} {row["mapping"]} σ={row["noise_m"]:g} success '
+              f'{row["success_rate"]:.0%} body clearance {row["min_body_clearance_m"]:.3f} m '
+              f'time {row["time_to_goal_s"]:.2f} s')
     if results.latency:
         for row in results.latency:
             print('latency: ' + ', '.join(f'{k}={v:.3g}' if isinstance(v, float) else

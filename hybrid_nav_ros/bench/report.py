@@ -15,6 +15,7 @@ from . import suites
 from .compute import Timing
 from .runner import STALL_FRACTION, STALL_WINDOW_S, RunRecord
 from .suites import Stats, group, summarize
+from .unicycle import unicycle_section
 
 
 @dataclass
@@ -29,6 +30,7 @@ class BenchResults:
     compute: tuple[list[Timing], dict[str, float]] | None = None
     latency: list[dict] | None = None
     latency_note: str = ''
+    unicycle: list[dict] | None = None
     durations: dict[str, float] = field(default_factory=dict)
 
 
@@ -60,6 +62,8 @@ def write_report(results: BenchResults, out_dir: Path) -> Path:
         lines += _compute_section(*results.compute, out_dir)
     if results.latency is not None or results.latency_note:
         lines += _latency_section(results.latency, results.latency_note, out_dir)
+    if results.unicycle is not None:
+        lines += unicycle_section(results.unicycle)
     path = out_dir / 'benchmarks.md'
     path.write_text('\n'.join(lines) + '\n')
     return path

@@ -61,8 +61,9 @@ class ControllerParams:
     """
 
     obstacle_radius: float = param_field(
-        0.5, 'm', 'b_o: safety radius = obstacle radius + robot radius (+ look-ahead, '
-        '+ localisation error); obstacle i is detected iff |x-o_i| <= b_o + c',
+        0.5, 'm', 'b_o: safety radius = obstacle radius + robot radius (+ localisation '
+        'error; a unicycle adds its look-ahead l itself); obstacle i is detected iff '
+        '|x-o_i| <= b_o + c',
         low=0.0, low_open=True, dynamic=False)
     delta: float = param_field(
         0.1, 'm', 'delta: margin between the wedge boundary and the ball; r_s = b_o + delta',

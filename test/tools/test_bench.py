@@ -49,6 +49,17 @@ def test_quick_bench_writes_tables_with_numbers(tmp_path):
     assert float(no_hysteresis[4]) > 10 and float(with_hysteresis[4]) == 0.0
 
 
+def test_quick_unicycle_suite_reports_both_mappings_with_body_clearance(tmp_path):
+    assert main(['bench', 'unicycle', '--quick', '--out', str(tmp_path)]) == 0
+    text = (tmp_path / 'benchmarks.md').read_text()
+    assert 'Suite 6: differential drive' in text
+    header, rows = table_rows(text, 'world')
+    assert 'min body clearance [m]' in header
+    assert {r[1] for r in rows} == {'lookahead', 'heading'}
+    for row in rows:
+        assert row[3] == '100%' and float(row[4]) > 0.0     # reached, body kept clear
+
+
 def test_bad_counts_are_rejected(tmp_path, capsys):
     assert main(['bench', 'montecarlo', '--n', '0', '--out', str(tmp_path)]) == 2
     assert '--n' in capsys.readouterr().err
