@@ -371,13 +371,21 @@ class ControlPipeline:
                                 ('obstacles', self.pose_array))}
 
     def state_dict(self, t: float) -> dict:
-        """JSON-friendly snapshot for ``~/state``: x, q, p, c, ℓ, mode, last event, reason.
+        """JSON-friendly snapshot for ``~/state``: x, q, p, c, ℓ, mode, jumps, reason.
 
-        A unicycle adds ``point`` (the controlled point) and ``twist`` ([v, ω] commanded).
+        ``events`` lists every jump of the latest :meth:`step` in order (a tick can jump
+        several times, e.g. D1b then D1a), each as ``{kind, t, before, after}`` with the
+        discrete states as :meth:`HybridState.as_dict` (q, p, c, ell_id, ell); it is empty
+        when that step did not jump or ran no automaton tick. Publish one state per step, so a
+        subscriber that sums the ``events`` of every message counts each jump once.
+        ``last_event`` ({kind, t} of the latest jump of any tick so far) is kept for older
+        consumers. A unicycle adds ``point`` (the controlled point) and ``twist`` ([v, ω]
+        commanded).
         """
         cmd = self.last_command
         state = self.controller.state.as_dict() if self.controller is not None else {}
         event = self.last_event
+        tick_events = [] if cmd is None or cmd.tick is None else cmd.tick.events
         return {
             't': t,
             'x': None if self.pose is None else list(self.pose.value[:2]),
@@ -387,6 +395,7 @@ class ControlPipeline:
             'mode': None if cmd is None else cmd.mode,
             'u': None if cmd is None else list(cmd.u),
             'stop_reason': None if cmd is None else cmd.stop_reason,
+            'events': [event_dict(e) for e in tick_events],
             'last_event': None if event is None else {'kind': event.kind, 't': event.t},
             'scan_failure': self.scan_failure,
             **self._unicycle_state(),
@@ -422,6 +431,12 @@ _STOP_TEXT = {
     Mode.REACHED: 'goal reached',
     Mode.JUMP_LIMIT: 'jump limit J_MAX reached without settling (SPEC §5.3)',
 }
+
+
+def event_dict(event: JumpEvent) -> dict:
+    """A jump as JSON for ``~/state``: kind, t and the discrete state before and after."""
+    return {'kind': event.kind, 't': event.t, 'before': event.before.as_dict(),
+            'after': event.after.as_dict()}
 
 
 def _age_problem(name: str, stamped: _Stamped | None, t: float, timeout: float) -> str:

@@ -124,7 +124,7 @@ def simulate(world: World, controller: Controller | None = None, *, noise_sigma:
             traj.events.append((ev, (float(x[0]), float(x[1]))))
         n_jumps += len(res.events)
         q = res.state.q
-        q_switches += _count_q_changes(last_q, res)
+        q_switches += count_q_changes(last_q, res)
         escapes += int(res.mode == Mode.ESCAPE and last_mode != Mode.ESCAPE)
         last_q, last_mode = q, res.mode
         u = np.asarray(res.u, dtype=float)
@@ -155,7 +155,7 @@ def simulate(world: World, controller: Controller | None = None, *, noise_sigma:
         q_switches=q_switches, noise_sigma=noise_sigma, seed=seed, trajectory=traj)
 
 
-def _count_q_changes(q_before: int | None, res: TickResult) -> int:
+def count_q_changes(q_before: int | None, res: TickResult) -> int:
     """Changes of q within one tick: along its jumps (G2) and an ESCAPE flip after them."""
     sequence = ([] if q_before is None else [q_before]) + \
         [ev.after.q for ev in res.events] + [res.state.q]

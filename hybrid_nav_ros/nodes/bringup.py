@@ -24,9 +24,10 @@ The run stops when the controller's ``~/state`` says REACHED, BLOCKED or JUMP_LI
 simulator's ``~/collisions`` reports a collision, or when ``--timeout`` seconds of simulated
 time (default: the world's ``max_time_s``) have passed. It then prints the summary of
 ``hybrid-nav run`` (same keys, :meth:`RunResult.summary`; ``--json`` for the JSON object),
-built from the controller's state messages (jumps counted from its events) and the
-simulator's true path length and least clearance. Exit code 0 when the target was reached,
-1 otherwise, 2 for bad arguments, parameters or worlds.
+built from the controller's state messages (every jump of every tick from their ``events``
+lists; q switches and escapes by the offline definitions) and the simulator's true path
+length and least clearance. Exit code 0 when the target was reached, 1 otherwise, 2 for bad
+arguments, parameters or worlds.
 
 Arguments after ``--ros-args`` apply to every node (e.g. ``-r __ns:=/robot1``); explicit
 settings of this tool (use_sim_time, world, ...) take precedence over ``-p`` values.
@@ -54,12 +55,12 @@ from rclpy.utilities import remove_ros_args
 from std_msgs.msg import String, UInt32
 
 from ..bags import timestamped_bag_path
-from ..core.automaton import JUMP_KINDS, HybridState, JumpEvent, Mode
+from ..core.automaton import JUMP_KINDS, HybridState, JumpEvent, Mode, TickResult
 from ..core.errors import HybridNavError
 from ..core.params import describe
 from ..core.pipeline import ROBOT_MODELS
 from ..core.raycast import RangeSensorParams
-from ..core.simulation import RunResult, Trajectory
+from ..core.simulation import RunResult, Trajectory, count_q_changes
 from ..core.unicycle import MAPPINGS
 from ..core.worlds import World, load_world
 from ..tools.offline import add_parameter_options, parse_overrides, summary_line
@@ -74,6 +75,8 @@ from .simulator_node import LATCHED, SimulatorNode, install_signal_handlers
 TERMINAL_MODES = (Mode.REACHED.value, Mode.BLOCKED.value, Mode.JUMP_LIMIT.value)
 #: Modes the controller reports before it has a goal (not part of the run's trajectory).
 NO_GOAL_MODES = (None, 'IDLE')
+#: Modes of a tick in which the automaton ran (not STOPPED/IDLE).
+AUTOMATON_MODES = tuple(m.value for m in Mode)
 #: Wall-clock cap on one run, far above any shipped world at real_time_factor >= 1.
 WALL_LIMIT_S = 600.0
 
@@ -167,7 +170,8 @@ class RunMonitor(Node):
         self.timeout_s = timeout_s
         self.outcome = _Outcome()
         self._goal_sent = False
-        self._last_state: dict | None = None
+        self._last_q: int | None = None          # q after the latest automaton tick
+        self._last_mode: Mode | None = None      # mode of the latest automaton tick
         self._goal_pub = self.create_publisher(PoseStamped, 'goal_pose', 5)
         self.create_subscription(String, 'controller/state', self._on_state, 50)
         self.create_subscription(UInt32, 'simulator/collisions', self._on_collisions, LATCHED)
@@ -214,19 +218,25 @@ class RunMonitor(Node):
             self.outcome.end_t = state['t']
 
     def _record(self, state: dict) -> None:
-        """One controller tick into the trajectory, jump counts, escapes and q switches."""
-        out, traj, last = self.outcome, self.outcome.trajectory, self._last_state
+        """One controller tick into the trajectory, jump counts, escapes and q switches.
+
+        Jumps come from the tick's ``events`` list, so a tick with several jumps counts each;
+        q switches and ESCAPE episodes follow the offline definitions
+        (:func:`~..core.simulation.count_q_changes`, docs/design.md) over the ticks the
+        automaton ran (a STOPPED tick runs none and changes neither q nor the mode).
+        """
+        out, traj = self.outcome, self.outcome.trajectory
         x = tuple(state['x']) if state.get('x') is not None else (math.nan, math.nan)
-        event = state.get('last_event')
-        if event is not None and (last is None or event != last.get('last_event')):
-            before = _hybrid_state(last or state, self.world)
-            out.jumps[event['kind']] = out.jumps.get(event['kind'], 0) + 1
-            traj.events.append((JumpEvent(event['kind'], event['t'], before,
-                                          _hybrid_state(state, self.world)), x))
-        if last is not None:
-            out.q_switches += int(state['q'] != last['q'])
-            out.escapes += int(state['mode'] == Mode.ESCAPE.value
-                               and last['mode'] != Mode.ESCAPE.value)
+        events = [_jump_event(e, self.world) for e in state.get('events', [])]
+        for event in events:
+            out.jumps[event.kind] = out.jumps.get(event.kind, 0) + 1
+            traj.events.append((event, x))
+        if state['mode'] in AUTOMATON_MODES:
+            tick = TickResult(tuple(state['u']), Mode(state['mode']),
+                              _hybrid_state(state, self.world), events)
+            out.q_switches += count_q_changes(self._last_q, tick)
+            out.escapes += int(tick.mode == Mode.ESCAPE and self._last_mode != Mode.ESCAPE)
+            self._last_q, self._last_mode = tick.state.q, tick.mode
         traj.t.append(state['t'])
         traj.j.append(len(traj.events))
         traj.x.append(x)
@@ -237,15 +247,20 @@ class RunMonitor(Node):
         traj.potential_next.append(math.nan)
         traj.mode.append(state['mode'])
         traj.u.append(tuple(state['u']))
-        self._last_state = state
 
 
 def _hybrid_state(state: dict, world: World) -> HybridState:
-    """The discrete state of a ``~/state`` message (ℓ's radius is the world's b_o)."""
+    """The discrete state of a ``~/state`` message or event (ℓ's radius is the world's b_o)."""
     ell = state.get('ell')
     return HybridState(q=state['q'], p=state['p'], c=state['c'], ell_id=state.get('ell_id'),
                        ell=None if ell is None else tuple(ell),
                        ell_radius=world.params.obstacle_radius)
+
+
+def _jump_event(event: dict, world: World) -> JumpEvent:
+    """A jump of the ``events`` list of ``~/state`` (see ControlPipeline.state_dict)."""
+    return JumpEvent(event['kind'], event['t'], _hybrid_state(event['before'], world),
+                     _hybrid_state(event['after'], world))
 
 
 def controller_overrides(world: World, options: RunOptions) -> list[Parameter]:

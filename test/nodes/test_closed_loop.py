@@ -14,11 +14,14 @@ import json
 
 import pytest
 from geometry_msgs.msg import TwistStamped
+from std_msgs.msg import String
 
+from hybrid_nav_ros.core.params import profile
+from hybrid_nav_ros.core.pipeline import ControlPipeline, SafetyParams
 from hybrid_nav_ros.core.simulation import simulate
 from hybrid_nav_ros.core.worlds import default_worlds_dir, load_world
 from hybrid_nav_ros.nodes import bringup
-from hybrid_nav_ros.nodes.bringup import RunOptions, run
+from hybrid_nav_ros.nodes.bringup import RunMonitor, RunOptions, run
 
 pytestmark = pytest.mark.ros
 
@@ -47,6 +50,76 @@ def test_reaches_target_without_collision(ros, name: str, source: str) -> None:
     assert result.path_length_m == pytest.approx(offline.path_length_m, rel=0.05)
     assert result.jumps['D1a'] >= 1 or offline.jumps['D1a'] == 0
     assert result.trajectory.mode[-1] == 'REACHED'
+
+
+#: Worlds whose jump counts over ROS (PoseArray source) are compared with the offline run:
+#: G1b reductions (paper_4), two obstacles with reductions (code_5), a G2 switch (code_4).
+JUMP_WORLDS = ('paper_4_reduction', 'code_5_four_obstacles', 'code_4_second_evasion')
+
+
+@pytest.mark.parametrize('name', JUMP_WORLDS)
+def test_jump_counts_match_offline(ros, name: str) -> None:
+    world = load_world(name)
+    result = run(world, RunOptions(source='obstacles', real_time_factor=AS_FAST_AS_POSSIBLE),
+                 ros.context)
+    offline = simulate(world)
+    assert result.reached, result.summary()
+    # the loop's one step of latency may shift a G1b reduction by a tick, nothing more
+    for kind, count in offline.jumps.items():
+        assert abs(result.jumps[kind] - count) <= 1, (kind, result.jumps, offline.jumps)
+    assert result.jumps['D1a'] == offline.jumps['D1a']
+    assert result.q_switches == offline.q_switches
+    assert result.trajectory.j[-1] == sum(result.jumps.values()) == len(
+        result.trajectory.events)
+
+
+def _monitor(ros) -> RunMonitor:
+    return ros.add(RunMonitor(load_world('paper_1_single'), 100.0, context=ros.context))
+
+
+def _feed(monitor: RunMonitor, state: dict) -> None:
+    monitor._on_state(String(data=json.dumps(state)))
+
+
+def test_monitor_counts_every_jump_of_a_tick(ros) -> None:
+    # two obstacles inside b_o + c0 of the robot: G1b reduces c twice, then D1a stores the
+    # nearer one, all in the first tick
+    prm = profile('paper')
+    pipe = ControlPipeline(prm, safety=SafetyParams(obstacle_source='obstacles'))
+    pipe.set_goal(3.0, 0.0)
+    pipe.on_odom(0.0, 0.0, 0.0, 0.0)
+    pipe.on_obstacles(0.0, [[prm.obstacle_radius + 0.05, 0.3], [0.0, prm.obstacle_radius + 0.25]])
+    command = pipe.step(0.01)
+    assert [e.kind for e in command.tick.events] == ['D1b', 'D1a']
+    monitor = _monitor(ros)
+    _feed(monitor, pipe.state_dict(0.01))
+    assert monitor.outcome.jumps == {'D1a': 1, 'D1b': 1, 'D2': 0, 'D3': 0}
+    (d1b, _), (d1a, _) = monitor.outcome.trajectory.events
+    assert d1b.before.c == prm.c0 and d1b.after.c == pytest.approx(prm.eta ** 2 * prm.c0)
+    assert (d1a.before.p, d1a.after.p, d1a.after.ell_id) == (1, 1, 0)
+    _feed(monitor, pipe.state_dict(0.01) | {'t': 0.02, 'events': []})   # a tick, no jump
+    assert sum(monitor.outcome.jumps.values()) == 2
+
+
+def _state(t: float, mode: str, q: int, events: list | None = None) -> dict:
+    return {'t': t, 'x': [0.0, 0.0], 'q': q, 'p': 1, 'c': 0.3, 'ell_id': 0, 'ell': [1.0, 0.0],
+            'mode': mode, 'u': [0.0, 0.0], 'events': events or []}
+
+
+def test_monitor_counts_escape_flips_and_episodes_as_offline(ros) -> None:
+    d2 = {'kind': 'D2', 't': 0.04,
+          'before': {'q': 2, 'p': 1, 'c': 0.3, 'ell_id': 0, 'ell': [1.0, 0.0]},
+          'after': {'q': 1, 'p': 1, 'c': 0.3, 'ell_id': 0, 'ell': [1.0, 0.0]}}
+    monitor = _monitor(ros)
+    for state in (_state(0.01, 'AVOIDING', 1),
+                  _state(0.02, 'ESCAPE', 2),         # flip inside C0_q: q switch, no jump
+                  _state(0.03, 'STOPPED', 2),        # no automaton tick: episode goes on
+                  _state(0.04, 'ESCAPE', 2, [d2]),   # G2 to 1, then the flip back to 2
+                  _state(0.05, 'AVOIDING', 2),
+                  _state(0.06, 'ESCAPE', 2)):        # a second episode
+        _feed(monitor, state)
+    out = monitor.outcome
+    assert (out.q_switches, out.escapes, out.jumps['D2']) == (3, 2, 1)
 
 
 def test_twist_stamped_end_to_end(ros) -> None:
