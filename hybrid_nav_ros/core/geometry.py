@@ -56,6 +56,20 @@ class Obstacles:
         return cls(centres, np.full(len(centres), float(radius)),
                    tuple(ids) if ids is not None else ())
 
+    @classmethod
+    def trusted(cls, centres: np.ndarray, radii: np.ndarray, ids: tuple[int, ...]) -> 'Obstacles':
+        """Obstacles from arrays already in the form ``__post_init__`` produces, unchecked.
+
+        For per-scan hot paths whose output is valid by construction (the scan tracker):
+        ``centres`` float (m, 2), ``radii`` float (m,), ``ids`` a tuple of m unique ints.
+        Skips the conversions and checks (about 5 µs a call).
+        """
+        obstacles = object.__new__(cls)
+        object.__setattr__(obstacles, 'centres', centres)
+        object.__setattr__(obstacles, 'radii', radii)
+        object.__setattr__(obstacles, 'ids', ids)
+        return obstacles
+
     def __len__(self) -> int:
         return len(self.ids)
 

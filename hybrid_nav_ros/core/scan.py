@@ -26,15 +26,20 @@ Pipeline of :func:`extract_obstacles`, for one ``sensor_msgs/LaserScan``:
 seen, so the controller's frozen ℓ (jump G1a) keeps its identity.
 
 Points are complex numbers (x + iy): a rotation is one multiplication, which keeps the hot path
-short (a full 360-beam extraction takes about 60 µs on the 2-core development machine, about
-10 µs more for the split test; a scan whose clusters are cut costs one fit and one concavity
-pass more per round of cuts, about 2.2x overall for a cluster of three disks).
+short. At a few hundred returns numpy's per-call overhead, not the per-point work, sets the
+cost, so every per-point step is one numpy call for all clusters at once and the per-cluster
+algebra (a handful of clusters) is done on Python complex numbers, as is the tracker's
+association. Measured on the shared 2-core development machine along the four-obstacle bench
+path: a 360-beam extraction takes about 60 µs (half of it the disk fit; 1440 beams: about
+85 µs), a tracker update about 8 µs; a scan whose clusters are cut costs one fit and one
+concavity pass more per round of cuts (about 2.2x overall for a cluster of three disks).
 """
 
 from __future__ import annotations
 
 import cmath
 import functools
+import itertools
 import math
 from dataclasses import dataclass, field
 from typing import Sequence
@@ -64,6 +69,9 @@ CUT_CHORD_RADII = 1.0
 #: Neighbouring parts of a cut cluster whose centres are nearer than this many fit radii are
 #: one disk (two distinct disks of radius R have centres about 2R apart).
 MERGE_RADII = 0.5
+#: The tracker pairs tracks and detections in Python scalars up to this many pairs, in numpy
+#: beyond (where numpy's per-call overhead is paid back; measured crossover about 15 × 15).
+PYTHON_PAIRS = 150
 
 
 class ScanError(HybridNavError):
@@ -173,28 +181,34 @@ def extract_obstacles(ranges: Sequence[float] | np.ndarray, angle_min: float,
     header or pose; never returns non-finite centres.
     """
     r = np.asarray(ranges, dtype=float).ravel()
-    _check_header(len(r), angle_min, angle_increment, range_min, range_max, pose, radius)
-    if not len(r):
+    beams = len(r)
+    _check_header(beams, angle_min, angle_increment, range_min, range_max, pose, radius)
+    if not beams:
         return ScanResult(failure='empty scan: no beams')
-    nan_fraction = float(np.count_nonzero(np.isnan(r))) / len(r)
+    nan_fraction = np.count_nonzero(np.isnan(r)) / beams
     failure = ''
     if nan_fraction > params.max_nan_fraction:
-        failure = (f'sensor failure: {nan_fraction:.0%} of {len(r)} beams are NaN '
+        failure = (f'sensor failure: {nan_fraction:.0%} of {beams} beams are NaN '
                    f'(max_nan_fraction = {params.max_nan_fraction:g})')
     too_close = r == -math.inf
-    valid = ((r >= range_min) & (r <= range_max)) | too_close
-    beam_index = np.flatnonzero(valid)
-    dist = np.where(too_close[beam_index], range_min, r[beam_index])
-    points = dist * _beam_directions(float(angle_min), float(angle_increment), len(r))[beam_index]
-    no_returns = np.cumsum(r > range_max)
-    wraps = _covers_full_circle(len(r), angle_increment)
-    order, starts, sizes = _clusters(points, beam_index, len(r), no_returns[beam_index],
-                                     int(no_returns[-1]), wraps, params)
-    centres = _disk_centres(points[order], too_close[beam_index][order], starts, sizes,
-                            params.fit_radius(radius), params)
-    world = _laser_to_odom(centres, pose, params)
-    world = world[np.isfinite(world)]
-    return ScanResult(world.view(float).reshape(-1, 2), len(r), len(beam_index), len(sizes),
+    if np.count_nonzero(too_close):
+        r = np.where(too_close, range_min, r)           # −inf: a return at range_min
+    else:
+        too_close = None
+    beam_index = ((r >= range_min) & (r <= range_max)).nonzero()[0]
+    points = r[beam_index] * _beam_directions(float(angle_min), float(angle_increment),
+                                              beams)[beam_index]
+    no_return_beams = (r > range_max).nonzero()[0]
+    order, starts, sizes = _clusters(points, beam_index, beams,
+                                     no_return_beams.searchsorted(beam_index),
+                                     len(no_return_beams),
+                                     _covers_full_circle(beams, angle_increment), params)
+    if order is not None:
+        points = points[order]
+    if too_close is not None:
+        too_close = too_close[beam_index if order is None else beam_index[order]]
+    centres = _disk_centres(points, too_close, starts, sizes, params.fit_radius(radius), params)
+    return ScanResult(_laser_to_odom(centres, pose, params), beams, len(beam_index), len(sizes),
                       nan_fraction, failure)
 
 
@@ -210,7 +224,7 @@ def _check_header(beams: int, angle_min: float, angle_increment: float, range_mi
             and 0.0 <= range_min <= range_max):
         raise ScanError(f'needs finite 0 <= range_min <= range_max (got range_min={range_min!r},'
                         f' range_max={range_max!r})')
-    if len(pose) != 3 or not all(math.isfinite(v) for v in pose):
+    if len(pose) != 3 or not all(map(math.isfinite, pose)):
         raise ScanError(f'robot pose must be three finite numbers (x, y, yaw), got {pose!r}')
     if not (math.isfinite(radius) and radius > 0.0):
         raise ScanError(f'obstacle radius must be finite and > 0, got {radius!r}')
@@ -235,7 +249,7 @@ def _covers_full_circle(beams: int, angle_increment: float) -> bool:
 
 def _clusters(points: np.ndarray, beam_index: np.ndarray, beams: int, no_returns: np.ndarray,
               total_no_returns: int, wraps: bool,
-              params: ScanParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+              params: ScanParams) -> tuple[np.ndarray | None, np.ndarray, np.ndarray]:
     """Cluster the returns (in beam order); keep clusters of ``min_cluster_points`` or more.
 
     Return k is beam ``beam_index[k]`` of ``beams``; ``no_returns[k]`` counts the no-return
@@ -246,36 +260,39 @@ def _clusters(points: np.ndarray, beam_index: np.ndarray, beams: int, no_returns
     between do not break a link: NaN says nothing about its direction (REP-117 "invalid
     reading"), and breaking on it would split every arc hit by a dropout into short fragments
     that fit badly (measured with 10 % dropouts: 3-10 point fragments gave extra centres up to
-    0.7 m off). Returns the indices of the kept returns cluster after cluster, each cluster's
-    start in them and its size.
+    0.7 m off). Returns the indices of the kept returns cluster after cluster (None when that
+    is every return in beam order, the usual case, which saves a copy), each cluster's start
+    in them and its size. Few clusters per scan: their bounds are Python lists until the end.
     """
-    if len(points) < params.min_cluster_points:
-        return np.zeros(0, dtype=int), np.zeros(0, dtype=int), np.zeros(0, dtype=int)
-    steps = beam_index[1:] - beam_index[:-1]
+    count = len(points)
+    if count < params.min_cluster_points:
+        return None, np.zeros(0, dtype=int), np.zeros(0, dtype=int)
+    gap = params.cluster_gap_m
     broken = ((no_returns[1:] != no_returns[:-1])
-              | (np.abs(points[1:] - points[:-1]) > params.cluster_gap_m * steps))
-    breaks = np.flatnonzero(broken) + 1
-    wrap_step = beam_index[0] + beams - beam_index[-1]
-    wrap_linked = (wraps and no_returns[0] == 0 and no_returns[-1] == total_no_returns
-                   and abs(points[-1] - points[0]) <= params.cluster_gap_m * wrap_step)
-    order = np.arange(len(points))
-    if wrap_linked and len(breaks):
+              | (np.abs(points[1:] - points[:-1]) > gap * (beam_index[1:] - beam_index[:-1])))
+    breaks = [k + 1 for k in broken.nonzero()[0].tolist()]
+    order = None
+    # on a full circle the last and the first return are linked like any other pair
+    if breaks and wraps and no_returns[0] == 0 and no_returns[-1] == total_no_returns and (
+            abs(points[-1] - points[0]) <= gap * (beam_index[0] + beams - beam_index[-1])):
         # the first cluster continues the last one: move it behind the last
-        order = np.roll(order, -breaks[0])
-        starts = breaks - breaks[0]
+        order = np.arange(breaks[0], breaks[0] + count)
+        order[count - breaks[0]:] -= count
+        starts = [b - breaks[0] for b in breaks]
     else:
-        starts = np.concatenate(((0,), breaks))
-    sizes = np.concatenate((starts[1:], (len(points),))) - starts
-    keep = sizes >= params.min_cluster_points
-    if not keep.all():
-        order = order[np.repeat(keep, sizes)]
-        sizes = sizes[keep]
-        starts = np.cumsum(sizes) - sizes
-    return order, starts, sizes
+        starts = [0] + breaks
+    sizes = [end - start for start, end in zip(starts, starts[1:] + [count])]
+    if min(sizes) < params.min_cluster_points:
+        kept = np.repeat([size >= params.min_cluster_points for size in sizes],
+                         sizes).nonzero()[0]
+        order = kept if order is None else order[kept]
+        sizes = [size for size in sizes if size >= params.min_cluster_points]
+        starts = [end - size for end, size in zip(itertools.accumulate(sizes), sizes)]
+    return order, np.array(starts, dtype=int), np.array(sizes, dtype=int)
 
 
-def _disk_centres(points: np.ndarray, too_close: np.ndarray, starts: np.ndarray,
-                  sizes: np.ndarray, radius: float, params: ScanParams) -> np.ndarray:
+def _disk_centres(points: np.ndarray, too_close: np.ndarray | None, starts: np.ndarray,
+                  sizes: np.ndarray, radius: float, params: ScanParams) -> list[complex]:
     """Disk centres of the clusters, cutting clusters that one disk cannot explain.
 
     Why: disks closer than ``cluster_gap_m`` (paper_3: 8 mm apart) form one cluster, and one
@@ -287,12 +304,17 @@ def _disk_centres(points: np.ndarray, too_close: np.ndarray, starts: np.ndarray,
     fitted and checked again, for at most :data:`MAX_SPLIT_ROUNDS` rounds. Finally
     neighbouring parts of one cluster whose centres are within :data:`MERGE_RADII`·R are one
     disk cut in the wrong place (or a false split from noise) and are merged back
-    (:func:`_merge_parts`).
+    (:func:`_merge_parts`). ``too_close`` marks the −inf returns (None: there are none).
     """
+    if not len(sizes):
+        return []
     centres, residuals = _fit_disk_centres(points, starts, sizes, radius)
-    if params.split_residual_m <= 0.0 or not len(sizes):
+    if params.split_residual_m <= 0.0:
         return centres
-    split = _to_split(residuals, too_close, starts, sizes, params)
+    misfit = _misfits(residuals, too_close)
+    if not np.count_nonzero(misfit > params.split_residual_m):  # usual: every return fits
+        return centres
+    split = _to_split(misfit, starts, sizes, params)
     if not split.any():
         return centres
     is_cut = np.zeros(len(starts), dtype=bool)
@@ -304,30 +326,32 @@ def _disk_centres(points: np.ndarray, too_close: np.ndarray, starts: np.ndarray,
         is_cut = np.concatenate((is_cut, np.ones(len(cuts), dtype=bool)))[order]
         sizes = np.diff(np.append(starts, len(points)))
         centres, residuals = _fit_disk_centres(points, starts, sizes, radius)
-        split = _to_split(residuals, too_close, starts, sizes, params)
+        split = _to_split(_misfits(residuals, too_close), starts, sizes, params)
         if not split.any():
             break
-    return _merge_parts(centres, sizes, is_cut, MERGE_RADII * radius)
+    return _merge_parts(np.array(centres), sizes, is_cut, MERGE_RADII * radius).tolist()
 
 
-def _to_split(residuals: np.ndarray, too_close: np.ndarray, starts: np.ndarray,
-              sizes: np.ndarray, params: ScanParams) -> np.ndarray:
-    """Segments one disk does not explain and that are long enough to give two clusters."""
-    return ((_misfits(residuals, too_close, starts) > params.split_residual_m)
+def _to_split(misfit: np.ndarray, starts: np.ndarray, sizes: np.ndarray,
+              params: ScanParams) -> np.ndarray:
+    """Segments one disk does not explain (largest per-return ``misfit`` above
+    ``split_residual_m``) and that are long enough to give two clusters."""
+    return ((np.maximum.reduceat(misfit, starts) > params.split_residual_m)
             & (sizes >= 2 * params.min_cluster_points))
 
 
-def _misfits(residuals: np.ndarray, too_close: np.ndarray, starts: np.ndarray) -> np.ndarray:
-    """Per segment, the largest distance of a return from its fitted circle.
+def _misfits(residuals: np.ndarray, too_close: np.ndarray | None) -> np.ndarray:
+    """Per return, its distance from its segment's fitted circle.
 
-    ``residuals`` are |p − c| − R of the fit. A too-close return (−inf, placed at range_min)
-    only says the surface is nearer than it, so it counts only when it lies outside the
-    circle, ``max(|p − c| − R, 0)``; every other return counts ``||p − c| − R|``.
+    ``residuals`` are |p − c| − R of the fit. A too-close return (−inf, placed at range_min;
+    marked in ``too_close``, None if there are none) only says the surface is nearer than
+    it, so it counts only when it lies outside the circle, ``max(|p − c| − R, 0)``; every
+    other return counts ``||p − c| − R|``.
     """
     misfit = np.abs(residuals)
-    if too_close.any():
+    if too_close is not None:
         misfit[too_close] = np.maximum(residuals[too_close], 0.0)
-    return np.maximum.reduceat(misfit, starts)
+    return misfit
 
 
 def _chord_reach(points: np.ndarray, half: float) -> tuple[np.ndarray, np.ndarray]:
@@ -388,7 +412,7 @@ def _merge_parts(centres: np.ndarray, sizes: np.ndarray, is_cut: np.ndarray,
 
 
 def _fit_disk_centres(points: np.ndarray, starts: np.ndarray, sizes: np.ndarray,
-                      radius: float) -> tuple[np.ndarray, np.ndarray]:
+                      radius: float) -> tuple[list[complex], np.ndarray]:
     """Least-squares centres of disks of known radius R, one per contiguous cluster, and the
     residuals |p_i − c| − R of the points.
 
@@ -400,33 +424,29 @@ def _fit_disk_centres(points: np.ndarray, starts: np.ndarray, sizes: np.ndarray,
     from the sensor; after the fit a centre on the sensor's side of the points (the mirror
     solution) is reflected to the far side.
 
+    The sums over the points are numpy (one call per sum for all clusters), the per-cluster
+    algebra is on Python complex numbers (a scan has a handful of clusters).
+
     The residuals are those of the last Gauss–Newton step, i.e. at the centre before it: they
     differ from the residuals at the returned centre by at most the length of that step
     (≲ 1 mm on a single disk, see :data:`FIT_ITERATIONS`), and cost nothing extra.
     """
-    if not len(sizes):
-        return np.zeros(0, dtype=complex), np.zeros(0)
-    labels = np.repeat(np.arange(len(sizes)), sizes)
     counts = sizes.tolist()
     means = [total / n for total, n in zip(np.add.reduceat(points, starts).tolist(), counts)]
     bearings = [m / abs(m) if m else complex(math.nan, math.nan) for m in means]
     centres = [m + radius * b for m, b in zip(means, bearings)]
+    damped_n2 = [(1.0 + FIT_DAMPING) * n * n for n in counts]
     for _ in range(FIT_ITERATIONS):
-        offset = points - np.array(centres)[labels]
+        offset = points - np.array(centres).repeat(sizes)
         dist = np.abs(offset)
         unit = offset / dist
         residuals = dist - radius
         squares = np.add.reduceat(unit * unit, starts).tolist()
         gradients = np.add.reduceat(unit * residuals, starts).tolist()
-        centres = [c + _gauss_newton_step(n, g, s)
-                   for c, n, g, s in zip(centres, counts, gradients, squares)]
-    return (np.array([_far_side(c, m, b) for c, m, b in zip(centres, means, bearings)]),
-            residuals)
-
-
-def _gauss_newton_step(n: int, g: complex, s: complex) -> complex:
-    """δ = 2(n g − S ḡ) / (n² − |S|²), damped (see :func:`_fit_disk_centres`)."""
-    return 2.0 * (n * g - s * g.conjugate()) / ((1.0 + FIT_DAMPING) * n * n - abs(s) ** 2)
+        # the Gauss–Newton step δ = 2(n g − S ḡ) / ((1 + damping) n² − |S|²)
+        centres = [c + 2.0 * (n * g - s * g.conjugate()) / (n2 - abs(s) ** 2)
+                   for c, n, n2, g, s in zip(centres, counts, damped_n2, gradients, squares)]
+    return [_far_side(c, m, b) for c, m, b in zip(centres, means, bearings)], residuals
 
 
 def _far_side(centre: complex, mean: complex, bearing: complex) -> complex:
@@ -435,10 +455,16 @@ def _far_side(centre: complex, mean: complex, bearing: complex) -> complex:
     return centre - 2.0 * along * bearing if along < 0.0 else centre
 
 
-def _laser_to_odom(centres: np.ndarray, pose: Sequence[float], params: ScanParams) -> np.ndarray:
-    """Laser frame → base_link (static mount) → odom (robot pose), as complex numbers."""
-    mount = params.laser_offset + cmath.exp(1j * params.laser_yaw_rad) * centres
-    return complex(pose[0], pose[1]) + cmath.exp(1j * pose[2]) * mount
+def _laser_to_odom(centres: list[complex], pose: Sequence[float],
+                   params: ScanParams) -> np.ndarray:
+    """Laser frame → base_link (static mount) → odom (robot pose): the finite centres as a
+    (k, 2) array. Complex numbers; a handful of centres, so Python scalars."""
+    mount_offset, mount_turn = params.laser_offset, cmath.exp(1j * params.laser_yaw_rad)
+    position = complex(float(pose[0]), float(pose[1]))
+    heading = cmath.exp(1j * float(pose[2]))
+    world = [position + heading * (mount_offset + mount_turn * c) for c in centres]
+    finite = [w for w in world if cmath.isfinite(w)]
+    return np.array(finite, dtype=complex).view(float).reshape(-1, 2)
 
 
 @dataclass
@@ -489,41 +515,64 @@ class ObstacleTracker:
         found = np.asarray(detections, dtype=float).reshape(-1, 2)
         if not (math.isfinite(radius) and radius > 0.0):
             raise HybridNavError(f'tracker: radius must be finite and > 0, got {radius!r}')
-        if not np.isfinite(found).all():
+        points = [complex(x, y) for x, y in found.tolist()]
+        if not all(map(cmath.isfinite, points)):
             raise HybridNavError('tracker: detections must be finite')
-        points = found[:, 0] + 1j * found[:, 1]
         matched = self._associate(points, self.params.association_radius(radius))
+        gain = self.params.track_gain
         for track in self._tracks:
-            if track.id in matched:
-                track.centre += self.params.track_gain * (points[matched[track.id]] - track.centre)
-                track.missed = 0
-            else:
+            detection = matched.get(track.id)
+            if detection is None:
                 track.missed += 1
+            else:
+                track.centre += gain * (points[detection] - track.centre)
+                track.missed = 0
         self._tracks = [t for t in self._tracks if t.missed <= self.params.max_missed_scans]
         used = set(matched.values())
-        for j in range(len(points)):
+        for j, point in enumerate(points):
             if j not in used:
-                self._tracks.append(_Track(self._next_id, complex(points[j])))
+                self._tracks.append(_Track(self._next_id, point))
                 self._next_id += 1
         return self.obstacles(radius)
 
     def obstacles(self, radius: float) -> Obstacles:
         """The live tracks as :class:`Obstacles` of safety radius ``radius``, sorted by id."""
-        centres = [(t.centre.real, t.centre.imag) for t in self._tracks]
-        return Obstacles.from_points(centres, radius, [t.id for t in self._tracks])
+        tracks = self._tracks
+        centres = np.array([t.centre for t in tracks], dtype=complex).view(float).reshape(-1, 2)
+        return Obstacles.trusted(centres, np.array([float(radius)] * len(tracks)),
+                                 tuple([t.id for t in tracks]))
 
-    def _associate(self, points: np.ndarray, gate: float) -> dict[int, int]:
+    def _associate(self, points: list[complex], gate: float) -> dict[int, int]:
         """Track id → detection index, closest pairs first, each side used at most once."""
-        if not self._tracks or not len(points):
-            return {}
-        centres = np.array([t.centre for t in self._tracks])
-        dist = np.abs(centres[:, None] - points[None, :])
-        rows, cols = np.nonzero(dist <= gate)
         matched: dict[int, int] = {}
         taken: set[int] = set()
-        for k in np.argsort(dist[rows, cols], kind='stable'):
-            track, det = self._tracks[rows[k]], int(cols[k])
-            if track.id not in matched and det not in taken:
-                matched[track.id] = det
+        for _, row, det in self._gated_pairs(points, gate):
+            track_id = self._tracks[row].id
+            if track_id not in matched and det not in taken:
+                matched[track_id] = det
                 taken.add(det)
         return matched
+
+    def _gated_pairs(self, points: list[complex],
+                     gate: float) -> list[tuple[float, int, int]]:
+        """(distance, track row, detection index) of the pairs within ``gate``, closest first,
+        ties in (track, detection) order.
+
+        A scan has a handful of tracks and detections: Python scalars then cost about 0.1 µs
+        a pair (3 µs for 4 × 4); numpy's fixed per-call overhead pays back beyond
+        :data:`PYTHON_PAIRS` pairs (a whole update at 40 × 40: 47 µs, 165 µs with Python pairs).
+        """
+        if len(self._tracks) * len(points) <= PYTHON_PAIRS:
+            pairs = []
+            for row, track in enumerate(self._tracks):
+                for col, point in enumerate(points):
+                    distance = abs(track.centre - point)
+                    if distance <= gate:
+                        pairs.append((distance, row, col))
+            return sorted(pairs)
+        centres = np.array([t.centre for t in self._tracks], dtype=complex)
+        dist = np.abs(centres[:, None] - np.array(points, dtype=complex)[None, :])
+        rows, cols = np.nonzero(dist <= gate)
+        order = np.argsort(dist[rows, cols], kind='stable')
+        return list(zip(dist[rows, cols][order].tolist(), rows[order].tolist(),
+                        cols[order].tolist()))
