@@ -47,7 +47,7 @@
     scan_timeout_s: 0.5
     # an obstacles PoseArray older than this gives a zero command; 0 disables [s] [0, inf)
     obstacles_timeout_s: 1.0
-    # where obstacles come from: 'scan' (LaserScan on scan), 'obstacles' (PoseArray of centres on obstacles, ids = array index) or 'both' (merged)
+    # where obstacles come from: 'scan' (LaserScan on scan), 'obstacles' (PoseArray of centres on obstacles, ids tracked by position) or 'both' (merged)
     obstacle_source: 'scan'
     scan:
       # smallest number of consecutive returns that makes an obstacle cluster [1] [1, inf)

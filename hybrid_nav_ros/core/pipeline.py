@@ -14,6 +14,13 @@ failed or malformed scan, BLOCKED, REACHED and JUMP_LIMIT all give a zero comman
 reason; non-finite inputs are rejected with a reason and the last good value is kept; the
 returned command is always finite with speed ≤ v_max, checked on every tick.
 
+Obstacle identity (SPEC §5.2): scan detections and PoseArray centres each go through their
+own :class:`~.scan.ObstacleTracker`, so ids follow obstacles by position whatever the input
+order. In ``both`` mode the two track sets stay separate (a PoseArray and a scan of the same
+world are different measurements) and :func:`merge_obstacles` joins them: PoseArray tracks
+win, their ids shifted by :data:`POSE_ARRAY_ID_OFFSET`, and a scan track within the
+association radius of one of them is dropped as the same obstacle.
+
 Robot models: without :class:`~.unicycle.UnicycleParams` the robot is the holonomic point
 mass (command ``(vx, vy)`` in base_link). With them it is a differential-drive base
 (SPEC §7): the automaton runs with b_o inflated by the point offset l
@@ -65,7 +72,7 @@ class SafetyParams:
         low=0.0)
     obstacle_source: str = param_field(
         'scan', '', "where obstacles come from: 'scan' (LaserScan on scan), 'obstacles' "
-        "(PoseArray of centres on obstacles, ids = array index) or 'both' (merged)")
+        "(PoseArray of centres on obstacles, ids tracked by position) or 'both' (merged)")
 
     def __post_init__(self) -> None:
         if self.obstacle_source not in OBSTACLE_SOURCES:
@@ -162,7 +169,8 @@ class ControlPipeline:
         self.control_params = self._inflated(params)
         self.scan_params = scan_params if scan_params is not None else ScanParams()
         self.safety = safety if safety is not None else SafetyParams()
-        self.tracker = ObstacleTracker(self.scan_params)
+        self.tracker = ObstacleTracker(self.scan_params)             # scan detections
+        self.pose_array_tracker = ObstacleTracker(self.scan_params)  # PoseArray centres
         self.controller: HybridController | None = None
         self.pose: _Stamped | None = None            # (x, y, yaw)
         self.scan: _Stamped | None = None            # Obstacles from the tracker
@@ -215,6 +223,7 @@ class ControlPipeline:
         """Validated perception parameters, used from the next scan on (tracks kept)."""
         self.scan_params = params
         self.tracker.set_params(params)
+        self.pose_array_tracker.set_params(params)
 
     def set_safety(self, safety: SafetyParams) -> None:
         """Validated watchdog settings, used from the next tick on."""
@@ -259,11 +268,18 @@ class ControlPipeline:
 
     def on_obstacles(self, t: float,
                      centres: Sequence[Sequence[float]] | np.ndarray) -> str | None:
-        """Store PoseArray obstacle centres (odom frame, id = index); rejects non-finite ones."""
+        """Track PoseArray obstacle centres (odom frame); rejects non-finite ones.
+
+        Ids come from :attr:`pose_array_tracker` (association by position, SPEC §5.2
+        "Obstacle identity"), not from the array order: a PoseArray that gains, loses or
+        reorders obstacles as they enter and leave sensor range keeps every id, so no
+        spurious D1a fires. A rejected array leaves the tracks untouched.
+        """
         points = np.asarray(centres, dtype=float).reshape(-1, 2)
         if not np.isfinite(points).all():
             return 'obstacles rejected: every centre must be finite'
-        self.pose_array = _Stamped(t, Obstacles.from_points(points, self.params.obstacle_radius))
+        obstacles = self.pose_array_tracker.update(points, self.params.obstacle_radius)
+        self.pose_array = _Stamped(t, obstacles)
         return None
 
     # -- the tick -------------------------------------------------------------------------

@@ -53,8 +53,10 @@ def test_reaches_target_without_collision(ros, name: str, source: str) -> None:
 
 
 #: Worlds whose jump counts over ROS (PoseArray source) are compared with the offline run:
-#: G1b reductions (paper_4), two obstacles with reductions (code_5), a G2 switch (code_4).
-JUMP_WORLDS = ('paper_4_reduction', 'code_5_four_obstacles', 'code_4_second_evasion')
+#: G1b reductions (paper_4), two obstacles with reductions (code_5), a G2 switch (code_4),
+#: obstacles entering and leaving the PoseArray's range one after another (robot_3).
+JUMP_WORLDS = ('paper_4_reduction', 'code_5_four_obstacles', 'code_4_second_evasion',
+               'robot_3_four_down')
 
 
 @pytest.mark.parametrize('name', JUMP_WORLDS)
@@ -71,6 +73,32 @@ def test_jump_counts_match_offline(ros, name: str) -> None:
     assert result.q_switches == offline.q_switches
     assert result.trajectory.j[-1] == sum(result.jumps.values()) == len(
         result.trajectory.events)
+
+
+@pytest.mark.parametrize('source', ['obstacles', 'both'])
+def test_pose_array_ids_follow_positions_not_array_order(source: str) -> None:
+    prm = profile('paper')
+    pipe = ControlPipeline(prm, safety=SafetyParams(obstacle_source=source))
+    pipe.set_goal(3.0, 0.0)
+    pipe.on_odom(0.0, 0.0, 0.0, 0.0)
+    pipe.on_scan(0.0, [float('inf')] * 4, -3.0, 2.0, 0.1, 10.0)     # free scan for 'both'
+    near, far, new = (0.5, 0.05), (2.0, 1.0), (2.5, -1.0)
+
+    def ids() -> dict:
+        obstacles = pipe.pose_array.value
+        return dict(zip(map(tuple, obstacles.centres.tolist()), obstacles.ids))
+
+    pipe.on_obstacles(0.0, [far, near])
+    assert [e.kind for e in pipe.step(0.01).tick.events] == ['D1a']
+    first, stored = ids(), pipe.controller.state.ell_id
+    pipe.on_obstacles(0.01, [new, near, far])      # one more in range, order changed
+    second = ids()
+    assert (second[near], second[far]) == (first[near], first[far])
+    assert second[new] not in first.values()
+    assert pipe.step(0.02).tick.events == []        # the stored obstacle is still ℓ
+    assert pipe.controller.state.ell_id == stored
+    pipe.on_obstacles(0.02, [near])                 # the others left the range
+    assert pipe.step(0.03).tick.events == [] and pipe.controller.state.ell_id == stored
 
 
 def _monitor(ros) -> RunMonitor:
