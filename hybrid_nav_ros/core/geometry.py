@@ -47,6 +47,8 @@ class Obstacles:
         object.__setattr__(self, 'centres', centres)
         object.__setattr__(self, 'radii', radii)
         object.__setattr__(self, 'ids', ids)
+        object.__setattr__(self, '_finite', bool(np.isfinite(centres).all()
+                                                 and np.isfinite(radii).all()))
 
     @classmethod
     def from_points(cls, points: Iterable[Sequence[float]], radius: float,
@@ -62,20 +64,21 @@ class Obstacles:
 
         For per-scan hot paths whose output is valid by construction (the scan tracker):
         ``centres`` float (m, 2), ``radii`` float (m,), ``ids`` a tuple of m unique ints.
-        Skips the conversions and checks (about 5 µs a call).
+        Skips the conversions and checks (about 5 µs a call); the values must be finite.
         """
         obstacles = object.__new__(cls)
         object.__setattr__(obstacles, 'centres', centres)
         object.__setattr__(obstacles, 'radii', radii)
         object.__setattr__(obstacles, 'ids', ids)
+        object.__setattr__(obstacles, '_finite', True)
         return obstacles
 
     def __len__(self) -> int:
         return len(self.ids)
 
     def is_finite(self) -> bool:
-        """True when every centre and radius is a finite number."""
-        return bool(np.isfinite(self.centres).all() and np.isfinite(self.radii).all())
+        """True when every centre and radius is a finite number (checked once, at creation)."""
+        return self._finite
 
     def clearance(self, x: Sequence[float]) -> float:
         """Distance from x to the nearest disk boundary, negative inside (inf if none)."""
@@ -144,7 +147,9 @@ def wedge_distance_local(y: Sequence[float], q: int, r_s: float) -> tuple[float,
         gz = ((1.0 if z1 >= 0.0 else -1.0) * INV_SQRT2, -INV_SQRT2)
     elif z2 <= -a1:                                 # apex region: nearest point is ℓ
         sd = math.hypot(z1, z2)
-        gz = (z1 / sd, z2 / sd)
+        m = max(a1, -z2)                            # scale first: with subnormal z the
+        n = math.hypot(z1 / m, z2 / m)              # rounded |z| would bend the direction
+        gz = (z1 / m / n, z2 / m / n)
     else:                                           # side region: nearest point on an arm
         sd = (a1 - z2) * INV_SQRT2
         gz = ((1.0 if z1 > 0.0 else -1.0) * INV_SQRT2, -INV_SQRT2)

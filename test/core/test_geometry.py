@@ -109,3 +109,11 @@ def test_obstacles_validation_and_clearance():
         Obstacles(np.zeros((2, 2)), np.zeros(3))
     with pytest.raises(ValueError, match='unique'):
         Obstacles(np.zeros((2, 2)), np.ones(2), (4, 4))
+
+
+@pytest.mark.parametrize('y', [(5e-324, 5e-324), (-5e-324, 5e-324), (1e-310, 3e-310)])
+@pytest.mark.parametrize('q', [1, 2])
+def test_gradient_is_unit_even_for_subnormal_offsets(y, q):
+    """Found by hypothesis: hypot of subnormals rounds, which bent the apex normal."""
+    d, g = wedge_distance_local(y, q, R_S)
+    assert d == pytest.approx(-R_S) and math.hypot(*g) == pytest.approx(1.0, abs=1e-12)
