@@ -368,4 +368,3 @@ def _reason(exc: BaseException) -> str:
     """Exception text without rosbags' trailing noise, with its class for context."""
     text = str(exc).strip() or repr(exc)
     return f'{type(exc).__name__}: {text}'
-

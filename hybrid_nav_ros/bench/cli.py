@@ -51,8 +51,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def cmd_bench(args: argparse.Namespace) -> int:
     """Run the suites, write the report, print the headline."""
     n = args.n if args.n is not None else (QUICK_N if args.quick else DEFAULT_N)
-    seeds = args.seeds if args.seeds is not None else (QUICK_SEEDS if args.quick
-                                                        else DEFAULT_SEEDS)
+    default_seeds = QUICK_SEEDS if args.quick else DEFAULT_SEEDS
+    seeds = args.seeds if args.seeds is not None else default_seeds
     if n < 1 or seeds < 1:
         raise HybridNavError('bench: --n and --seeds must be at least 1')
     chosen = SUITES if args.suite == 'all' else (args.suite,)

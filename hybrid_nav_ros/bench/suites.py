@@ -56,7 +56,10 @@ class Stats:
 def summarize(records: Sequence[RunRecord]) -> Stats:
     """Rates (fractions), ratio median/p90 over reached runs, means and the worst clearance."""
     n = len(records)
-    rate = lambda name: sum(getattr(r, name) for r in records) / n if n else math.nan
+
+    def rate(name: str) -> float:
+        return sum(getattr(r, name) for r in records) / n if n else math.nan
+
     ratios = np.array([r.ratio for r in records if r.reached])
     times = [r.time_s for r in records if r.reached]
     kinds = records[0].jumps if records else {}

@@ -44,8 +44,8 @@ class FieldInfo:
 
 
 def param_field(default: Any, unit: str, description: str, *, low: float | None = None,
-           high: float | None = None, low_open: bool = False, high_open: bool = False,
-           dynamic: bool = True) -> Any:
+                high: float | None = None, low_open: bool = False, high_open: bool = False,
+                dynamic: bool = True) -> Any:
     """Declare one dataclass field with its metadata (unit, range, live-tunable flag)."""
     return field(default=default, metadata={
         'unit': unit, 'description': description, 'low': low, 'high': high,

@@ -146,8 +146,8 @@ def _hard_centres(rng: np.random.Generator, params: ControllerParams, start: np.
             gap = rng.uniform(2.0 * params.delta, 2.0 * params.c0)
             angle = rng.uniform(-math.pi, math.pi)
             anchor = members[int(rng.integers(len(members)))]
-            members.append(anchor + (2.0 * bo + gap) * np.array([math.cos(angle),
-                                                                   math.sin(angle)]))
+            direction = np.array([math.cos(angle), math.sin(angle)])
+            members.append(anchor + (2.0 * bo + gap) * direction)
         pool = centres + members
         if all(_clear_of_endpoints(p, start, target, params) for p in members) and \
                 _min_pair_distance(Obstacles.from_points(pool, bo)) >= \

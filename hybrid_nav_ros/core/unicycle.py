@@ -114,9 +114,9 @@ def wrap_angle(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
-def lookahead_point(x: float, y: float, theta: float, l: float) -> Vec:
+def lookahead_point(x: float, y: float, theta: float, lookahead: float) -> Vec:
     """p = (x, y) + l(cosθ, sinθ) (SPEC §7a)."""
-    return (x + l * math.cos(theta), y + l * math.sin(theta))
+    return (x + lookahead * math.cos(theta), y + lookahead * math.sin(theta))
 
 
 def control_point(pose: Sequence[float], params: UnicycleParams) -> Vec:
@@ -176,31 +176,32 @@ def unicycle_command(u: Sequence[float], theta: float, params: UnicycleParams
 
 
 # -- radii: inflation by l and the physical obstacles ---------------------------------------
-def inflated_params(params: ControllerParams, l: float) -> ControllerParams:
+def inflated_params(params: ControllerParams, lookahead: float) -> ControllerParams:
     """Controller parameters for the look-ahead point: b_o + l, re-validated (SPEC §7a).
 
     Raises :class:`ParameterError` naming ``c0`` with the least value that makes the
     inflated radius feasible (b_o + l + c0 > √2(b_o + l + δ), SPEC §3.5).
     """
-    if l == 0.0:
+    if lookahead == 0.0:
         return params
-    bo = params.obstacle_radius + l
+    bo = params.obstacle_radius + lookahead
     try:
         return params.replace(obstacle_radius=bo)
     except ParameterError as exc:
         raise ParameterError('c0', f'inflating b_o = {params.obstacle_radius:g} by the '
-                             f'look-ahead l = {l:g} to {bo:g} breaks "{exc.rule}"; raise c0 '
+                             f'look-ahead l = {lookahead:g} to {bo:g} breaks "{exc.rule}"; '
+                             'raise c0 '
                              f'above {_least_c0(params, bo):.4g} or reduce lookahead_m or '
                              'delta', params.c0) from None
 
 
-def inflated_obstacles(obstacles: Obstacles, l: float) -> Obstacles:
+def inflated_obstacles(obstacles: Obstacles, lookahead: float) -> Obstacles:
     """The disks the controller of p must avoid: every b_o,i grown by l (SPEC §7a).
 
     No checks, so a node can grow perceived disks every tick; :func:`check_inflated`
     validates a world's disks once.
     """
-    return Obstacles(obstacles.centres, obstacles.radii + l, obstacles.ids)
+    return Obstacles(obstacles.centres, obstacles.radii + lookahead, obstacles.ids)
 
 
 def check_inflated(grown: Obstacles, params: ControllerParams) -> None:

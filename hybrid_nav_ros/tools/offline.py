@@ -97,4 +97,3 @@ def cmd_figures(args: argparse.Namespace) -> int:
         plot_run(result, world, out / f'{world.name}.png')
         print(summary_line(result))
     return 0
-

@@ -27,7 +27,10 @@ def run(world_name, controller, noise=0.0, seed=0, max_time_s=None):
 def apf_saddle_offset(d, r, k_att, k_rep, rho0):
     """s solving k_att(D + s) = k_rep(1/(s − r) − 1/ρ0)/(s − r)² (SPEC §6.1), by bisection."""
     lo, hi = r + 1e-9, r + rho0
-    f = lambda s: k_rep * (1 / (s - r) - 1 / rho0) / (s - r) ** 2 - k_att * (d + s)
+
+    def f(s: float) -> float:
+        return k_rep * (1 / (s - r) - 1 / rho0) / (s - r) ** 2 - k_att * (d + s)
+
     for _ in range(200):
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if f(mid) > 0 else (lo, mid)

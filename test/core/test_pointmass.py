@@ -9,7 +9,7 @@ from hybrid_nav_ros.core.errors import ParameterError
 from hybrid_nav_ros.core.geometry import Obstacles
 from hybrid_nav_ros.core.pipeline import world_to_body, yaw_from_quaternion
 from hybrid_nav_ros.core.pointmass import (PointMassSim, SimulatorParams, UnicycleSim,
-                                          body_to_world, yaw_to_quaternion)
+                                           body_to_world, yaw_to_quaternion)
 from hybrid_nav_ros.core.unicycle import UnicycleParams, arc_step
 
 STEP = 0.01

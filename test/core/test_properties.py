@@ -26,7 +26,8 @@ def a1_a2_worlds(draw):
     for _ in range(draw(st.integers(1, 3))):
         s = draw(st.floats(0.15, 0.85))
         offset = draw(st.floats(-1.0, 1.0))
-        c = (s * target[0] - offset * math.sin(heading), s * target[1] + offset * math.cos(heading))
+        c = (s * target[0] - offset * math.sin(heading),
+             s * target[1] + offset * math.cos(heading))
         if all(math.dist(c, o) >= RHO for o in centres):
             centres.append(c)
     assume(all(math.dist(c, target) > BO + C0 + P.epsilon + 0.05 for c in centres))   # A1

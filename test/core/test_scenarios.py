@@ -72,8 +72,8 @@ ON_AXIS = {'start': [0.0, 0.0], 'target': [5.0, 0.0], 'obstacle_radius': 0.5,
 def on_axis_run(h: float, sigma: float, seed: int | None):
     """Robot profile, one obstacle on the start-target axis, hysteresis h = μ − λ."""
     world = world_from_dict(ON_AXIS, 'on-axis')
-    params = ControllerParams.unchecked(**{**world.params.to_dict(), 'mu': 1.2,
-                                            'lam': 1.2 - h})   # h = 1 breaks a rule on purpose
+    values = {**world.params.to_dict(), 'mu': 1.2, 'lam': 1.2 - h}
+    params = ControllerParams.unchecked(**values)   # h = 1 breaks a rule on purpose
     return simulate(world.with_params(params), noise_sigma=sigma, seed=seed)
 
 

@@ -26,10 +26,10 @@ ROBOT_LOOKAHEAD = {'robot_1_single': 0.15, 'robot_2_two': 0.15, 'robot_3_four_do
                    'robot_code_5_four_obstacles': 0.15, 'robot_code_custom': 0.15}
 
 
-def point_velocity(v: float, omega: float, theta: float, l: float) -> np.ndarray:
-    """ṗ = R(θ)·diag(1, l)·(v, ω) (SPEC §7a)."""
+def point_velocity(v: float, omega: float, theta: float, lookahead: float) -> np.ndarray:
+    """ṗ = R(θ)·diag(1, l)·(v, ω) (SPEC §7a), l = lookahead."""
     c, s = math.cos(theta), math.sin(theta)
-    return np.array([c * v - s * l * omega, s * v + c * l * omega])
+    return np.array([c * v - s * lookahead * omega, s * v + c * lookahead * omega])
 
 
 def random_commands(n: int, speed: float, seed: int) -> list[tuple[np.ndarray, float]]:
