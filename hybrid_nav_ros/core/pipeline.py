@@ -33,6 +33,7 @@ tracking, PoseArray radii) keeps the world's b_o: only the automaton sees the gr
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Sequence
@@ -133,10 +134,11 @@ class Overlay:
 
 @dataclass(frozen=True)
 class _Stamped:
-    """A value with the ROS time [s] it was received."""
+    """A value with the ROS time [s] it was received (and its message's header stamp)."""
 
     t: float
     value: object
+    stamp_ns: int | None = None
 
 
 def yaw_from_quaternion(x: float, y: float, z: float, w: float) -> float:
@@ -177,6 +179,10 @@ class ControlPipeline:
         self.scan_failure = ''                       # reason the latest scan is unusable
         self.pose_array: _Stamped | None = None      # Obstacles from a PoseArray
         self.last_event: JumpEvent | None = None
+        #: Header stamp [ns] of the latest odom/scan/obstacles message handed to ``on_*``
+        #: (used or not), and as ``scan_pose`` that of the pose the latest usable scan was
+        #: placed with: which inputs a tick had, in which order, where log order cannot tell.
+        self.input_stamps: dict[str, int] = {}
         self.last_command: Command | None = None
 
     # -- configuration ------------------------------------------------------------------
@@ -230,16 +236,22 @@ class ControlPipeline:
         self.safety = safety
 
     # -- inputs ---------------------------------------------------------------------------
-    def on_odom(self, t: float, x: float, y: float, yaw: float) -> str | None:
-        """Store the robot pose; a non-finite one is rejected (reason returned)."""
+    def on_odom(self, t: float, x: float, y: float, yaw: float,
+                stamp_ns: int | None = None) -> str | None:
+        """Store the robot pose; a non-finite one is rejected (reason returned).
+
+        ``stamp_ns`` (every ``on_*`` input takes it): the message's header stamp, reported in
+        :meth:`state_dict` whatever became of the message (see :attr:`input_stamps`).
+        """
+        self._heard('odom', stamp_ns)
         if not all(math.isfinite(v) for v in (x, y, yaw)):
             return f'odometry rejected: pose must be finite, got ({x}, {y}, yaw {yaw})'
-        self.pose = _Stamped(t, (float(x), float(y), float(yaw)))
+        self.pose = _Stamped(t, (float(x), float(y), float(yaw)), stamp_ns)
         return None
 
     def on_scan(self, t: float, ranges: Sequence[float] | np.ndarray, angle_min: float,
                 angle_increment: float, range_min: float, range_max: float,
-                angle_max: float | None = None) -> str | None:
+                angle_max: float | None = None, stamp_ns: int | None = None) -> str | None:
         """Turn a scan into tracked obstacles (odom frame) using the latest pose.
 
         A malformed scan (including a ray count that does not fit ``angle_max``, when given)
@@ -247,6 +259,7 @@ class ControlPipeline:
         stops; a scan that cannot be placed because odometry is missing or stale is ignored.
         Returns the reason when the scan is not used, else None.
         """
+        self._heard('scan', stamp_ns)
         odom_problem = self._odom_problem(t)
         if odom_problem:
             return f'scan ignored: {odom_problem}'
@@ -264,10 +277,12 @@ class ControlPipeline:
             return self._scan_failed(t, result.failure)
         obstacles = self.tracker.update(result.centres, self.params.obstacle_radius)
         self.scan, self.scan_failure = _Stamped(t, obstacles), ''
+        if self.pose.stamp_ns is not None:
+            self.input_stamps['scan_pose'] = self.pose.stamp_ns
         return None
 
-    def on_obstacles(self, t: float,
-                     centres: Sequence[Sequence[float]] | np.ndarray) -> str | None:
+    def on_obstacles(self, t: float, centres: Sequence[Sequence[float]] | np.ndarray,
+                     stamp_ns: int | None = None) -> str | None:
         """Track PoseArray obstacle centres (odom frame); rejects non-finite ones.
 
         Ids come from :attr:`pose_array_tracker` (association by position, SPEC §5.2
@@ -275,12 +290,18 @@ class ControlPipeline:
         reorders obstacles as they enter and leave sensor range keeps every id, so no
         spurious D1a fires. A rejected array leaves the tracks untouched.
         """
+        self._heard('obstacles', stamp_ns)
         points = np.asarray(centres, dtype=float).reshape(-1, 2)
         if not np.isfinite(points).all():
             return 'obstacles rejected: every centre must be finite'
         obstacles = self.pose_array_tracker.update(points, self.params.obstacle_radius)
         self.pose_array = _Stamped(t, obstacles)
         return None
+
+    def _heard(self, topic: str, stamp_ns: int | None) -> None:
+        """Note the header stamp of the latest message of an input topic."""
+        if stamp_ns is not None:
+            self.input_stamps[topic] = int(stamp_ns)
 
     # -- the tick -------------------------------------------------------------------------
     def step(self, t: float) -> Command:
@@ -395,8 +416,10 @@ class ControlPipeline:
         when that step did not jump or ran no automaton tick. Publish one state per step, so a
         subscriber that sums the ``events`` of every message counts each jump once.
         ``last_event`` ({kind, t} of the latest jump of any tick so far) is kept for older
-        consumers. A unicycle adds ``point`` (the controlled point) and ``twist`` ([v, ω]
-        commanded).
+        consumers. ``input_stamps`` maps each input topic to the header stamp [ns] of its
+        latest message before the tick, plus ``scan_pose`` (:attr:`input_stamps`). A
+        unicycle adds ``point`` (the controlled point), ``twist`` ([v, ω] commanded) and
+        ``unicycle`` (its UnicycleParams).
         """
         cmd = self.last_command
         state = self.controller.state.as_dict() if self.controller is not None else {}
@@ -414,16 +437,22 @@ class ControlPipeline:
             'events': [event_dict(e) for e in tick_events],
             'last_event': None if event is None else {'kind': event.kind, 't': event.t},
             'scan_failure': self.scan_failure,
+            'input_stamps': dict(self.input_stamps),
             **self._unicycle_state(),
         }
 
     def _unicycle_state(self) -> dict:
-        """The unicycle entries of :meth:`state_dict` (none for the point mass)."""
+        """The unicycle entries of :meth:`state_dict` (none for the point mass).
+
+        ``unicycle`` holds the :class:`UnicycleParams` in force, so a recorded run says which
+        robot model, mapping and limits produced its commands (``hybrid-nav evaluate``).
+        """
         if self.robot is None:
             return {}
         cmd = self.last_command
         return {'point': None if self.pose is None else list(self.control_point()),
-                'twist': None if cmd is None else [cmd.vx, cmd.wz]}
+                'twist': None if cmd is None else [cmd.vx, cmd.wz],
+                'unicycle': dataclasses.asdict(self.robot)}
 
     def overlay(self) -> Overlay | None:
         """Marker geometry for the latest tick; None without pose, goal or tick."""

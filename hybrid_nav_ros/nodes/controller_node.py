@@ -14,8 +14,8 @@ Parameters: ``profile`` (read-only; base values of ControllerParams before overr
 ``unicycle``, SPEC §7, cmd_vel linear.x/angular.z only, with UnicycleParams under
 ``unicycle.``), every ControllerParams field, SafetyParams fields, ScanParams fields under
 ``scan.``, ``enable_stamped_cmd_vel``, ``frame_id``, ``base_frame_id`` (read-only) and
-``goal_x``/``goal_y`` (initial goal, NaN = none). ``control_rate_hz`` is read-only, so the timer never
-needs re-creating. Timers use ROS time, so ``use_sim_time`` works; with sim time and no
+``goal_x``/``goal_y`` (initial goal, NaN = none). ``control_rate_hz`` is read-only, so the
+timer never needs re-creating. Timers use ROS time, so ``use_sim_time`` works; with sim time and no
 ``/clock`` after a few seconds of wall time the node warns.
 """
 
@@ -180,12 +180,14 @@ class ControllerNode(Node):
     def _on_odom(self, msg: Odometry) -> None:
         p, q = msg.pose.pose.position, msg.pose.pose.orientation
         yaw = yaw_from_quaternion(q.x, q.y, q.z, q.w)
-        self._report(self.pipeline.on_odom(self._now_s(), p.x, p.y, yaw))
+        self._report(self.pipeline.on_odom(self._now_s(), p.x, p.y, yaw,
+                                           stamp_ns=_stamp_ns(msg)))
 
     def _on_scan(self, msg: LaserScan) -> None:
         reason = self.pipeline.on_scan(
             self._now_s(), np.asarray(msg.ranges, dtype=float), msg.angle_min,
-            msg.angle_increment, msg.range_min, msg.range_max, angle_max=msg.angle_max)
+            msg.angle_increment, msg.range_min, msg.range_max, angle_max=msg.angle_max,
+            stamp_ns=_stamp_ns(msg))
         self._report(reason)
 
     def _on_goal(self, msg: PoseStamped) -> None:
@@ -206,7 +208,8 @@ class ControllerNode(Node):
                          f"'{self._frame}'")
             return
         centres = [(pose.position.x, pose.position.y) for pose in msg.poses]
-        self._report(self.pipeline.on_obstacles(self._now_s(), centres))
+        self._report(self.pipeline.on_obstacles(self._now_s(), centres,
+                                                stamp_ns=_stamp_ns(msg)))
 
     def _report(self, reason: str | None) -> None:
         """Log a rejected input, at most every 2 s per call site."""
@@ -317,6 +320,11 @@ class ControllerNode(Node):
             self.get_logger().warning(
                 f'use_sim_time is true but no /clock arrived in {CLOCK_WARN_AFTER_S:g} s: '
                 'the controller is frozen until a clock source (simulator, bag player) runs')
+
+
+def _stamp_ns(msg: Odometry | LaserScan | PoseArray) -> int:
+    """The message's header stamp in ns (reported in ``~/state`` as ``input_stamps``)."""
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
 
 def _fmt(value: float | None) -> str:
