@@ -65,11 +65,23 @@ class Probe:
 def test_odom_and_clock_follow_own_time_from_world_start(ros) -> None:
     make_sim(ros, world='robot_2_two')
     probe = Probe(ros)
-    assert ros.spin_until(lambda: len(probe.odom) >= 20 and len(probe.clock) >= 20)
+
+    def clocked() -> list[float]:
+        """Odom stamps from the first /clock the probe got on (discovery may match odom first)."""
+        return [t for t in map(probe.stamp, probe.odom) if probe.clock and t >= probe.clock[0]]
+
+    def everything_asserted_arrived() -> bool:
+        # odom, /clock and the latched collision count are separate topics, delivered in any
+        # order: wait for 20 clocked odometry messages, the clock of each, and the count
+        clocks = set(probe.clock)
+        return (len(clocked()) >= 20 and bool(probe.collisions)
+                and all(t in clocks for t in clocked()))
+
+    assert ros.spin_until(everything_asserted_arrived)
     stamps = [probe.stamp(m) for m in probe.odom]
     steps = [b - a for a, b in zip(stamps, stamps[1:])]
     assert steps == pytest.approx([0.01] * len(steps), abs=1e-9)   # one 100 Hz step each
-    assert set(stamps) <= set(probe.clock)                           # odom stamped with /clock
+    assert set(clocked()) <= set(probe.clock)                        # odom stamped with /clock
     first = probe.odom[0]
     assert (first.header.frame_id, first.child_frame_id) == ('odom', 'base_link')
     assert (first.pose.pose.position.x, first.pose.pose.position.y) == (0.0, 0.0)
