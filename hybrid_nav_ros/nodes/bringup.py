@@ -50,7 +50,6 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 from std_msgs.msg import String, UInt32
 
@@ -67,9 +66,10 @@ from ..tools.offline import add_parameter_options, parse_overrides, summary_line
 from ..tools.param_files import robot_model_of
 from ..tools.plotting import plot_run
 from .controller_node import ControllerNode
+from .node_main import init_ros
 from .range_sensor_node import RangeSensorNode
 from .recorder_node import recorder_factory, replay_hint
-from .simulator_node import LATCHED, SimulatorNode, install_signal_handlers
+from .simulator_node import LATCHED, SimulatorNode
 
 #: Modes of ``~/state`` that end a run.
 TERMINAL_MODES = (Mode.REACHED.value, Mode.BLOCKED.value, Mode.JUMP_LIMIT.value)
@@ -393,9 +393,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f'bringup: {err}', file=sys.stderr)
         return 2
     context = Context()
-    rclpy.init(args=['bringup', *argv], context=context,
-               signal_handler_options=SignalHandlerOptions.NO)
-    install_signal_handlers()
+    init_ros(['bringup', *argv], context)
     bag = None if args.no_record else timestamped_bag_path(args.record, world.name)
     try:
         result = run(world, options, context,

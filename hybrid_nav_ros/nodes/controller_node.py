@@ -23,35 +23,32 @@ from __future__ import annotations
 
 import json
 import math
-import signal
 import sys
 import time
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, PoseArray, PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
-from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import ColorRGBA, String
 from visualization_msgs.msg import Marker, MarkerArray
 
 from ..core.automaton import Mode
-from ..core.errors import HybridNavError, ParameterError
+from ..core.errors import ParameterError
 from ..core.params import PROFILES, param_field, profile
 from ..core.pipeline import (ROBOT_MODELS, Command, ControlPipeline, SafetyParams,
                              yaw_from_quaternion)
 from ..core.scan import ScanParams
 from ..core.unicycle import UnicycleParams, feasibility_warnings
+from .node_main import run_node
 from .ros_params import DataclassParameters
 
 NODE_NAME = 'controller'
@@ -331,30 +328,13 @@ def _fmt(value: float | None) -> str:
     return 'never' if value is None else f'{value:.3f}'
 
 
-def _raise_keyboard_interrupt(*_: Any) -> None:
-    raise KeyboardInterrupt
-
-
 def main(args: list[str] | None = None) -> int:
-    """Run the node; on SIGINT/SIGTERM publish a zero command before exiting (§3.3)."""
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
-    node = None
-    code = 0
-    try:
-        node = ControllerNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except HybridNavError as err:
-        print(f'{NODE_NAME}: {err}', file=sys.stderr)
-        code = 1
-    finally:
-        if node is not None:
-            node.publish_stop()
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    """Run the node; on SIGINT/SIGTERM publish a zero command before exiting (§3.3).
+
+    A bad parameter gives exit code 1 (``controller: error: ...``).
+    """
+    return run_node(NODE_NAME, ControllerNode, args, on_exit=ControllerNode.publish_stop,
+                    failure_code=1)
 
 
 if __name__ == '__main__':

@@ -17,17 +17,15 @@ the console script logs it and exits 1. At the end it logs :class:`..bags.playba
 from __future__ import annotations
 
 import importlib
-import signal
 import sys
 import time
 from typing import Any
 
 import rclpy
-from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
                        ReliabilityPolicy)
-from rclpy.signals import SignalHandlerOptions
 from rclpy.time import Time
 from rosbags.interfaces import Qos
 from rosgraph_msgs.msg import Clock
@@ -36,7 +34,7 @@ from ..bags import BagError, BagReader, BagTypeError, header_stamp_ns
 from ..bags.playback import BagClock, PlayerParams, PlayStats, output_name, parse_remaps, \
     split_topics
 from ..bags.qos import playback_qos
-from ..core.errors import HybridNavError
+from .node_main import run_node
 from .ros_params import DataclassParameters
 
 EXIT_FAILED = 1
@@ -77,8 +75,9 @@ class PlayerNode(Node):
             self._topics = self._reader.select(split_topics(self.params.topics))
             if self.params.clock:
                 self._topics = [t for t in self._topics if t.name != CLOCK_TOPIC]
-            self._bag_publishers = {t.name: self._make_publisher(t.name, t.msgtype, t.offered_qos)
-                                for t in self._topics}
+            self._bag_publishers = {
+                t.name: self._make_publisher(t.name, t.msgtype, t.offered_qos)
+                for t in self._topics}
             self._clock_pub = (self.create_publisher(Clock, CLOCK_TOPIC, 10)
                                if self.params.clock else None)
             self.bag_clock = self._choose_clock()
@@ -172,32 +171,16 @@ class PlayerNode(Node):
         super().destroy_node()
 
 
-def _raise_keyboard_interrupt(signum: int, frame: Any) -> None:
-    raise KeyboardInterrupt
+def _play(node: PlayerNode) -> None:
+    """Play the bag once through (or looping), on an executor of the node's own."""
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    node.play(executor)
 
 
 def main(args: list[str] | None = None) -> int:
     """Console script ``player``: 0 after a complete playback, 1 on any bag problem."""
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
-    signal.signal(signal.SIGINT, _raise_keyboard_interrupt)
-    node = None
-    status = 0
-    try:
-        node = PlayerNode()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        node.play(executor)
-    except HybridNavError as err:
-        print(f'player: error: {err}', file=sys.stderr)
-        status = EXIT_FAILED
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return status
+    return run_node('player', PlayerNode, args, spin=_play, failure_code=EXIT_FAILED)
 
 
 if __name__ == '__main__':

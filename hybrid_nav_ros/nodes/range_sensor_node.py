@@ -35,8 +35,8 @@ from ..core.params import check_fields, param_field
 from ..core.pipeline import yaw_from_quaternion
 from ..core.raycast import RangeSensorParams, cast_scan, visible_centres
 from ..core.worlds import World, load_world
+from .node_main import run_node
 from .ros_params import DataclassParameters
-from .simulator_node import run_node
 
 SCAN_FRAME = 'base_link'
 
@@ -134,7 +134,7 @@ class RangeSensorNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Console script ``range_sensor``; SIGINT/SIGTERM end it cleanly (CONVENTIONS §3.3)."""
-    return run_node(RangeSensorNode, args)
+    return run_node('range_sensor', RangeSensorNode, args)
 
 
 if __name__ == '__main__':

@@ -32,8 +32,8 @@ from ..bags import BagTypeError, BagWriter, timestamped_bag_path
 from ..bags.playback import RecorderParams, split_topics
 from ..core.params import ControllerParams, profile
 from .player_node import message_class
+from .node_main import run_node
 from .ros_params import DataclassParameters
-from .simulator_node import run_node
 
 DEFAULT_PARENT = 'bags'
 _ZERO = QosTime(0, 0)
@@ -175,7 +175,7 @@ def replay_hint(path: Path, params: ControllerParams, obstacle_source: str = 'sc
 
 def main(args: list[str] | None = None) -> int:
     """Console script ``recorder``: records until SIGINT/SIGTERM, then closes the bag."""
-    return run_node(RecorderNode, args)
+    return run_node('recorder', RecorderNode, args)
 
 
 if __name__ == '__main__':

@@ -27,27 +27,23 @@ missed timer periods and the simulation just runs slower; the step stays the sam
 
 from __future__ import annotations
 
-import signal
 import sys
-from typing import Any, Callable
+from typing import Any
 
-import rclpy
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
-from rclpy.signals import SignalHandlerOptions
 from rclpy.time import Time
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import UInt32
 
-from ..core.errors import HybridNavError
 from ..core.pointmass import (PointMassSim, SimulatorParams, StepResult, UnicycleSim,
                               yaw_to_quaternion)
 from ..core.unicycle import UnicycleParams
 from ..core.worlds import World, load_world
+from .node_main import run_node
 from .ros_params import DataclassParameters
 
 #: ``~/collisions`` keeps its last value for late subscribers (a supervisor, bringup).
@@ -150,44 +146,9 @@ class SimulatorNode(Node):
         return msg
 
 
-def _raise_keyboard_interrupt(signum: int, frame: Any) -> None:
-    raise KeyboardInterrupt
-
-
-def install_signal_handlers() -> None:
-    """SIGINT and SIGTERM raise KeyboardInterrupt (use with SignalHandlerOptions.NO, §3.3)."""
-    signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
-    signal.signal(signal.SIGINT, _raise_keyboard_interrupt)
-
-
-def run_node(node_class: Callable[[], Node], args: list[str] | None = None) -> int:
-    """Init rclpy, build one node and spin it until SIGINT/SIGTERM (CONVENTIONS §3.3).
-
-    rclpy's own signal handlers are off and SIGTERM raises KeyboardInterrupt, so the node is
-    destroyed while its context is still valid (no "context is invalid" errors on exit). A
-    construction error (bad parameter, bad world) is printed and gives exit code 2.
-    """
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    install_signal_handlers()
-    try:
-        node = node_class()
-    except HybridNavError as err:
-        print(f'error: {err}', file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
-
-
 def main(args: list[str] | None = None) -> int:
     """Console script ``simulator``."""
-    return run_node(SimulatorNode, args)
+    return run_node('simulator', SimulatorNode, args)
 
 
 if __name__ == '__main__':

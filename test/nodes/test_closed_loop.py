@@ -185,8 +185,8 @@ def test_cli_json_summary_has_offline_keys_and_plot(tmp_path, capsys, monkeypatc
     assert code == 0
     assert set(summary) == set(offline)
     assert set(summary['jumps']) == set(offline['jumps'])
-    assert summary['reached'] and summary['time_s'] == pytest.approx(offline['time_s'],
-                                                                      rel=0.05)
+    assert summary['reached']
+    assert summary['time_s'] == pytest.approx(offline['time_s'], rel=0.05)
     assert figure.stat().st_size > 0
 
 
