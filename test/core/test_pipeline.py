@@ -292,10 +292,10 @@ def _unicycle_pipe(robot=TB, yaw=0.0, centres=()) -> ControlPipeline:
     return pipe
 
 
-def _point_velocity(cmd, yaw, l):
-    """ṗ = R(θ)·diag(1, l)·(v, ω) (SPEC §7a)."""
-    return np.array([math.cos(yaw) * cmd.vx - math.sin(yaw) * l * cmd.wz,
-                     math.sin(yaw) * cmd.vx + math.cos(yaw) * l * cmd.wz])
+def _point_velocity(cmd, yaw, lookahead):
+    """ṗ = R(θ)·diag(1, l)·(v, ω) (SPEC §7a), l = lookahead."""
+    return np.array([math.cos(yaw) * cmd.vx - math.sin(yaw) * lookahead * cmd.wz,
+                     math.sin(yaw) * cmd.vx + math.cos(yaw) * lookahead * cmd.wz])
 
 
 def test_unicycle_command_has_only_v_and_omega_and_is_exact_unsaturated():

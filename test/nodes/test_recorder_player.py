@@ -61,10 +61,11 @@ def recorded(tmp_path_factory) -> dict[str, Path]:
         h.add(ControllerNode(context=h.context, parameter_overrides=[
             P('goal_x', value=float(world.target[0])),
             P('goal_y', value=float(world.target[1]))]))
-        recorders = {storage: h.add(RecorderNode(
-            context=h.context, cli_args=['--ros-args', '-r', f'__node:=rec_{storage}'],
-            parameter_overrides=[P('output', value=str(out / storage)),
-                                 P('storage', value=storage)]))
+        recorders = {
+            storage: h.add(RecorderNode(
+                context=h.context, cli_args=['--ros-args', '-r', f'__node:=rec_{storage}'],
+                parameter_overrides=[P('output', value=str(out / storage)),
+                                     P('storage', value=storage)]))
             for storage in ('mcap', 'sqlite3')}
         assert h.spin_until(lambda: all(r.counts.get('/cmd_vel', 0) >= 20
                                         for r in recorders.values()), timeout=30.0)
