@@ -79,6 +79,9 @@ NO_GOAL_MODES = (None, 'IDLE')
 AUTOMATON_MODES = tuple(m.value for m in Mode)
 #: Wall-clock cap on one run, far above any shipped world at real_time_factor >= 1.
 WALL_LIMIT_S = 600.0
+#: Executor rounds after the run ends, so extra nodes (the recorder) receive the terminal
+#: ``~/state`` and the zero command that were published last.
+DRAIN_ROUNDS = 20
 
 #: A factory for an extra node of the run (e.g. a recorder): (context, world) -> Node.
 NodeFactory = Callable[[Context, World], Node]
@@ -347,7 +350,8 @@ def run(world: World, options: RunOptions, context: Context, *,
         monitor.get_logger().warning('interrupted: stopping the run')
     finally:
         controller.publish_stop()
-        executor.spin_once(timeout_sec=0.0)
+        for _ in range(DRAIN_ROUNDS):      # let the recorder take the final state and zero
+            executor.spin_once(timeout_sec=0.01)
         end_t = monitor.outcome.end_t if monitor.outcome.end_t is not None else monitor.now_s()
         result = _result(world, monitor.outcome, simulator, end_t,
                          _controller_name(world, options))

@@ -57,6 +57,9 @@ def test_evaluate_reruns_the_recorded_unicycle(recorded) -> None:
     assert [t.mode for t in compared] == [t.recorded_mode for t in compared]
     assert same.jumps() == {k: same.recorded_jumps[k] for k in same.jumps()}
     assert same.jumps()['D1a'] >= 1
+    # bringup drains the executor at the end, so the bag holds the terminal REACHED state
+    recorded_time = same.time_to_goal(recorded=True)
+    assert recorded_time is not None and same.time_to_goal() == pytest.approx(recorded_time)
     # the same bag re-run as the point mass commands (vx, vy) instead: far off
     holonomic = evaluate_bag(bag, world.params, robot=HOLONOMIC)
     assert holonomic.robot is None
