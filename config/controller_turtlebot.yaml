@@ -50,6 +50,12 @@
     # where obstacles come from: 'scan' (LaserScan on scan), 'obstacles' (PoseArray of centres on obstacles, ids tracked by position) or 'both' (merged)
     obstacle_source: 'scan'
     scan:
+      # x of the laser frame in base_link (static mount, no tf2) [m] (-inf, inf) (read-only)
+      laser_x_m: 0.0
+      # y of the laser frame in base_link (static mount, no tf2) [m] (-inf, inf) (read-only)
+      laser_y_m: 0.0
+      # yaw of the laser frame in base_link (static mount, no tf2) [rad] [-3.14159, 3.14159] (read-only)
+      laser_yaw_rad: 0.0
       # smallest number of consecutive returns that makes an obstacle cluster [1] [1, inf)
       min_cluster_points: 3
       # largest distance between consecutive returns of one cluster, per beam step (returns with k NaN beams between them may be (k+1) times as far apart) [m] (0, inf)
@@ -58,12 +64,6 @@
       fit_radius_m: 0.0
       # a cluster whose fitted circle misses one of its returns by more than this is taken for several disks and split in two (recursively); about 5x the lidar's range noise sigma (default: sigma <= 2 cm); 0 disables splitting [m] [0, inf)
       split_residual_m: 0.1
-      # x of the laser frame in base_link (static mount, no tf2) [m] (-inf, inf) (read-only)
-      laser_x_m: 0.0
-      # y of the laser frame in base_link (static mount, no tf2) [m] (-inf, inf) (read-only)
-      laser_y_m: 0.0
-      # yaw of the laser frame in base_link (static mount, no tf2) [rad] [-3.14159, 3.14159] (read-only)
-      laser_yaw_rad: 0.0
       # a detection continues a track iff it lies within this distance of it; 0 = 0.5*b_o (SPEC §5.2) [m] [0, inf)
       association_radius_m: 0.0
       # sensor failure when more than this fraction of the beams is NaN; 1 disables the check [1] [0, 1]

@@ -16,6 +16,7 @@ import numpy as np
 
 from .errors import HybridNavError, ParameterError
 from .geometry import Obstacles
+from .laser import LaserMount
 from .params import check_fields, param_field
 
 FULL_TURN = 2.0 * math.pi
@@ -24,11 +25,11 @@ DROPOUT_VALUES = {'nan': math.nan, 'inf': math.inf}
 
 
 @dataclass(frozen=True)
-class RangeSensorParams:
+class RangeSensorParams(LaserMount):
     """Fake lidar: beam layout, limits, noise, dropouts, rate and mount (read-only = hardware).
 
-    The laser offset fields have the same names and meaning as in
-    :class:`~.scan.ScanParams`, so one YAML block can configure both nodes.
+    The mount fields come from :class:`~.laser.LaserMount`, as in :class:`~.scan.ScanParams`,
+    so sensor and controller describe the laser with the same parameters.
     """
 
     beams: int = param_field(360, '1', 'number of beams of one scan', low=2, dynamic=False)
@@ -53,13 +54,6 @@ class RangeSensorParams:
     obstacle_noise_sigma_m: float = param_field(
         0.0, 'm', 'standard deviation of the Gaussian noise on published ground-truth centres',
         low=0.0)
-    laser_x_m: float = param_field(
-        0.0, 'm', 'x of the laser frame in base_link (static mount, no tf2)', dynamic=False)
-    laser_y_m: float = param_field(
-        0.0, 'm', 'y of the laser frame in base_link (static mount, no tf2)', dynamic=False)
-    laser_yaw_rad: float = param_field(
-        0.0, 'rad', 'yaw of the laser frame in base_link (static mount, no tf2)',
-        low=-math.pi, high=math.pi, dynamic=False)
 
     def __post_init__(self) -> None:
         if isinstance(self.beams, bool) or not isinstance(self.beams, int):
@@ -153,9 +147,7 @@ def _sensor_pose(pose: Sequence[float], obstacles: Obstacles,
         raise HybridNavError(f'range sensor: pose must be three finite numbers, got {pose!r}')
     if not obstacles.is_finite():
         raise HybridNavError('range sensor: obstacle centres and radii must be finite')
-    mount = complex(params.laser_x_m, params.laser_y_m)
-    origin = complex(pose[0], pose[1]) + complex(math.cos(pose[2]), math.sin(pose[2])) * mount
-    return origin, pose[2] + params.laser_yaw_rad
+    return params.laser_in_odom(pose)
 
 
 def _first_hits(origin: complex, directions: np.ndarray, obstacles: Obstacles) -> np.ndarray:

@@ -48,6 +48,7 @@ import numpy as np
 
 from .errors import HybridNavError, ParameterError
 from .geometry import Obstacles
+from .laser import LaserMount
 from .params import check_fields, param_field
 
 FULL_TURN = 2.0 * math.pi
@@ -79,7 +80,7 @@ class ScanError(HybridNavError):
 
 
 @dataclass(frozen=True)
-class ScanParams:
+class ScanParams(LaserMount):
     """Perception parameters of the controller: clustering, disk fit, laser mount, tracking.
 
     ``dynamic=False`` fields describe the hardware and are read-only ROS parameters; the others
@@ -101,13 +102,6 @@ class ScanParams:
         SPLIT_RESIDUAL_M, 'm', 'a cluster whose fitted circle misses one of its returns by more '
         'than this is taken for several disks and split in two (recursively); about 5x the '
         "lidar's range noise sigma (default: sigma <= 2 cm); 0 disables splitting", low=0.0)
-    laser_x_m: float = param_field(
-        0.0, 'm', 'x of the laser frame in base_link (static mount, no tf2)', dynamic=False)
-    laser_y_m: float = param_field(
-        0.0, 'm', 'y of the laser frame in base_link (static mount, no tf2)', dynamic=False)
-    laser_yaw_rad: float = param_field(
-        0.0, 'rad', 'yaw of the laser frame in base_link (static mount, no tf2)',
-        low=-math.pi, high=math.pi, dynamic=False)
     association_radius_m: float = param_field(
         0.0, 'm', 'a detection continues a track iff it lies within this distance of it; '
         '0 = 0.5*b_o (SPEC §5.2)', low=0.0)
@@ -138,11 +132,6 @@ class ScanParams:
         if self.association_radius_m > 0.0:
             return self.association_radius_m
         return 0.5 * obstacle_radius
-
-    @property
-    def laser_offset(self) -> complex:
-        """Position of the laser in base_link as x + iy."""
-        return complex(self.laser_x_m, self.laser_y_m)
 
 
 @dataclass(frozen=True)
@@ -459,10 +448,9 @@ def _laser_to_odom(centres: list[complex], pose: Sequence[float],
                    params: ScanParams) -> np.ndarray:
     """Laser frame → base_link (static mount) → odom (robot pose): the finite centres as a
     (k, 2) array. Complex numbers; a handful of centres, so Python scalars."""
-    mount_offset, mount_turn = params.laser_offset, cmath.exp(1j * params.laser_yaw_rad)
-    position = complex(float(pose[0]), float(pose[1]))
-    heading = cmath.exp(1j * float(pose[2]))
-    world = [position + heading * (mount_offset + mount_turn * c) for c in centres]
+    position, yaw = params.laser_in_odom(pose)
+    heading = cmath.exp(1j * yaw)
+    world = [position + heading * c for c in centres]
     finite = [w for w in world if cmath.isfinite(w)]
     return np.array(finite, dtype=complex).view(float).reshape(-1, 2)
 
