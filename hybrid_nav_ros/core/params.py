@@ -220,6 +220,16 @@ PROFILES: dict[str, dict[str, float]] = {
 }
 
 
+#: The robot model each profile is made for (holonomic point mass unless listed); the
+#: default of ``bringup``, ``hybrid-nav run`` and the generated parameter files.
+PROFILE_ROBOT_MODELS: dict[str, str] = {'turtlebot': 'unicycle'}
+
+
+def robot_model_of(profile_name: str) -> str:
+    """``holonomic`` or ``unicycle``: the model of :data:`PROFILE_ROBOT_MODELS`."""
+    return PROFILE_ROBOT_MODELS.get(profile_name, 'holonomic')
+
+
 def profile(name: str, **overrides: Any) -> ControllerParams:
     """The named profile with ``overrides`` applied, validated."""
     if name not in PROFILES:

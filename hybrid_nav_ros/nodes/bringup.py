@@ -56,14 +56,13 @@ from std_msgs.msg import String, UInt32
 from ..bags import timestamped_bag_path
 from ..core.automaton import JUMP_KINDS, HybridState, JumpEvent, Mode, TickResult
 from ..core.errors import HybridNavError
-from ..core.params import describe
+from ..core.params import describe, robot_model_of
 from ..core.pipeline import ROBOT_MODELS
 from ..core.raycast import RangeSensorParams
 from ..core.simulation import RunResult, Trajectory, count_q_changes
 from ..core.unicycle import MAPPINGS
 from ..core.worlds import World, load_world
 from ..tools.offline import add_parameter_options, parse_overrides, summary_line
-from ..tools.param_files import robot_model_of
 from ..tools.plotting import plot_run
 from .controller_node import ControllerNode
 from .node_main import init_ros

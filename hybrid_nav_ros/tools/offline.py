@@ -9,7 +9,9 @@ from pathlib import Path
 
 from ..core.baselines import CONTROLLERS, make_controller
 from ..core.errors import HybridNavError
+from ..core.params import robot_model_of
 from ..core.simulation import RunResult, simulate
+from ..core.unicycle import MAPPINGS, UnicycleParams, simulate_unicycle
 from ..core.worlds import World, default_worlds_dir, load_world
 from .plotting import plot_run
 
@@ -21,6 +23,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_parameter_options(run)
     run.add_argument('--controller', default='hybrid', choices=list(CONTROLLERS),
                      help='the hybrid controller (default) or a SPEC §6 baseline')
+    run.add_argument('--robot-model', choices=('holonomic', 'unicycle'), default=None,
+                     help='point mass, or differential drive (SPEC §7) with the hybrid law; '
+                     'default: the profile\'s (unicycle for turtlebot)')
+    run.add_argument('--mapping', choices=MAPPINGS, default='lookahead',
+                     help='unicycle: look-ahead point (default) or heading alignment')
     run.add_argument('--noise', type=float, default=0.0, metavar='SIGMA',
                      help='std. dev. of position measurement noise [m]')
     run.add_argument('--seed', type=int, default=None, help='noise seed')
@@ -70,9 +77,16 @@ def cmd_run(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.noise) and args.noise >= 0.0):
         raise HybridNavError(f'--noise must be a finite number >= 0, got {args.noise}')
     world = load_world(args.world, args.profile, parse_overrides(args.overrides))
-    controller = make_controller(args.controller, world.params, world.target)
-    result = simulate(world, controller, noise_sigma=args.noise, seed=args.seed,
-                      max_time_s=args.max_time, name=args.controller)
+    if (args.robot_model or robot_model_of(world.profile)) == 'unicycle':
+        if args.controller != 'hybrid':
+            raise HybridNavError('--robot-model unicycle drives the hybrid controller only')
+        result = simulate_unicycle(world, UnicycleParams(mapping=args.mapping),
+                                   noise_sigma=args.noise, seed=args.seed,
+                                   max_time_s=args.max_time)
+    else:
+        controller = make_controller(args.controller, world.params, world.target)
+        result = simulate(world, controller, noise_sigma=args.noise, seed=args.seed,
+                          max_time_s=args.max_time, name=args.controller)
     if args.plot:
         plot_run(result, world, args.plot)
     if args.json:

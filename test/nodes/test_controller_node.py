@@ -28,11 +28,10 @@ from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
 from hybrid_nav_ros.core.errors import ParameterError
-from hybrid_nav_ros.core.params import profile
+from hybrid_nav_ros.core.params import profile, robot_model_of
 from hybrid_nav_ros.core.unicycle import UnicycleParams
 from hybrid_nav_ros.nodes.controller_node import ControllerNode
-from hybrid_nav_ros.tools.param_files import (SHIPPED_PROFILES, file_name, render,
-                                              robot_model_of)
+from hybrid_nav_ros.tools.param_files import SHIPPED_PROFILES, file_name, render
 from test.nodes.conftest import RosHarness, SimClock, sim_time_override
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -74,3 +74,13 @@ def test_controller_option_selects_a_baseline(capsys):
     apf = json.loads(capsys.readouterr().out)
     assert apf['controller'] == 'apf' and not apf['reached'] and apf['path_length_m'] < 0.5
     assert main(['run', 'paper_1_single', '--controller', 'warp']) == 2
+
+
+def test_turtlebot_worlds_run_the_unicycle_offline(capsys):
+    """The turtlebot profile drives the differential-drive model by default (SPEC §7)."""
+    assert main(['run', 'turtlebot_1_single', '--json', '--mapping', 'heading']) == 0
+    heading = json.loads(capsys.readouterr().out)
+    assert heading['controller'] == 'hybrid-unicycle-heading' and heading['reached']
+    assert heading['min_clearance_m'] > 0.0                   # clearance of the robot body
+    assert main(['run', 'turtlebot_1_single', '--json', '--robot-model', 'holonomic']) == 0
+    assert json.loads(capsys.readouterr().out)['controller'] == 'hybrid'
