@@ -75,10 +75,6 @@ class BagWriter:
             topic, msgtype, typestore=self._typestore, offered_qos_profiles=list(offered_qos))
         self.counts[topic] = 0
 
-    def has_topic(self, topic: str) -> bool:
-        """True once :meth:`add_topic` registered ``topic``."""
-        return topic in self._connections
-
     def write(self, topic: str, log_time_ns: int, data: bytes) -> None:
         """Append one message of a registered topic, byte for byte."""
         if not self._open:

@@ -22,9 +22,9 @@ import multiprocessing
 import os
 import sys
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from functools import lru_cache
-from typing import Any, Iterable, Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -238,8 +238,3 @@ class _Progress:
         sys.stderr.write(f'\r{self.label}: {self.total} runs in '
                          f'{time.monotonic() - self.started:.1f} s{" " * 20}\n')
         sys.stderr.flush()
-
-
-def records_to_dicts(records: Iterable[RunRecord]) -> list[dict]:
-    """Records as plain dicts (for JSON dumps), without the plotted paths."""
-    return [{k: v for k, v in asdict(r).items() if k != 'path'} for r in records]

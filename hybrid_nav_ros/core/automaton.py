@@ -24,7 +24,7 @@ from typing import Sequence
 from .errors import HybridNavError
 from .geometry import ObstacleFrame, Obstacles, Vec, wedge_distance
 from .params import ControllerParams
-from .potentials import attraction, attraction_gradient, barrier, barrier_derivative
+from .potentials import attraction, attraction_gradient, barrier_slope, barrier_term
 
 
 class Mode(str, enum.Enum):
@@ -194,7 +194,7 @@ class HybridController:
             return TickResult(u, Mode.ESCAPE, st, events, math.inf, detected)
         length = prm.barrier_scale(st.ell_radius)
         ga = attraction_gradient(x, self.target, prm.attraction_cap)
-        s = prm.kappa_b * barrier_derivative(d / length)               # eq. (13)
+        s = barrier_slope(d, length, prm.kappa_b)                      # eq. (13)
         u = (-prm.k * (ga[0] + s * g[0]), -prm.k * (ga[1] + s * g[1]))  # eq. (12)
         speed = math.hypot(*u)
         if not math.isfinite(speed):          # d/L_b so small that the barrier term overflows:
@@ -202,7 +202,7 @@ class HybridController:
         if speed * prm.dt > prm.beta * d:                              # step guard
             u = (u[0] * prm.beta * d / (speed * prm.dt), u[1] * prm.beta * d / (speed * prm.dt))
         v = attraction(x, self.target, prm.attraction_cap) + \
-            prm.kappa_b * length * barrier(d / length)                 # eq. (8)
+            barrier_term(d, length, prm.kappa_b)                       # eq. (8)
         self._flow_obstacle = (frame, r_s, length)
         return TickResult(saturate(u, prm.v_max), Mode.AVOIDING, st, events, v, detected)
 
@@ -212,7 +212,7 @@ class HybridController:
         length = prm.barrier_scale(radius)
         d, _ = wedge_distance(x, frame, q, prm.safety_radius(radius))
         return attraction(x, self.target, prm.attraction_cap) + \
-            prm.kappa_b * length * barrier(d / length)
+            barrier_term(d, length, prm.kappa_b)
 
     def flow_potential(self, x: Sequence[float]) -> float:
         """V_q at x with the data of the last flow (barrier kept if it was active).
@@ -225,7 +225,7 @@ class HybridController:
             return v
         frame, r_s, length = self._flow_obstacle
         d, _ = wedge_distance(x, frame, self.state.q, r_s)
-        return v + prm.kappa_b * length * barrier(d / length)
+        return v + barrier_term(d, length, prm.kappa_b)
 
 
 class _Scene:

@@ -8,7 +8,7 @@ import math
 import sys
 from typing import Sequence
 
-from .geometry import ObstacleFrame, Vec, wedge_distance
+from .geometry import Vec
 
 
 def barrier(y: float) -> float:
@@ -61,27 +61,14 @@ def attraction_gradient(x: Sequence[float], target: Sequence[float], cap: float 
     return (gx, gy)
 
 
-def mode_potential(x: Sequence[float], target: Sequence[float], frame: ObstacleFrame | None,
-                   q: int, r_s: float, length: float, weight: float,
-                   cap: float = 0.0) -> float:
-    """V_q(x, ℓ) = V_o(x) + k_B·B(d̃_q(x, ℓ)/L_b) (eq. 8), k_B = κ_B·L_b; V_o if no obstacle.
+def barrier_term(d: float, length: float, weight: float) -> float:
+    """k_B·B(d̃_q/L_b), the barrier of V_q = V_o + k_B·B(d̃_q/L_b) (eq. 8), k_B = κ_B·L_b.
 
-    ``frame`` None means |P(x, c)| = 0; ``weight`` is κ_B and ``length`` is L_b.
+    ``weight`` is κ_B, ``length`` is L_b; +∞ where d̃_q ≤ 0 (outside W_q).
     """
-    v = attraction(x, target, cap)
-    if frame is None:
-        return v
-    d, _ = wedge_distance(x, frame, q, r_s)
-    return v + weight * length * barrier(d / length)
+    return weight * length * barrier(d / length)
 
 
-def mode_gradient(x: Sequence[float], target: Sequence[float], frame: ObstacleFrame | None,
-                  q: int, r_s: float, length: float, weight: float,
-                  cap: float = 0.0) -> Vec:
-    """∇_x V_q = ∇V_o + κ_B·B'(d̃_q/L_b)·∇d̃_q (eq. 12–13, scaled as in SPEC §4.3)."""
-    gx, gy = attraction_gradient(x, target, cap)
-    if frame is None:
-        return (gx, gy)
-    d, g = wedge_distance(x, frame, q, r_s)
-    s = weight * barrier_derivative(d / length)
-    return (gx + s * g[0], gy + s * g[1])
+def barrier_slope(d: float, length: float, weight: float) -> float:
+    """∂(k_B·B(d̃/L_b))/∂d̃ = κ_B·B'(d̃/L_b): the factor of ∇d̃_q in ∇V_q (eq. 12–13)."""
+    return weight * barrier_derivative(d / length)

@@ -7,9 +7,7 @@ marked at every jump. Right panel: V_q along flows (finite values only; ESCAPE h
 
 from __future__ import annotations
 
-import math
 import os
-from typing import Sequence
 
 import matplotlib
 
@@ -132,22 +130,3 @@ def draw_potential(ax: plt.Axes, result: RunResult) -> None:
     ax.set_ylabel('$V_q(x)$ [m$^2$]')
     ax.set_title('$V_q$ along flows (jumps marked)', fontsize=9)
     ax.grid(True, which='both', alpha=0.3)
-
-
-def plot_many(results: Sequence[tuple[RunResult, World]], path: str | os.PathLike) -> None:
-    """Grid of path panels, one per run (for an overview figure)."""
-    n = len(results)
-    cols = min(3, n)
-    rows = math.ceil(n / cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(5 * cols, 3.6 * rows), squeeze=False)
-    for ax, (res, world) in zip(axes.flat, results):
-        draw_world(ax, world)
-        draw_wedges(ax, res, world)
-        draw_path(ax, res)
-        ax.set_title(world.name, fontsize=9)
-        ax.legend().remove()
-    for ax in list(axes.flat)[n:]:
-        ax.axis('off')
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
