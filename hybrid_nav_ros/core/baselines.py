@@ -64,14 +64,9 @@ class ApfConstants:
 
 
 @dataclass(frozen=True)
-class VortexConstants:
+class VortexConstants(ApfConstants):
     """SPEC §6.2 bench values: the APF of §6.1 plus the vortex gain k_v."""
 
-    k_att: float = param_field(1.0, '1/s', 'k_att: attraction gain', low=0.0, low_open=True)
-    k_rep: float = param_field(0.002, 'm^4/s', 'k_rep: repulsion gain', low=0.0,
-                               low_open=True)
-    rho0: float = param_field(0.3, 'm', 'rho_0: influence distance beyond the disk surface',
-                              low=0.0, low_open=True)
     k_v: float = param_field(1.0, '1', 'k_v: vortex gain (tangential over radial)', low=0.0)
 
 
