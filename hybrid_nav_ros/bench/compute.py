@@ -37,18 +37,26 @@ from ..core.worlds import load_world
 
 COMPUTE_WORLD = 'robot_code_5_four_obstacles'
 BEAM_COUNTS = (360, 1440)
+#: Goal of the issue: median of the full scan→command step at 360 beams below this [µs].
+GOAL_US = 100.0
 INV_SQRT2 = 1.0 / math.sqrt(2.0)
 
 
 @dataclass
 class Timing:
-    """Per-call wall time of one (controller, input) pair [µs]."""
+    """Per-call wall time of one (controller, input) case [µs].
+
+    ``median_us`` and ``p99_us`` are over every call of every pass; ``best_median_us`` is the
+    median of the least-disturbed pass (the lowest pass median), the cost on an otherwise idle
+    core (see :func:`run_compute`).
+    """
 
     controller: str
     source: str
     calls: int
     median_us: float
     p99_us: float
+    best_median_us: float
 
 
 def bare_hybrid_flow(x: np.ndarray, target: np.ndarray, centres: np.ndarray,
@@ -129,18 +137,17 @@ def reference_poses(count: int) -> tuple[object, np.ndarray]:
     return world, np.column_stack((xs[idx], yaw[idx]))
 
 
-def time_calls(call: Callable[[int], object], count: int, repeats: int) -> np.ndarray:
-    """Per-call times [µs] of call(k) for k in range(count), ``repeats`` passes, GC off."""
+def time_calls(call: Callable[[int], object], count: int) -> np.ndarray:
+    """Per-call times [µs] of call(k) for k in range(count), GC off."""
     out = []
     clock = time.perf_counter_ns
     gc_was = gc.isenabled()
     gc.disable()
     try:
-        for _ in range(repeats):
-            for k in range(count):
-                t0 = clock()
-                call(k)
-                out.append(clock() - t0)
+        for k in range(count):
+            t0 = clock()
+            call(k)
+            out.append(clock() - t0)
     finally:
         if gc_was:
             gc.enable()
@@ -148,44 +155,60 @@ def time_calls(call: Callable[[int], object], count: int, repeats: int) -> np.nd
 
 
 def run_compute(quick: bool) -> tuple[list[Timing], dict[str, float]]:
-    """Timings of every controller × input, and the figures the report quotes."""
-    count, repeats = (150, 2) if quick else (600, 5)
+    """Timings of every controller × input, and the figures the report quotes.
+
+    The cases are timed in interleaved passes (each pass runs every case once along the pose
+    sequence): the speed of this shared virtual machine drifts by up to 2x over seconds as
+    other tenants load the host, and interleaving spreads that drift over all cases alike
+    instead of letting it land on whichever case ran during a slow spell. Each case reports
+    the median over all calls and the median of its best pass; the goal is judged on both.
+    """
+    count, passes = (150, 3) if quick else (300, 10)
     world, poses = reference_poses(count)
     params, target = world.params, world.target
     scans = {n: [cast_scan(p, world.obstacles, RangeSensorParams(beams=n),
                            np.random.default_rng(k)) for k, p in enumerate(poses)]
              for n in BEAM_COUNTS}
-    timings = []
+    cases = []
     for name in CONTROLLERS:
-        timings.append(_time_truth(name, params, target, poses, world.obstacles, repeats))
+        cases.append((name, 'truth', _truth_step(name, params, target, poses,
+                                                  world.obstacles)))
         for beams in BEAM_COUNTS:
-            timings.append(_time_scan(name, params, target, poses, scans[beams], beams,
-                                      repeats))
-    timings.append(_time_pipeline(params, target, poses, scans[360], repeats))
-    bare = _time_bare(params, target, poses, world.obstacles, repeats)
-    timings.append(bare)
-    hybrid = next(t for t in timings if t.controller == 'hybrid' and t.source == 'truth')
-    pipeline = timings[-2]
+            cases.append((name, f'scan{beams}', _scan_step(name, params, target, poses,
+                                                            scans[beams], beams)))
+    cases.append(('hybrid', 'pipeline360', _pipeline_step(params, target, poses, scans[360])))
+    cases.append(('bare-numpy', 'truth', _bare_step(params, target, poses, world.obstacles)))
+    samples: list[list[np.ndarray]] = [[] for _ in cases]
+    for _ in range(passes):
+        for case, (_, _, step) in enumerate(cases):
+            samples[case].append(time_calls(step, count))
+    timings = [_timing(name, source, passes_us)
+               for (name, source, _), passes_us in zip(cases, samples)]
+    by_case = {(t.controller, t.source): t for t in timings}
+    hybrid, bare = by_case['hybrid', 'truth'], by_case['bare-numpy', 'truth']
+    pipeline = by_case['hybrid', 'pipeline360']
     figures = {'hybrid_over_bare': hybrid.median_us / bare.median_us,
                'pipeline360_median_us': pipeline.median_us,
-               'pipeline360_p99_us': pipeline.p99_us}
+               'pipeline360_best_median_us': pipeline.best_median_us,
+               'pipeline360_p99_us': pipeline.p99_us, 'passes': float(passes)}
     return timings, figures
 
 
-def _timing(name: str, source: str, us: np.ndarray) -> Timing:
-    return Timing(name, source, len(us), float(np.median(us)), float(np.percentile(us, 99)))
+def _timing(name: str, source: str, passes_us: list[np.ndarray]) -> Timing:
+    us = np.concatenate(passes_us)
+    return Timing(name, source, len(us), float(np.median(us)), float(np.percentile(us, 99)),
+                  min(float(np.median(p)) for p in passes_us))
 
 
-def _time_truth(name: str, params: ControllerParams, target: Sequence[float],
-                poses: np.ndarray, obstacles: Obstacles, repeats: int) -> Timing:
+def _truth_step(name: str, params: ControllerParams, target: Sequence[float],
+                poses: np.ndarray, obstacles: Obstacles) -> Callable[[int], object]:
     ctl = make_controller(name, params, target)
     points = [(float(p[0]), float(p[1])) for p in poses]
-    us = time_calls(lambda k: ctl.tick(points[k], obstacles, 0.0), len(points), repeats)
-    return _timing(name, 'truth', us)
+    return lambda k: ctl.tick(points[k], obstacles, 0.0)
 
 
-def _time_scan(name: str, params: ControllerParams, target: Sequence[float],
-               poses: np.ndarray, scans: list, beams: int, repeats: int) -> Timing:
+def _scan_step(name: str, params: ControllerParams, target: Sequence[float],
+               poses: np.ndarray, scans: list, beams: int) -> Callable[[int], object]:
     ctl = make_controller(name, params, target)
     tracker = ObstacleTracker(ScanParams())
     scan_params = ScanParams()
@@ -199,11 +222,11 @@ def _time_scan(name: str, params: ControllerParams, target: Sequence[float],
         seen = tracker.update(found.centres, params.obstacle_radius)
         ctl.tick((float(pose[0]), float(pose[1])), seen, 0.0)
 
-    return _timing(name, f'scan{beams}', time_calls(step, len(poses), repeats))
+    return step
 
 
-def _time_pipeline(params: ControllerParams, target: Sequence[float], poses: np.ndarray,
-                   scans: list, repeats: int) -> Timing:
+def _pipeline_step(params: ControllerParams, target: Sequence[float], poses: np.ndarray,
+                   scans: list) -> Callable[[int], object]:
     pipe = ControlPipeline(params)
     pipe.set_goal(*target)
     sensor = RangeSensorParams(beams=360)
@@ -216,11 +239,11 @@ def _time_pipeline(params: ControllerParams, target: Sequence[float], poses: np.
                      sensor.range_min_m, sensor.range_max_m)
         pipe.step(t)
 
-    return _timing('hybrid', 'pipeline360', time_calls(step, len(poses), repeats))
+    return step
 
 
-def _time_bare(params: ControllerParams, target: Sequence[float], poses: np.ndarray,
-               obstacles: Obstacles, repeats: int) -> Timing:
+def _bare_step(params: ControllerParams, target: Sequence[float], poses: np.ndarray,
+               obstacles: Obstacles) -> Callable[[int], object]:
     """The bare arithmetic at the hybrid's own discrete state for each pose."""
     ctl = make_controller('hybrid', params, target)
     states = []
@@ -236,4 +259,4 @@ def _time_bare(params: ControllerParams, target: Sequence[float], poses: np.ndar
         ell, ell_radius, q, c = states[k]
         bare_hybrid_flow(xs[k], tgt, centres, radii, ell, ell_radius, q, c, params)
 
-    return _timing('bare-numpy', 'truth', time_calls(step, len(poses), repeats))
+    return step

@@ -12,7 +12,7 @@ import numpy as np
 from ..core.baselines import CONTROLLERS
 from ..core.worlds import load_world
 from . import suites
-from .compute import Timing
+from .compute import GOAL_US, Timing
 from .runner import STALL_FRACTION, STALL_WINDOW_S, RunRecord
 from .suites import Stats, group, summarize
 from .unicycle import unicycle_section
@@ -172,7 +172,9 @@ def _hysteresis_section(records: list[RunRecord], out_dir: Path) -> list[str]:
 def _compute_section(timings: list[Timing], figures: dict[str, float],
                      out_dir: Path) -> list[str]:
     from .compute import COMPUTE_WORLD
-    goal = 'met' if figures['pipeline360_median_us'] < 100.0 else 'NOT met'
+    best, overall = figures['pipeline360_best_median_us'], figures['pipeline360_median_us']
+    goal = {(True, True): 'met, on both figures', (True, False): 'met on an idle core only',
+            (False, False): 'NOT met'}[best < GOAL_US, overall < GOAL_US]
     lines = ['## Suite 4: compute cost', '',
              f'Per-call wall time along the hybrid\'s run through `{COMPUTE_WORLD}` (robot '
              'profile, 4 obstacles). *truth*: tick with the true disks; *scanN*: '
@@ -180,14 +182,21 @@ def _compute_section(timings: list[Timing], figures: dict[str, float],
              'beforehand; *pipeline360*: the controller node\'s `ControlPipeline` '
              '(on_odom + on_scan + step) at 360 beams. *bare-numpy* re-does the arithmetic '
              'of one hybrid tick in plain numpy, without the automaton\'s bookkeeping.', '',
+             f'The {timings[0].calls} calls of each case come from {figures["passes"]:.0f} '
+             'interleaved passes over the pose sequence, every case once per pass: this shared virtual machine slows down by '
+             'up to 2x for seconds at a time when other tenants load the host, and '
+             'interleaving spreads those spells over all cases alike. *median* is over every '
+             'call; *best pass* is the median of the case\'s least-disturbed pass, the cost on '
+             'an otherwise idle core; p99 includes preemption by other processes.', '',
              f'**Hybrid tick / bare numpy arithmetic = {figures["hybrid_over_bare"]:.2f}** '
              '(median over median). Full scan→command step at 360 beams: median '
-             f'{figures["pipeline360_median_us"]:.0f} µs, p99 '
-             f'{figures["pipeline360_p99_us"]:.0f} µs; goal median < 100 µs: **{goal}**. '
-             'p99 on this shared 2-core machine includes preemption by other processes.', '']
+             f'{overall:.0f} µs (best pass {best:.0f} µs), p99 '
+             f'{figures["pipeline360_p99_us"]:.0f} µs; goal median < {GOAL_US:.0f} µs: '
+             f'**{goal}**.', '']
     rows = [[f'`{t.controller}`', t.source, str(t.calls), f'{t.median_us:.1f}',
-             f'{t.p99_us:.1f}'] for t in timings]
-    lines += _table(['controller', 'input', 'calls', 'median [µs]', 'p99 [µs]'], rows)
+             f'{t.best_median_us:.1f}', f'{t.p99_us:.1f}'] for t in timings]
+    lines += _table(['controller', 'input', 'calls', 'median [µs]', 'best pass [µs]',
+                     'p99 [µs]'], rows)
     _plot_compute(timings, out_dir / 'bench_compute.png')
     lines += ['![Compute](bench_compute.png)', '']
     return lines
@@ -297,7 +306,7 @@ def _plot_compute(timings: list[Timing], path: Path) -> None:
     ax.bar(range(len(timings)), [t.median_us for t in timings], color='C0', label='median')
     ax.scatter(range(len(timings)), [t.p99_us for t in timings], color='C3', marker='_',
                s=200, label='p99')
-    ax.axhline(100.0, color='k', lw=0.8, ls='--', label='100 µs goal')
+    ax.axhline(GOAL_US, color='k', lw=0.8, ls='--', label=f'{GOAL_US:.0f} µs goal')
     ax.set_yscale('log')
     ax.set_ylabel('µs per call')
     ax.set_xticks(range(len(timings)), labels, fontsize=6, rotation=90)

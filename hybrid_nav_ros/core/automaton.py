@@ -90,12 +90,15 @@ class HybridController:
         self.target: Vec = finite_point(target, 'target')
         self.state = HybridState(c=params.c0)
         self._flow_obstacle: tuple[ObstacleFrame, float, float] | None = None
+        self._frame: ObstacleFrame | None = None      # the frame at ℓ, kept while ℓ, x_t stay
+        self._max_jumps = params.max_jumps_per_tick
 
     # -- configuration ------------------------------------------------------------------
     def reset(self) -> None:
         """Initial data of SPEC §2: q = 1, p = 0, c = c0, no stored obstacle."""
         self.state = HybridState(c=self.params.c0)
         self._flow_obstacle = None
+        self._frame = None
 
     def set_target(self, target: Sequence[float]) -> None:
         """New target. The obstacle frame depends on it (SPEC §3.2), so the state resets."""
@@ -105,6 +108,7 @@ class HybridController:
     def set_params(self, params: ControllerParams) -> None:
         """Apply validated parameters from the next tick; c is clamped into [c_min, c0]."""
         self.params = params
+        self._max_jumps = params.max_jumps_per_tick
         c = min(max(self.state.c, params.c_min), params.c0)
         self.state = dataclasses.replace(self.state, c=c)
 
@@ -119,10 +123,10 @@ class HybridController:
         if math.hypot(x[0] - self.target[0], x[1] - self.target[1]) <= prm.goal_tolerance:
             return TickResult((0.0, 0.0), Mode.REACHED, self.state,
                               potential=attraction(x, self.target, prm.attraction_cap))
-        scene = _Scene(x, obstacles, prm)
+        scene = _Scene(x, obstacles, prm, attraction(x, self.target, prm.attraction_cap))
         events: list[JumpEvent] = []
         settled = False
-        for _ in range(prm.max_jumps_per_tick):
+        for _ in range(self._max_jumps):
             event = self._jump(scene, t)
             if event is None:
                 settled = True
@@ -157,9 +161,9 @@ class HybridController:
                 after = dataclasses.replace(st, ell_id=i_star, ell=centre, ell_radius=radius,
                                             p=1)
                 return JumpEvent('D1a', t, st, after)
-            frame = ObstacleFrame.toward(st.ell, self.target)         # D2
-            v_q = self._potential(scene.x, frame, st.q, st.ell_radius)
-            v_r = self._potential(scene.x, frame, 3 - st.q, st.ell_radius)
+            frame = self._frame_at(st.ell)                             # D2
+            v_q = self._potential(scene, frame, st.q, st.ell_radius)
+            v_r = self._potential(scene, frame, 3 - st.q, st.ell_radius)
             if not (math.isinf(v_q) and math.isinf(v_r)) and v_q >= prm.hysteresis * v_r:
                 return JumpEvent('D2', t, st, dataclasses.replace(st, q=3 - st.q))
             return None
@@ -175,11 +179,11 @@ class HybridController:
         if not detected:                                               # C1 / C3, eq. (7)
             g = attraction_gradient(x, self.target, prm.attraction_cap)
             u = (-prm.k * g[0], -prm.k * g[1])
-            v = attraction(x, self.target, prm.attraction_cap)
-            return TickResult(saturate(u, prm.v_max), Mode.GO_TO_GOAL, st, events, v, ())
-        frame = ObstacleFrame.toward(st.ell, self.target)
+            return TickResult(saturate(u, prm.v_max), Mode.GO_TO_GOAL, st, events,
+                              scene.attraction, ())
+        frame = self._frame_at(st.ell)
         r_s = prm.safety_radius(st.ell_radius)
-        d, g = wedge_distance(x, frame, st.q, r_s)
+        d, g = scene.wedge(frame, st.q, r_s)
         radial = (x[0] - st.ell[0], x[1] - st.ell[1])
         n = math.hypot(*radial)
         if n < st.ell_radius:                                          # inside the ball: radial
@@ -189,7 +193,7 @@ class HybridController:
             if d < -r_s:                                               # inside C0_q: other side
                 st = dataclasses.replace(st, q=3 - st.q)
                 self.state = st
-                d, g = wedge_distance(x, frame, st.q, r_s)
+                d, g = scene.wedge(frame, st.q, r_s)
             u = (prm.v_max * g[0], prm.v_max * g[1])
             return TickResult(u, Mode.ESCAPE, st, events, math.inf, detected)
         length = prm.barrier_scale(st.ell_radius)
@@ -201,18 +205,22 @@ class HybridController:
             u, speed = g, 1.0                 # it dominates, so keep its direction, +∇d̃
         if speed * prm.dt > prm.beta * d:                              # step guard
             u = (u[0] * prm.beta * d / (speed * prm.dt), u[1] * prm.beta * d / (speed * prm.dt))
-        v = attraction(x, self.target, prm.attraction_cap) + \
-            barrier_term(d, length, prm.kappa_b)                       # eq. (8)
+        v = scene.attraction + barrier_term(d, length, prm.kappa_b)    # eq. (8)
         self._flow_obstacle = (frame, r_s, length)
         return TickResult(saturate(u, prm.v_max), Mode.AVOIDING, st, events, v, detected)
 
-    def _potential(self, x: Vec, frame: ObstacleFrame, q: int, radius: float) -> float:
+    def _frame_at(self, ell: Vec) -> ObstacleFrame:
+        """The obstacle frame at ℓ toward x_t (SPEC §3.2), rebuilt only when ℓ changes."""
+        frame = self._frame
+        if frame is None or frame.origin != ell:
+            frame = self._frame = ObstacleFrame.toward(ell, self.target)
+        return frame
+
+    def _potential(self, scene: '_Scene', frame: ObstacleFrame, q: int, radius: float) -> float:
         """V_q(x, ℓ) of eq. (8) for |P(x, c)| = 1 (+inf where d̃_q ≤ 0)."""
         prm = self.params
-        length = prm.barrier_scale(radius)
-        d, _ = wedge_distance(x, frame, q, prm.safety_radius(radius))
-        return attraction(x, self.target, prm.attraction_cap) + \
-            barrier_term(d, length, prm.kappa_b)
+        d, _ = scene.wedge(frame, q, prm.safety_radius(radius))
+        return scene.attraction + barrier_term(d, prm.barrier_scale(radius), prm.kappa_b)
 
     def flow_potential(self, x: Sequence[float]) -> float:
         """V_q at x with the data of the last flow (barrier kept if it was active).
@@ -229,33 +237,52 @@ class HybridController:
 
 
 class _Scene:
-    """Distances from one measured x to every obstacle, shared by the jumps of a tick."""
+    """What the jumps and the flow of one tick share at the measured x: the distances to
+    every obstacle, V_o(x), and (memoised) the detections P(x, c) and the wedge distances."""
 
-    def __init__(self, x: Vec, obstacles: Obstacles, params: ControllerParams) -> None:
+    def __init__(self, x: Vec, obstacles: Obstacles, params: ControllerParams,
+                 attraction_value: float) -> None:
         self.x = x
         self.params = params
+        self.attraction = attraction_value                 # V_o(x), eq. (6)
+        self._detections: dict[tuple, tuple[int, ...]] = {}
+        self._wedges: dict[tuple, tuple[float, Vec]] = {}
         self._obstacles = obstacles
         self._ids = obstacles.ids
         self._radii = obstacles.radii.tolist()
-        cx, cy = obstacles.centres[:, 0].tolist(), obstacles.centres[:, 1].tolist()
-        self._dist = [math.hypot(x[0] - a, x[1] - b) for a, b in zip(cx, cy)]
-        self._index = {i: k for k, i in enumerate(self._ids)}
+        x0, x1 = x
+        self._dist = [math.hypot(x0 - a, x1 - b) for a, b in obstacles.centres.tolist()]
 
     def obstacle(self, obstacle_id: int) -> tuple[Vec, float]:
-        """Centre and radius of an obstacle by id."""
-        k = self._index[obstacle_id]
+        """Centre and radius of an obstacle by id (a handful of ids: a tuple search)."""
+        k = self._ids.index(obstacle_id)
         c = self._obstacles.centres[k]
         return (float(c[0]), float(c[1])), self._radii[k]
 
     def detect(self, st: HybridState, cc: float) -> tuple[int, ...]:
         """P(x, cc) (eq. 5) plus the hold rule for the stored ℓ (SPEC §3.1)."""
+        holds = st.p >= 1 and st.ell_id is not None
+        key = (cc, holds and st.ell_id, holds and st.ell, holds and st.ell_radius)
+        found = self._detections.get(key)
+        if found is None:
+            found = self._detections[key] = self._detect(st, cc, holds)
+        return found
+
+    def _detect(self, st: HybridState, cc: float, holds: bool) -> tuple[int, ...]:
         found = [i for i, d, r in zip(self._ids, self._dist, self._radii) if d <= r + cc]
-        if (st.p >= 1 and st.ell_id is not None and st.ell_id not in found
-                and st.ell_id in self._index):
+        if holds and st.ell_id not in found and st.ell_id in self._ids:
             d = math.hypot(self.x[0] - st.ell[0], self.x[1] - st.ell[1])
             if d <= st.ell_radius + cc + self.params.epsilon_hold:
                 found.append(st.ell_id)
         return tuple(found)
+
+    def wedge(self, frame: ObstacleFrame, q: int, r_s: float) -> tuple[float, Vec]:
+        """d̃_q(x, ℓ) and its gradient (SPEC §3.4) for the frame at ℓ."""
+        key = (frame.origin, q, r_s)
+        value = self._wedges.get(key)
+        if value is None:
+            value = self._wedges[key] = wedge_distance(self.x, frame, q, r_s)
+        return value
 
 
 def saturate(u: Vec, v_max: float) -> Vec:

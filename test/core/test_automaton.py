@@ -5,9 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from hybrid_nav_ros.core.automaton import HybridController, HybridState, Mode
+from hybrid_nav_ros.core.automaton import HybridController, HybridState, Mode, _Scene
 from hybrid_nav_ros.core.geometry import ObstacleFrame, Obstacles, wedge_distance
 from hybrid_nav_ros.core.params import ControllerParams
+from hybrid_nav_ros.core.potentials import attraction
 from hybrid_nav_ros.core.simulation import simulate
 from hybrid_nav_ros.core.worlds import load_world
 
@@ -103,7 +104,8 @@ def test_reduction_never_goes_below_c_min():
 def potentials_at(x, q=1):
     ctl = controller(stored(q=q))
     frame = ObstacleFrame.toward((0.0, 0.0), TARGET)
-    return (ctl._potential(x, frame, 1, BO), ctl._potential(x, frame, 2, BO))
+    scene = _Scene(x, Obstacles(), P, attraction(x, TARGET))
+    return (ctl._potential(scene, frame, 1, BO), ctl._potential(scene, frame, 2, BO))
 
 
 def test_d2_switches_when_ratio_reaches_h_and_not_inside_the_band():
