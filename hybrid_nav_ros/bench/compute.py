@@ -171,11 +171,11 @@ def run_compute(quick: bool) -> tuple[list[Timing], dict[str, float]]:
              for n in BEAM_COUNTS}
     cases = []
     for name in CONTROLLERS:
-        cases.append((name, 'truth', _truth_step(name, params, target, poses,
-                                                  world.obstacles)))
+        cases.append((name, 'truth',
+                      _truth_step(name, params, target, poses, world.obstacles)))
         for beams in BEAM_COUNTS:
-            cases.append((name, f'scan{beams}', _scan_step(name, params, target, poses,
-                                                            scans[beams], beams)))
+            cases.append((name, f'scan{beams}',
+                          _scan_step(name, params, target, poses, scans[beams], beams)))
     cases.append(('hybrid', 'pipeline360', _pipeline_step(params, target, poses, scans[360])))
     cases.append(('bare-numpy', 'truth', _bare_step(params, target, poses, world.obstacles)))
     samples: list[list[np.ndarray]] = [[] for _ in cases]

@@ -183,11 +183,12 @@ def _compute_section(timings: list[Timing], figures: dict[str, float],
              '(on_odom + on_scan + step) at 360 beams. *bare-numpy* re-does the arithmetic '
              'of one hybrid tick in plain numpy, without the automaton\'s bookkeeping.', '',
              f'The {timings[0].calls} calls of each case come from {figures["passes"]:.0f} '
-             'interleaved passes over the pose sequence, every case once per pass: this shared virtual machine slows down by '
-             'up to 2x for seconds at a time when other tenants load the host, and '
-             'interleaving spreads those spells over all cases alike. *median* is over every '
-             'call; *best pass* is the median of the case\'s least-disturbed pass, the cost on '
-             'an otherwise idle core; p99 includes preemption by other processes.', '',
+             'interleaved passes over the pose sequence, every case once per pass: this '
+             'shared virtual machine slows down by up to 2x for seconds at a time when other '
+             'tenants load the host, and interleaving spreads those spells over all cases '
+             'alike. *median* is over every call; *best pass* is the median of the case\'s '
+             'least-disturbed pass, the cost on an otherwise idle core; p99 includes '
+             'preemption by other processes.', '',
              f'**Hybrid tick / bare numpy arithmetic = {figures["hybrid_over_bare"]:.2f}** '
              '(median over median). Full scan→command step at 360 beams: median '
              f'{overall:.0f} µs (best pass {best:.0f} µs), p99 '
