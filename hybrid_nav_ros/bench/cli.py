@@ -100,7 +100,9 @@ def _print_headline(results: BenchResults) -> None:
         figures = results.compute[1]
         print(f'compute: hybrid/bare = {figures["hybrid_over_bare"]:.2f}, scan→command '
               f'360 beams median {figures["pipeline360_median_us"]:.0f} µs '
-              f'(best pass {figures["pipeline360_best_median_us"]:.0f} µs)')
+              f'(best pass {figures["pipeline360_best_median_us"]:.0f} µs), with range noise '
+              f'{figures["noisy_pipeline360_median_us"]:.0f} µs '
+              f'(best pass {figures["noisy_pipeline360_best_median_us"]:.0f} µs)')
     for row in results.unicycle or ():
         print(f'unicycle: {row["world"]} {row["mapping"]} σ={row["noise_m"]:g} success '
               f'{row["success_rate"]:.0%} body clearance {row["min_body_clearance_m"]:.3f} m '

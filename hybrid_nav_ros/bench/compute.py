@@ -37,6 +37,13 @@ from ..core.worlds import load_world
 
 COMPUTE_WORLD = 'robot_code_5_four_obstacles'
 BEAM_COUNTS = (360, 1440)
+#: Range noise of the second pipeline case [m]: a typical 2-D lidar's 1 σ. The fit then needs
+#: two or three Gauss–Newton steps instead of one (``core.scan.FIT_TOLERANCE_M``).
+NOISY_SIGMA_M = 0.01
+#: Source name of the pipeline case on noisy scans.
+NOISY_PIPELINE = f'pipeline360 σ={100 * NOISY_SIGMA_M:g}cm'
+#: Iterations of the calibration loop (about 5 ms on the development machine).
+CALIBRATION_LOOPS = 100_000
 #: Goal of the issue: median of the full scan→command step at 360 beams below this [µs].
 GOAL_US = 100.0
 INV_SQRT2 = 1.0 / math.sqrt(2.0)
@@ -163,7 +170,7 @@ def run_compute(quick: bool) -> tuple[list[Timing], dict[str, float]]:
     instead of letting it land on whichever case ran during a slow spell. Each case reports
     the median over all calls and the median of its best pass; the goal is judged on both.
     """
-    count, passes = (150, 3) if quick else (300, 10)
+    count, passes = (60, 5) if quick else (150, 20)
     world, poses = reference_poses(count)
     params, target = world.params, world.target
     scans = {n: [cast_scan(p, world.obstacles, RangeSensorParams(beams=n),
@@ -176,22 +183,42 @@ def run_compute(quick: bool) -> tuple[list[Timing], dict[str, float]]:
         for beams in BEAM_COUNTS:
             cases.append((name, f'scan{beams}',
                           _scan_step(name, params, target, poses, scans[beams], beams)))
+    noisy = [cast_scan(p, world.obstacles,
+                       RangeSensorParams(beams=360, range_noise_sigma_m=NOISY_SIGMA_M),
+                       np.random.default_rng(k)) for k, p in enumerate(poses)]
     cases.append(('hybrid', 'pipeline360', _pipeline_step(params, target, poses, scans[360])))
+    cases.append(('hybrid', NOISY_PIPELINE, _pipeline_step(params, target, poses, noisy)))
     cases.append(('bare-numpy', 'truth', _bare_step(params, target, poses, world.obstacles)))
     samples: list[list[np.ndarray]] = [[] for _ in cases]
+    calibration = []
     for _ in range(passes):
+        calibration.append(_calibration_ms())
         for case, (_, _, step) in enumerate(cases):
             samples[case].append(time_calls(step, count))
     timings = [_timing(name, source, passes_us)
                for (name, source, _), passes_us in zip(cases, samples)]
     by_case = {(t.controller, t.source): t for t in timings}
     hybrid, bare = by_case['hybrid', 'truth'], by_case['bare-numpy', 'truth']
-    pipeline = by_case['hybrid', 'pipeline360']
+    pipeline, noisy_pipeline = by_case['hybrid', 'pipeline360'], by_case['hybrid', NOISY_PIPELINE]
     figures = {'hybrid_over_bare': hybrid.median_us / bare.median_us,
                'pipeline360_median_us': pipeline.median_us,
                'pipeline360_best_median_us': pipeline.best_median_us,
-               'pipeline360_p99_us': pipeline.p99_us, 'passes': float(passes)}
+               'pipeline360_p99_us': pipeline.p99_us,
+               'noisy_pipeline360_median_us': noisy_pipeline.median_us,
+               'noisy_pipeline360_best_median_us': noisy_pipeline.best_median_us,
+               'passes': float(passes),
+               'calibration_fastest_ms': min(calibration),
+               'calibration_slowest_ms': max(calibration)}
     return timings, figures
+
+
+def _calibration_ms() -> float:
+    """Wall time [ms] of a fixed pure-Python loop: how fast the machine runs this pass."""
+    start = time.perf_counter()
+    total = 0
+    for i in range(CALIBRATION_LOOPS):
+        total += i * i
+    return (time.perf_counter() - start) * 1000.0
 
 
 def _timing(name: str, source: str, passes_us: list[np.ndarray]) -> Timing:

@@ -12,7 +12,7 @@ import numpy as np
 from ..core.baselines import CONTROLLERS
 from ..core.worlds import load_world
 from . import suites
-from .compute import GOAL_US, Timing
+from .compute import GOAL_US, NOISY_SIGMA_M, Timing
 from .runner import STALL_FRACTION, STALL_WINDOW_S, RunRecord
 from .suites import Stats, group, summarize
 from .unicycle import unicycle_section
@@ -173,27 +173,33 @@ def _compute_section(timings: list[Timing], figures: dict[str, float],
                      out_dir: Path) -> list[str]:
     from .compute import COMPUTE_WORLD
     best, overall = figures['pipeline360_best_median_us'], figures['pipeline360_median_us']
-    goal = {(True, True): 'met, on both figures', (True, False): 'met on an idle core only',
-            (False, False): 'NOT met'}[best < GOAL_US, overall < GOAL_US]
+    noisy_best = figures['noisy_pipeline360_best_median_us']
+    noisy = figures['noisy_pipeline360_median_us']
+    goal = _goal_text(best, overall, noisy_best, noisy)
+    fastest, slowest = figures['calibration_fastest_ms'], figures['calibration_slowest_ms']
     lines = ['## Suite 4: compute cost', '',
              f'Per-call wall time along the hybrid\'s run through `{COMPUTE_WORLD}` (robot '
              'profile, 4 obstacles). *truth*: tick with the true disks; *scanN*: '
              '`extract_obstacles` + `ObstacleTracker.update` + tick on an N-beam scan cast '
-             'beforehand; *pipeline360*: the controller node\'s `ControlPipeline` '
-             '(on_odom + on_scan + step) at 360 beams. *bare-numpy* re-does the arithmetic '
-             'of one hybrid tick in plain numpy, without the automaton\'s bookkeeping.', '',
+             'beforehand (noise-free, as the shipped range sensor publishes by default); '
+             '*pipeline360*: the controller node\'s `ControlPipeline` (on_odom + on_scan + '
+             f'step) at 360 beams, noise-free and with σ = {100 * NOISY_SIGMA_M:g} cm range '
+             'noise. *bare-numpy* re-does the arithmetic of one hybrid tick in plain numpy, '
+             'without the automaton\'s bookkeeping.', '',
              f'The {timings[0].calls} calls of each case come from {figures["passes"]:.0f} '
              'interleaved passes over the pose sequence, every case once per pass: this '
-             'shared virtual machine slows down by up to 2x for seconds at a time when other '
-             'tenants load the host, and interleaving spreads those spells over all cases '
-             'alike. *median* is over every call; *best pass* is the median of the case\'s '
-             'least-disturbed pass, the cost on an otherwise idle core; p99 includes '
-             'preemption by other processes.', '',
+             'shared virtual machine changes speed by up to 2x for seconds at a time as '
+             'other tenants load the host (a fixed pure-Python calibration loop took '
+             f'{fastest:.1f}-{slowest:.1f} ms across the passes of this run), and '
+             'interleaving spreads those spells over all cases alike. *median* is over every '
+             'call; *best pass* is the median of the case\'s least-disturbed pass, the cost '
+             'on an otherwise idle core; p99 includes preemption by other processes.', '',
              f'**Hybrid tick / bare numpy arithmetic = {figures["hybrid_over_bare"]:.2f}** '
              '(median over median). Full scan→command step at 360 beams: median '
              f'{overall:.0f} µs (best pass {best:.0f} µs), p99 '
-             f'{figures["pipeline360_p99_us"]:.0f} µs; goal median < {GOAL_US:.0f} µs: '
-             f'**{goal}**.', '']
+             f'{figures["pipeline360_p99_us"]:.0f} µs; with σ = {100 * NOISY_SIGMA_M:g} cm '
+             f'noise median {noisy:.0f} µs (best pass {noisy_best:.0f} µs). Goal median < '
+             f'{GOAL_US:.0f} µs: **{goal}**.', '']
     rows = [[f'`{t.controller}`', t.source, str(t.calls), f'{t.median_us:.1f}',
              f'{t.best_median_us:.1f}', f'{t.p99_us:.1f}'] for t in timings]
     lines += _table(['controller', 'input', 'calls', 'median [µs]', 'best pass [µs]',
@@ -201,6 +207,17 @@ def _compute_section(timings: list[Timing], figures: dict[str, float],
     _plot_compute(timings, out_dir / 'bench_compute.png')
     lines += ['![Compute](bench_compute.png)', '']
     return lines
+
+
+def _goal_text(best: float, overall: float, noisy_best: float, noisy: float) -> str:
+    """Verdict on the 100 µs goal from the four pipeline medians."""
+    if max(overall, noisy) < GOAL_US:
+        return 'met, noise-free and noisy, over all calls'
+    if max(best, noisy_best) < GOAL_US:
+        return 'met on an idle core (best pass), noise-free and noisy; not over all calls'
+    if best < GOAL_US:
+        return 'met noise-free on an idle core only'
+    return 'NOT met'
 
 
 def _latency_section(rows: list[dict] | None, note: str, out_dir: Path) -> list[str]:

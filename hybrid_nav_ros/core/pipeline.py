@@ -244,7 +244,7 @@ class ControlPipeline:
         :meth:`state_dict` whatever became of the message (see :attr:`input_stamps`).
         """
         self._heard('odom', stamp_ns)
-        if not all(math.isfinite(v) for v in (x, y, yaw)):
+        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(yaw)):
             return f'odometry rejected: pose must be finite, got ({x}, {y}, yaw {yaw})'
         self.pose = _Stamped(t, (float(x), float(y), float(yaw)), stamp_ns)
         return None

@@ -39,7 +39,6 @@ from __future__ import annotations
 
 import cmath
 import functools
-import itertools
 import math
 from dataclasses import dataclass, field
 from typing import Sequence
@@ -178,33 +177,31 @@ def extract_obstacles(ranges: Sequence[float] | np.ndarray, angle_min: float,
     _check_header(beams, angle_min, angle_increment, range_min, range_max, pose, radius)
     if not beams:
         return ScanResult(failure='empty scan: no beams')
-    lowest = float(r.min())                 # NaN iff a beam is NaN: one pass for the usual scan
-    nan_fraction = np.count_nonzero(np.isnan(r)) / beams if math.isnan(lowest) else 0.0
-    failure = ''
-    if nan_fraction > params.max_nan_fraction:
-        failure = (f'sensor failure: {nan_fraction:.0%} of {beams} beams are NaN '
-                   f'(max_nan_fraction = {params.max_nan_fraction:g})')
-    too_close = None
-    if lowest == -math.inf or nan_fraction:
+    nan_fraction, too_close, invalid = 0.0, None, None
+    if not r.min() >= range_min:            # some beam is NaN, −inf or below range_min
+        nan_fraction = np.count_nonzero(np.isnan(r)) / beams
         too_close = r == -math.inf
         if np.count_nonzero(too_close):
             r = np.where(too_close, range_min, r)       # −inf: a return at range_min
         else:
             too_close = None
+        invalid = (~(r >= range_min)).nonzero()[0]     # NaN, or finite below range_min
+    failure = ''
+    if nan_fraction > params.max_nan_fraction:
+        failure = (f'sensor failure: {nan_fraction:.0%} of {beams} beams are NaN '
+                   f'(max_nan_fraction = {params.max_nan_fraction:g})')
     beam_index = ((r >= range_min) & (r <= range_max)).nonzero()[0]
     points = r[beam_index] * _beam_directions(float(angle_min), float(angle_increment),
                                               beams)[beam_index]
-    no_return_beams = (r > range_max).nonzero()[0]
-    order, starts, sizes = _clusters(points, beam_index, beams,
-                                     no_return_beams.searchsorted(beam_index),
-                                     len(no_return_beams),
+    order, starts, sizes = _clusters(points, beam_index, beams, invalid,
                                      _covers_full_circle(beams, angle_increment), params)
     if order is not None:
         points = points[order]
     if too_close is not None:
         too_close = too_close[beam_index if order is None else beam_index[order]]
-    centres = _disk_centres(points, too_close, starts, sizes, params.fit_radius(radius), params)
-    return ScanResult(_laser_to_odom(centres, pose, params), beams, len(beam_index), len(sizes),
+    centres, clusters = _disk_centres(points, too_close, starts, sizes,
+                                      params.fit_radius(radius), params)
+    return ScanResult(_laser_to_odom(centres, pose, params), beams, len(beam_index), clusters,
                       nan_fraction, failure)
 
 
@@ -243,34 +240,39 @@ def _covers_full_circle(beams: int, angle_increment: float) -> bool:
     return beams * abs(angle_increment) >= FULL_TURN - 0.5 * abs(angle_increment)
 
 
-def _clusters(points: np.ndarray, beam_index: np.ndarray, beams: int, no_returns: np.ndarray,
-              total_no_returns: int, wraps: bool,
+def _clusters(points: np.ndarray, beam_index: np.ndarray, beams: int,
+              invalid: np.ndarray | None, wraps: bool,
               params: ScanParams) -> tuple[np.ndarray | None, np.ndarray, np.ndarray]:
-    """Cluster the returns (in beam order); keep clusters of ``min_cluster_points`` or more.
+    """Cluster the returns (in beam order); return every cluster, kept or not.
 
-    Return k is beam ``beam_index[k]`` of ``beams``; ``no_returns[k]`` counts the no-return
-    beams (+inf, beyond range_max) up to it, of ``total_no_returns`` in the scan; on a full
-    circle (``wraps``) the last return is followed by the first. Consecutive returns are
-    linked iff no no-return beam lies between them and their points are at most
-    ``cluster_gap_m`` per beam step apart. NaN beams (and finite readings below range_min) in
-    between do not break a link: NaN says nothing about its direction (REP-117 "invalid
-    reading"), and breaking on it would split every arc hit by a dropout into short fragments
-    that fit badly (measured with 10 % dropouts: 3-10 point fragments gave extra centres up to
-    0.7 m off). Returns the indices of the kept returns cluster after cluster (None when that
-    is every return in beam order, the usual case, which saves a copy), each cluster's start
-    in them and its size. Few clusters per scan: their bounds are Python lists until the end.
+    Return k is beam ``beam_index[k]`` of ``beams``; ``invalid`` are the beams that are
+    neither a return nor a no-return (NaN, or finite below range_min; None: there are none);
+    on a full circle (``wraps``) the last return is followed by the first. Consecutive returns
+    are linked iff no no-return beam (+inf, beyond range_max) lies between them, i.e. every
+    beam between them is invalid, and their points are at most ``cluster_gap_m`` per beam
+    step apart. Invalid beams in between do not break a link: NaN says nothing about its
+    direction (REP-117 "invalid reading"), and breaking on it would split every arc hit by a
+    dropout into short fragments that fit badly (measured with 10 % dropouts: 3-10 point
+    fragments gave extra centres up to 0.7 m off). Returns the order of the returns cluster
+    after cluster (None when that is beam order, i.e. unless the first cluster continues the
+    last one round the circle), each cluster's start in it and its size. Clusters below
+    ``min_cluster_points`` are returned too: they tile the returns with the others, which
+    keeps every per-return step one numpy call, and :func:`_disk_centres` drops their
+    centres. Few clusters per scan: their bounds are Python lists until the end.
     """
     count = len(points)
     if count < params.min_cluster_points:
         return None, np.zeros(0, dtype=int), np.zeros(0, dtype=int)
     gap = params.cluster_gap_m
-    broken = ((no_returns[1:] != no_returns[:-1])
-              | (np.abs(points[1:] - points[:-1]) > gap * (beam_index[1:] - beam_index[:-1])))
+    steps = beam_index[1:] - beam_index[:-1]
+    invalid_between, invalid_around = _invalid_between(beam_index, invalid)
+    # linked iff all the steps − 1 beams between are invalid, and the points are close
+    broken = ((steps != invalid_between + 1)
+              | (np.abs(points[1:] - points[:-1]) > gap * steps))
     breaks = [k + 1 for k in broken.nonzero()[0].tolist()]
     order = None
     # on a full circle the last and the first return are linked like any other pair
-    if breaks and wraps and _links_around(points, beam_index, beams, no_returns,
-                                          total_no_returns, gap):
+    if breaks and wraps and _links_around(points, beam_index, beams, invalid_around, gap):
         # the first cluster continues the last one: move it behind the last
         order = np.arange(breaks[0], breaks[0] + count)
         order[count - breaks[0]:] -= count
@@ -278,27 +280,48 @@ def _clusters(points: np.ndarray, beam_index: np.ndarray, beams: int, no_returns
     else:
         starts = [0] + breaks
     sizes = [end - start for start, end in zip(starts, starts[1:] + [count])]
-    if min(sizes) < params.min_cluster_points:
-        kept = np.repeat([size >= params.min_cluster_points for size in sizes],
-                         sizes).nonzero()[0]
-        order = kept if order is None else order[kept]
-        sizes = [size for size in sizes if size >= params.min_cluster_points]
-        starts = [end - size for end, size in zip(itertools.accumulate(sizes), sizes)]
     return order, np.array(starts, dtype=int), np.array(sizes, dtype=int)
 
 
+def _invalid_between(beam_index: np.ndarray,
+                     invalid: np.ndarray | None) -> tuple[np.ndarray | int, int]:
+    """Invalid beams between consecutive returns, and between the last and (round the
+    circle) the first return; 0 when the scan has none (the usual case)."""
+    if invalid is None or not len(invalid):
+        return 0, 0
+    before = invalid.searchsorted(beam_index)
+    return before[1:] - before[:-1], before.item(0) + len(invalid) - before.item(-1)
+
+
 def _links_around(points: np.ndarray, beam_index: np.ndarray, beams: int,
-                  no_returns: np.ndarray, total_no_returns: int, gap: float) -> bool:
-    """True when the last return of a full-circle scan is linked to the first (no no-return
-    beam behind the robot between them, at most ``cluster_gap_m`` per beam step apart)."""
-    return (no_returns.item(0) == 0 and no_returns.item(-1) == total_no_returns
-            and abs(points.item(-1) - points.item(0))
-            <= gap * (beam_index.item(0) + beams - beam_index.item(-1)))
+                  invalid_around: int, gap: float) -> bool:
+    """True when the last return of a full-circle scan is linked to the first: only invalid
+    beams between them (``invalid_around`` of them), at most ``cluster_gap_m`` per beam step
+    apart."""
+    step = beam_index.item(0) + beams - beam_index.item(-1)
+    return (step == invalid_around + 1
+            and abs(points.item(-1) - points.item(0)) <= gap * step)
 
 
 def _disk_centres(points: np.ndarray, too_close: np.ndarray | None, starts: np.ndarray,
-                  sizes: np.ndarray, radius: float, params: ScanParams) -> list[complex]:
-    """Disk centres of the clusters, cutting clusters that one disk cannot explain.
+                  sizes: np.ndarray, radius: float,
+                  params: ScanParams) -> tuple[list[complex], int]:
+    """Disk centres of the clusters of ``min_cluster_points`` or more returns, and how many
+    such clusters there are (before any cut). Smaller clusters are fitted with the others (at
+    no extra numpy call) and dropped here."""
+    least = params.min_cluster_points
+    clusters = int(np.count_nonzero(sizes >= least))
+    if not clusters:
+        return [], 0
+    centres, sizes = _segment_centres(points, too_close, starts, sizes, radius, params)
+    return [c for c, n in zip(centres, sizes) if n >= least], clusters
+
+
+def _segment_centres(points: np.ndarray, too_close: np.ndarray | None, starts: np.ndarray,
+                     sizes: np.ndarray, radius: float,
+                     params: ScanParams) -> tuple[list[complex], list[int]]:
+    """Disk centres of the clusters, cutting clusters that one disk cannot explain, and the
+    number of returns behind each centre.
 
     Why: disks closer than ``cluster_gap_m`` (paper_3: 8 mm apart) form one cluster, and one
     disk fitted to two lies between them, about b_o off. Rule (split and merge): every
@@ -311,17 +334,15 @@ def _disk_centres(points: np.ndarray, too_close: np.ndarray | None, starts: np.n
     disk cut in the wrong place (or a false split from noise) and are merged back
     (:func:`_merge_parts`). ``too_close`` marks the −inf returns (None: there are none).
     """
-    if not len(sizes):
-        return []
     centres, residuals = _fit_disk_centres(points, starts, sizes, radius)
     if params.split_residual_m <= 0.0:
-        return centres
+        return centres, sizes.tolist()
     misfit = _misfits(residuals, too_close)
     if not np.count_nonzero(misfit > params.split_residual_m):  # usual: every return fits
-        return centres
+        return centres, sizes.tolist()
     split = _to_split(misfit, starts, sizes, params)
     if not split.any():
-        return centres
+        return centres, sizes.tolist()
     is_cut = np.zeros(len(starts), dtype=bool)
     reach = _chord_reach(points, 0.5 * CUT_CHORD_RADII * radius)
     for _ in range(MAX_SPLIT_ROUNDS):
@@ -334,7 +355,8 @@ def _disk_centres(points: np.ndarray, too_close: np.ndarray | None, starts: np.n
         split = _to_split(_misfits(residuals, too_close), starts, sizes, params)
         if not split.any():
             break
-    return _merge_parts(np.array(centres), sizes, is_cut, MERGE_RADII * radius).tolist()
+    merged, merged_sizes = _merge_parts(np.array(centres), sizes, is_cut, MERGE_RADII * radius)
+    return merged.tolist(), merged_sizes.tolist()
 
 
 def _to_split(misfit: np.ndarray, starts: np.ndarray, sizes: np.ndarray,
@@ -404,16 +426,17 @@ def _cut_indices(points: np.ndarray, reach: tuple[np.ndarray, np.ndarray], start
 
 
 def _merge_parts(centres: np.ndarray, sizes: np.ndarray, is_cut: np.ndarray,
-                 distance: float) -> np.ndarray:
+                 distance: float) -> tuple[np.ndarray, np.ndarray]:
     """Merge each part into its predecessor when a cut separates them and their centres are
-    less than ``distance`` apart: the size-weighted mean of a run of such parts."""
+    less than ``distance`` apart: the size-weighted mean of a run of such parts, and the
+    summed sizes."""
     joins = is_cut[1:] & (np.abs(np.diff(centres)) < distance)
     if not joins.any():
-        return centres
+        return centres, sizes
     group = np.cumsum(np.concatenate(((True,), ~joins))) - 1
     weight = np.bincount(group, weights=sizes)
     return (np.bincount(group, weights=sizes * centres.real)
-            + 1j * np.bincount(group, weights=sizes * centres.imag)) / weight
+            + 1j * np.bincount(group, weights=sizes * centres.imag)) / weight, weight
 
 
 def _fit_disk_centres(points: np.ndarray, starts: np.ndarray, sizes: np.ndarray,
