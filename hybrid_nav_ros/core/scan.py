@@ -266,9 +266,10 @@ def _clusters(points: np.ndarray, beam_index: np.ndarray, beams: int,
     gap = params.cluster_gap_m
     steps = beam_index[1:] - beam_index[:-1]
     invalid_between, invalid_around = _invalid_between(beam_index, invalid)
-    # linked iff all the steps − 1 beams between are invalid, and the points are close
-    broken = ((steps != invalid_between + 1)
-              | (np.abs(points[1:] - points[:-1]) > gap * steps))
+    # linked iff all the steps − 1 beams between are invalid, and the points are close; where
+    # the first holds, steps = invalid_between + 1 (a scalar when the scan has no invalid beam)
+    allowed = invalid_between + 1
+    broken = (steps != allowed) | (np.abs(points[1:] - points[:-1]) > gap * allowed)
     breaks = [k + 1 for k in broken.nonzero()[0].tolist()]
     order = None
     # on a full circle the last and the first return are linked like any other pair
@@ -489,10 +490,9 @@ def _chord_starts(points: np.ndarray, starts: np.ndarray, sizes: np.ndarray,
     wider than one disk). For a noise-free arc this start is the exact centre. A
     one-point cluster has no chord: its normal is the bearing of the point.
     """
-    firsts = points[starts].tolist()
-    lasts = points[starts + sizes - 1].tolist()
     centres, chords = [], []
-    for first, last in zip(firsts, lasts):
+    for start, size in zip(starts.tolist(), sizes.tolist()):
+        first, last = points.item(start), points.item(start + size - 1)
         mid, chord = 0.5 * (first + last), last - first
         length = abs(chord)
         if length:
@@ -625,13 +625,10 @@ class ObstacleTracker:
         :data:`PYTHON_PAIRS` pairs (a whole update at 40 × 40: 47 µs, 165 µs with Python pairs).
         """
         if len(self._tracks) * len(points) <= PYTHON_PAIRS:
-            pairs = []
-            for row, track in enumerate(self._tracks):
-                for col, point in enumerate(points):
-                    distance = abs(track.centre - point)
-                    if distance <= gate:
-                        pairs.append((distance, row, col))
-            return sorted(pairs)
+            return sorted((distance, row, col)
+                          for row, track in enumerate(self._tracks)
+                          for col, point in enumerate(points)
+                          if (distance := abs(track.centre - point)) <= gate)
         centres = np.array([t.centre for t in self._tracks], dtype=complex)
         dist = np.abs(centres[:, None] - np.array(points, dtype=complex)[None, :])
         rows, cols = np.nonzero(dist <= gate)
