@@ -13,8 +13,8 @@ Pipeline of :func:`extract_obstacles`, for one ``sensor_msgs/LaserScan``:
    circle the last and first beams are neighbours too (wrap-around). Clusters with fewer
    than ``min_cluster_points`` points are dropped.
 3. Centre of each cluster: least-squares fit of a disk of KNOWN radius R,
-   ``min_c Σ (|p_i − c| − R)²``, by Gauss–Newton from the circle through the cluster's end
-   points; the centre is kept on the far side of that chord (mirror guard).
+   ``min_c Σ (|p_i − c| − R)²``, by Gauss–Newton from the mean of the points pushed back by R
+   along the mean bearing; the centre is kept on the far side of the points (mirror guard).
    A cluster that one disk does not explain (a return more than ``split_residual_m`` off the
    fitted circle: e.g. disks whose surfaces are closer than ``cluster_gap_m``) is cut at its
    most concave point and the parts are fitted again; neighbouring parts with nearly the same
@@ -51,14 +51,10 @@ from .laser import LaserMount
 from .params import check_fields, param_field
 
 FULL_TURN = 2.0 * math.pi
-#: The fixed-radius fit stops once no centre moves more than this in a Gauss–Newton step [m],
-#: far below any lidar's noise. From the chord start (:func:`_chord_starts`) a noise-free arc
-#: needs one step; measured along the bench path (R = 0.5 m, 0.7–3.4 m away) with σ = 1 cm
-#: range noise 91 % of the clusters need two steps and the rest three, with σ = 2 cm 72 % two.
-FIT_TOLERANCE_M = 1e-4
-#: Most Gauss–Newton steps of the fit: bounds the cost on clusters that are not one disk (they
-#: are cut anyway; σ = 3 cm noise with 10 % dropouts: 1 % of the clusters need a fourth step).
-FIT_MAX_ITERATIONS = 5
+#: Gauss–Newton iterations of the fixed-radius fit. From the pushed-back mean the error shrinks
+#: quadratically: measured on arcs of R = 0.5 m seen from 0.7–3.4 m with 2–5 cm range noise, 3
+#: steps end within 0.1 mm of the converged fit (4 steps: 10 µm), far below the noise.
+FIT_ITERATIONS = 3
 #: Levenberg-style damping, relative to n², of the determinant of the 2×2 normal matrix.
 FIT_DAMPING = 1e-9
 #: Default of ``ScanParams.split_residual_m`` [m]: 5 σ of 2 cm range noise. Measured along the
@@ -449,69 +445,39 @@ def _fit_disk_centres(points: np.ndarray, starts: np.ndarray, sizes: np.ndarray,
     the step solves (Σ u_i u_iᵀ) δ = g, g = Σ u_i (|p_i − c| − R). In complex numbers
     Σ u uᵀ δ = ½(n δ + S δ̄) with S = Σ u_i², whose solution is
     δ = 2(n g − S ḡ) / (n² − |S|²) (a damping term keeps the denominator positive when all
-    u_i are parallel). The start is the circle through the cluster's end points
-    (:func:`_chord_starts`), exact for a noise-free arc; the steps stop once no centre moves
-    more than :data:`FIT_TOLERANCE_M` (at most :data:`FIT_MAX_ITERATIONS`). A centre that
-    ends on the sensor's side of its chord (the mirror solution) is reflected across it.
+    u_i are parallel). Initial guess: the cluster mean pushed back by R along its bearing
+    from the sensor; after the fit a centre on the sensor's side of the points (the mirror
+    solution) is reflected to the far side.
 
     The sums over the points are numpy (one call per sum for all clusters), the per-cluster
     algebra is on Python complex numbers (a scan has a handful of clusters).
 
     The residuals are those of the last Gauss–Newton step, i.e. at the centre before it: they
-    differ from the residuals at the returned centre by at most FIT_TOLERANCE_M once the fit
-    has converged, and cost nothing extra.
+    differ from the residuals at the returned centre by at most the length of that step
+    (≲ 1 mm on a single disk, see :data:`FIT_ITERATIONS`), and cost nothing extra.
     """
     counts = sizes.tolist()
-    centres, chords = _chord_starts(points, starts, sizes, radius)
+    means = [total / n for total, n in zip(np.add.reduceat(points, starts).tolist(), counts)]
+    bearings = [m / abs(m) if m else complex(math.nan, math.nan) for m in means]
+    centres = [m + radius * b for m, b in zip(means, bearings)]
     damped_n2 = [(1.0 + FIT_DAMPING) * n * n for n in counts]
-    for _ in range(FIT_MAX_ITERATIONS):
+    for _ in range(FIT_ITERATIONS):
         offset = points - np.array(centres).repeat(sizes)
         dist = np.abs(offset)
-        unit = offset * (1.0 / dist)            # cheaper than a complex division
+        unit = offset / dist
         residuals = dist - radius
         squares = np.add.reduceat(unit * unit, starts).tolist()
         gradients = np.add.reduceat(unit * residuals, starts).tolist()
         # the Gauss–Newton step δ = 2(n g − S ḡ) / ((1 + damping) n² − |S|²)
-        steps = [2.0 * (n * g - s * g.conjugate()) / (n2 - abs(s) ** 2)
-                 for n, n2, g, s in zip(counts, damped_n2, gradients, squares)]
-        centres = [c + d for c, d in zip(centres, steps)]
-        if all(abs(d) <= FIT_TOLERANCE_M for d in steps):
-            break
-    return [_far_side(c, *chord) for c, chord in zip(centres, chords)], residuals
+        centres = [c + 2.0 * (n * g - s * g.conjugate()) / (n2 - abs(s) ** 2)
+                   for c, n, n2, g, s in zip(centres, counts, damped_n2, gradients, squares)]
+    return [_far_side(c, m, b) for c, m, b in zip(centres, means, bearings)], residuals
 
 
-def _chord_starts(points: np.ndarray, starts: np.ndarray, sizes: np.ndarray,
-                  radius: float) -> tuple[list[complex], list[tuple[complex, complex]]]:
-    """Start centre and chord (midpoint, unit normal away from the sensor) of each cluster.
-
-    A disk seen from outside shows less than half its circumference, so its centre lies
-    beyond the chord between the cluster's first and last return, at
-    √(R² − L²/4) from the chord's midpoint (L the chord length; 0 once L ≥ 2R, a cluster
-    wider than one disk). For a noise-free arc this start is the exact centre. A
-    one-point cluster has no chord: its normal is the bearing of the point.
-    """
-    centres, chords = [], []
-    for start, size in zip(starts.tolist(), sizes.tolist()):
-        first, last = points.item(start), points.item(start + size - 1)
-        mid, chord = 0.5 * (first + last), last - first
-        length = abs(chord)
-        if length:
-            normal = chord * -1j / length
-        else:
-            normal = mid / abs(mid) if mid else complex(1.0, 0.0)
-        if (normal * mid.conjugate()).real < 0.0:
-            normal = -normal
-        depth = math.sqrt(max(radius * radius - 0.25 * length * length, 0.0))
-        centres.append(mid + depth * normal)
-        chords.append((mid, normal))
-    return centres, chords
-
-
-def _far_side(centre: complex, mid: complex, normal: complex) -> complex:
-    """Mirror guard: a centre on the sensor's side of its chord (through ``mid``, ``normal``
-    pointing away from the sensor) is reflected across the chord's line."""
-    beyond = ((centre - mid) * normal.conjugate()).real
-    return centre - 2.0 * beyond * normal if beyond < 0.0 else centre
+def _far_side(centre: complex, mean: complex, bearing: complex) -> complex:
+    """Mirror guard: a centre nearer to the sensor than its points is reflected behind them."""
+    along = ((centre - mean) * bearing.conjugate()).real
+    return centre - 2.0 * along * bearing if along < 0.0 else centre
 
 
 def _laser_to_odom(centres: list[complex], pose: Sequence[float],

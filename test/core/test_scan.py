@@ -118,12 +118,12 @@ def test_centre_lies_behind_tiny_noisy_clusters():
         assert np.hypot(*res.centres[0]) > ranges[100:103].max()
 
 
-def test_mirror_guard_reflects_a_centre_on_the_sensor_side_of_the_chord():
-    # Gauss–Newton from the chord start has not been seen to reach the mirror minimum
-    # (the test above), so the guard itself is checked directly: a chord at x = 2 m.
-    mid, normal = complex(2.0, 0.0), complex(1.0, 0.0)
-    assert _far_side(complex(1.5, 0.1), mid, normal) == pytest.approx(complex(2.5, 0.1))
-    assert _far_side(complex(2.5, 0.1), mid, normal) == complex(2.5, 0.1)
+def test_mirror_guard_reflects_a_centre_on_the_sensor_side():
+    # Gauss–Newton from the pushed-back start has not been seen to reach the mirror minimum
+    # (the test above), so the guard itself is checked directly: points at 2 m along +x.
+    mean, bearing = complex(2.0, 0.0), complex(1.0, 0.0)
+    assert _far_side(complex(1.5, 0.1), mean, bearing) == pytest.approx(complex(2.5, 0.1))
+    assert _far_side(complex(2.5, 0.1), mean, bearing) == complex(2.5, 0.1)
 
 
 def test_fit_radius_overrides_b_o():
