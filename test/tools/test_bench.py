@@ -6,10 +6,12 @@ import re
 import numpy as np
 import pytest
 
-from hybrid_nav_ros.bench.compute import bare_hybrid_flow
+from hybrid_nav_ros.bench.compute import NOISY_PIPELINE, bare_hybrid_flow
+from hybrid_nav_ros.bench.report import _goal_text
 from hybrid_nav_ros.bench.runner import RunSpec, run_one
 from hybrid_nav_ros.cli import main
 from hybrid_nav_ros.core.automaton import HybridController, Mode
+from hybrid_nav_ros.core.baselines import CONTROLLERS
 from hybrid_nav_ros.core.worlds import load_world
 
 
@@ -71,6 +73,30 @@ def test_stall_guard_cuts_the_apf_saddle_and_records_the_ratio():
     assert stuck.time_s < load_world('paper_1_single').max_time_s
     ok = run_one(RunSpec('paper_1_single', 'hybrid'))
     assert ok.reached and not ok.stuck and ok.ratio >= 1.0
+
+
+def test_quick_compute_bench_times_every_case_in_interleaved_passes(tmp_path):
+    assert main(['bench', 'compute', '--quick', '--out', str(tmp_path)]) == 0
+    text = (tmp_path / 'benchmarks.md').read_text()
+    header, rows = table_rows(text, 'controller')
+    assert 'best pass [µs]' in header and 'median [µs]' in header
+    cases = {(r[0].strip('`'), r[1]) for r in rows}
+    for name in CONTROLLERS:
+        assert {(name, 'truth'), (name, 'scan360'), (name, 'scan1440')} <= cases
+    assert {('hybrid', 'pipeline360'), ('hybrid', NOISY_PIPELINE),
+            ('bare-numpy', 'truth')} <= cases
+    for row in rows:
+        calls, median, best, p99 = int(row[2]), float(row[3]), float(row[4]), float(row[5])
+        assert calls == 300                              # quick: 5 passes of 60 poses
+        assert 0.0 < best <= median <= p99               # a pass median never beats them all
+    assert 'calibration loop took' in text and 'Goal median < 100 µs' in text
+
+
+def test_goal_verdict_separates_idle_core_from_all_calls():
+    assert _goal_text(80.0, 95.0, 85.0, 99.0).startswith('met, noise-free and noisy')
+    assert _goal_text(80.0, 120.0, 85.0, 99.0).startswith('met on an idle core')
+    assert _goal_text(80.0, 120.0, 105.0, 130.0) == 'met noise-free on an idle core only'
+    assert _goal_text(101.0, 120.0, 85.0, 99.0) == 'NOT met'
 
 
 def test_bare_numpy_flow_computes_the_hybrid_command():
