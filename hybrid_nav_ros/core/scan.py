@@ -457,7 +457,8 @@ def _fit_disk_centres(points: np.ndarray, starts: np.ndarray, sizes: np.ndarray,
     (≲ 1 mm on a single disk, see :data:`FIT_ITERATIONS`), and cost nothing extra.
     """
     counts = sizes.tolist()
-    means = [total / n for total, n in zip(np.add.reduceat(points, starts).tolist(), counts)]
+    totals = np.add.reduceat(points, starts).tolist()
+    means = [total / n for total, n in zip(totals, counts)]
     bearings = [m / abs(m) if m else complex(math.nan, math.nan) for m in means]
     centres = [m + radius * b for m, b in zip(means, bearings)]
     damped_n2 = [(1.0 + FIT_DAMPING) * n * n for n in counts]
@@ -465,13 +466,15 @@ def _fit_disk_centres(points: np.ndarray, starts: np.ndarray, sizes: np.ndarray,
         offset = points - np.array(centres).repeat(sizes)
         dist = np.abs(offset)
         unit = offset / dist
-        residuals = dist - radius
+        units = np.add.reduceat(unit, starts).tolist()
         squares = np.add.reduceat(unit * unit, starts).tolist()
-        gradients = np.add.reduceat(unit * residuals, starts).tolist()
-        # the Gauss–Newton step δ = 2(n g − S ḡ) / ((1 + damping) n² − |S|²)
+        # g = Σ u_i (|p_i − c| − R) = Σ (p_i − c) − R Σ u_i, as u_i |p_i − c| = p_i − c; the
+        # Gauss–Newton step is δ = 2(n g − S ḡ) / ((1 + damping) n² − |S|²)
+        gradients = [total - n * c - radius * u
+                     for total, n, c, u in zip(totals, counts, centres, units)]
         centres = [c + 2.0 * (n * g - s * g.conjugate()) / (n2 - abs(s) ** 2)
                    for c, n, n2, g, s in zip(centres, counts, damped_n2, gradients, squares)]
-    return [_far_side(c, m, b) for c, m, b in zip(centres, means, bearings)], residuals
+    return [_far_side(c, m, b) for c, m, b in zip(centres, means, bearings)], dist - radius
 
 
 def _far_side(centre: complex, mean: complex, bearing: complex) -> complex:
