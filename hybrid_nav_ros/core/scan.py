@@ -30,9 +30,10 @@ short. At a few hundred returns numpy's per-call overhead, not the per-point wor
 cost, so every per-point step is one numpy call for all clusters at once and the per-cluster
 algebra (a handful of clusters) is done on Python complex numbers, as is the tracker's
 association. Measured on the shared 2-core development machine along the four-obstacle bench
-path: a 360-beam extraction takes about 60 µs (half of it the disk fit; 1440 beams: about
-85 µs), a tracker update about 8 µs; a scan whose clusters are cut costs one fit and one
-concavity pass more per round of cuts (about 2.2x overall for a cluster of three disks).
+path (median of the best of 15 passes): a 360-beam extraction takes about 50 µs (more than
+half of it the disk fit's three Gauss–Newton steps; 1440 beams: about 65 µs), a tracker
+update about 8 µs; a scan whose clusters are cut costs one fit and one concavity pass more
+per round of cuts (about 2.2x overall for a cluster of three disks).
 """
 
 from __future__ import annotations
