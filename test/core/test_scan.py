@@ -364,6 +364,28 @@ def test_wrap_around_cluster_is_joined_on_a_full_circle():
     assert nearest_error(res.centres, (-2.0, 0.05)) < 1e-5
 
 
+def test_wrap_around_link_skips_invalid_beams_but_not_a_no_return():
+    centre = (-2.0, 0.05)
+    ranges = disk_ranges([centre])
+    ranges[[0, 1, -1]] = [np.nan, 0.05, np.nan]    # NaN and below range_min at the seam
+    res = extract(ranges)
+    assert res.clusters == 1 and len(res.centres) == 1
+    assert nearest_error(res.centres, centre) < 1e-5
+    ranges[0] = np.inf                               # a no-return at the seam cuts the arc
+    assert extract(ranges).clusters == 2
+
+
+def test_readings_below_range_min_inside_an_arc_do_not_split_it():
+    centre = (2.5, 0.5)
+    ranges = disk_ranges([centre])
+    hit = np.flatnonzero(np.isfinite(ranges))
+    ranges[hit[3::6]] = 0.05                         # invalid (not -inf): skipped like NaN
+    res = extract(ranges)
+    assert res.ok and res.nan_fraction == 0.0
+    assert res.clusters == 1 and len(res.centres) == 1
+    assert nearest_error(res.centres, centre) < 1e-5
+
+
 def test_ends_of_a_partial_scan_are_not_joined():
     # 358 beams of 1°: the two ends are 3° apart yet their points are close; no wrap link
     ranges = disk_ranges([(-2.0, 0.0)], beams=358, angle_min=-math.pi + 1.5 * FULL_INC)
