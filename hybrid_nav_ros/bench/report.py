@@ -242,6 +242,13 @@ def _pyplot():
     return plt
 
 
+def _save(fig, path: Path) -> None:
+    """Write a finished figure as PNG and free it (the report's plots are never shown)."""
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    _pyplot().close(fig)
+
+
 def _plot_montecarlo(records: list[RunRecord], path: Path) -> None:
     plt = _pyplot()
     families = list(dict.fromkeys(r.tag for r in records))
@@ -260,9 +267,7 @@ def _plot_montecarlo(records: list[RunRecord], path: Path) -> None:
         ax.set_xticks(np.arange(len(names)) + 0.4 - width / 2, names, rotation=20)
         ax.set_title(title)
     axes[0].legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def _plot_scenarios(records: list[RunRecord], path: Path) -> bool:
@@ -288,9 +293,7 @@ def _plot_scenarios(records: list[RunRecord], path: Path) -> bool:
     for ax in list(axes.flat)[len(worlds):]:
         ax.axis('off')
     axes.flat[0].legend(fontsize=6)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path)
     return True
 
 
@@ -312,9 +315,7 @@ def _plot_hysteresis(records: list[RunRecord], path: Path) -> None:
         ax.set_title(title)
     axes[0].set_yscale('symlog')
     axes[0].legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def _plot_compute(timings: list[Timing], path: Path) -> None:
@@ -329,6 +330,4 @@ def _plot_compute(timings: list[Timing], path: Path) -> None:
     ax.set_ylabel('µs per call')
     ax.set_xticks(range(len(timings)), labels, fontsize=6, rotation=90)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path)

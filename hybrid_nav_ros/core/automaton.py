@@ -262,7 +262,7 @@ class _Scene:
     def detect(self, st: HybridState, cc: float) -> tuple[int, ...]:
         """P(x, cc) (eq. 5) plus the hold rule for the stored ℓ (SPEC §3.1)."""
         holds = st.p >= 1 and st.ell_id is not None
-        key = (cc, holds and st.ell_id, holds and st.ell, holds and st.ell_radius)
+        key = (cc, st.ell_id, st.ell, st.ell_radius) if holds else (cc,)
         found = self._detections.get(key)
         if found is None:
             found = self._detections[key] = self._detect(st, cc, holds)
