@@ -55,6 +55,9 @@ NODE_NAME = 'controller'
 DIAGNOSTICS_PERIOD_S = 1.0
 #: Wall time after start-up before warning that use_sim_time is set but /clock is silent.
 CLOCK_WARN_AFTER_S = 3.0
+#: How long shutdown waits for every reliable cmd_vel subscriber to acknowledge the zero
+#: command: a sample the transport dropped is only resent while the writer lives (§3.3).
+STOP_ACK_TIMEOUT_S = 1.0
 #: Modes whose zero command is an error worth an ERROR diagnostic.
 _ERROR_MODES = (Mode.BLOCKED.value, Mode.JUMP_LIMIT.value)
 _OK_MODES = ('IDLE', Mode.REACHED.value)
@@ -239,9 +242,21 @@ class ControllerNode(Node):
         else:
             self._cmd_pub.publish(twist)
 
-    def publish_stop(self) -> None:
-        """Publish a zero command (shutdown and error paths, CONVENTIONS §3.3)."""
+    def publish_stop(self) -> bool:
+        """Publish a zero command and wait until it is acknowledged (CONVENTIONS §3.3).
+
+        Called on shutdown right before the node is destroyed. DDS resends a reliable sample
+        the transport lost (a full shared-memory port on a loaded machine) only while the
+        writer exists, so without the wait a robot could keep its last non-zero command.
+        Returns whether every matched subscriber acknowledged within STOP_ACK_TIMEOUT_S.
+        """
         self._publish_command(Command.stop('STOPPED', 'shutdown'))
+        acked = self._cmd_pub.wait_for_all_acked(Duration(seconds=STOP_ACK_TIMEOUT_S))
+        if not acked:
+            self.get_logger().warning(
+                f'zero command not acknowledged by every cmd_vel subscriber within '
+                f'{STOP_ACK_TIMEOUT_S} s')
+        return acked
 
     # -- debug and health output ------------------------------------------------------------
     def _publish_markers(self) -> None:

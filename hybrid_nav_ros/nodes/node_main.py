@@ -45,7 +45,7 @@ def init_ros(args: Sequence[str] | None = None, context: Context | None = None) 
 
 def run_node(program: str, make_node: Callable[[], NodeT], args: list[str] | None = None, *,
              spin: Callable[[NodeT], Any] = rclpy.spin,
-             on_exit: Callable[[NodeT], None] | None = None,
+             on_exit: Callable[[NodeT], Any] | None = None,
              failure_code: int = EXIT_BAD_INPUT) -> int:
     """Init rclpy, build one node and ``spin`` it until it returns or SIGINT/SIGTERM.
 

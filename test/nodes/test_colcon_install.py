@@ -108,9 +108,7 @@ def test_installed_controller_runs_namespaced_and_stops_with_zero(workspace: Pat
         proc.send_signal(signal.SIGTERM)
         proc.wait(timeout=30)
         feeder.stop_feeding = True
-        feeder.spin_until(lambda: False, timeout=1.0)        # drain the last messages
-        last = feeder.cmds[-1]
-        assert (last.linear.x, last.linear.y, last.angular.z) == (0.0, 0.0, 0.0)
+        assert feeder.spin_until(feeder.stopped, timeout=5.0), feeder.cmds[-1]
         assert proc.returncode == 0, proc.stderr.read().decode()[-2000:]
     finally:
         if proc.poll() is None:
@@ -155,6 +153,11 @@ class Feeder:
 
     def moving(self) -> bool:
         return bool(self.cmds) and self.cmds[-1].linear.x > 0.0
+
+    def stopped(self) -> bool:
+        """The last command received is exactly zero."""
+        last = self.cmds[-1]
+        return (last.linear.x, last.linear.y, last.angular.z) == (0.0, 0.0, 0.0)
 
     def spin_until(self, predicate, timeout: float = WAIT_S) -> bool:
         end = time.monotonic() + timeout

@@ -454,6 +454,17 @@ def test_bad_robot_model_and_infeasible_lookahead_fail_clearly(ros):
             *UNICYCLE, Parameter('c0', value=0.25), Parameter('unicycle.lookahead_m', value=0.3)])
 
 
+@pytest.mark.ros
+def test_publish_stop_returns_once_the_zero_command_is_acknowledged(ros):
+    rig = Rig(ros)
+    rig.start_moving()
+    assert _speed(rig.tick()) > 0.0
+    n = len(rig.cmds)
+    assert rig.ctl.publish_stop() is True          # the probe's reliable reader acked it
+    assert ros.spin_until(lambda: len(rig.cmds) > n)
+    assert _speed(rig.cmds[-1]) == 0.0 and rig.cmds[-1].angular.z == 0.0
+
+
 # -- process level: zero twist on SIGTERM ---------------------------------------------------
 @pytest.mark.multiprocess
 def test_sigterm_publishes_a_final_zero_twist(monkeypatch):
