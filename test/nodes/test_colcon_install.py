@@ -108,8 +108,9 @@ def test_installed_controller_runs_namespaced_and_stops_with_zero(workspace: Pat
         proc.send_signal(signal.SIGTERM)
         proc.wait(timeout=30)
         feeder.stop_feeding = True
-        assert feeder.spin_until(feeder.stopped, timeout=5.0), feeder.cmds[-1]
-        assert proc.returncode == 0, proc.stderr.read().decode()[-2000:]
+        log = proc.stderr.read().decode()[-2000:]
+        assert feeder.spin_until(feeder.stopped, timeout=5.0), (feeder.cmds[-1], log)
+        assert proc.returncode == 0, log
     finally:
         if proc.poll() is None:
             proc.kill()
