@@ -17,17 +17,14 @@ import shutil
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
-import rclpy
 from geometry_msgs.msg import PoseArray, PoseStamped, Twist
 from nav_msgs.msg import Odometry
-from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 from std_msgs.msg import String
+
+from test.nodes.conftest import RosHarness
 
 pytestmark = pytest.mark.multiprocess
 
@@ -122,11 +119,8 @@ class Feeder:
     """Publishes odom at the origin, an empty obstacle list and a goal; records cmd_vel."""
 
     def __init__(self) -> None:
-        self.context = Context()
-        rclpy.init(context=self.context, domain_id=DOMAIN)
-        self.node = Node('feeder', context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
+        self.ros = RosHarness(domain_id=DOMAIN)
+        self.node = self.ros.node('feeder')
         self.cmds: list[Twist] = []
         self.states: list[dict] = []
         self.stop_feeding = False
@@ -161,14 +155,7 @@ class Feeder:
         return (last.linear.x, last.linear.y, last.angular.z) == (0.0, 0.0, 0.0)
 
     def spin_until(self, predicate, timeout: float = WAIT_S) -> bool:
-        end = time.monotonic() + timeout
-        while not predicate():
-            if time.monotonic() > end:
-                return False
-            self.executor.spin_once(timeout_sec=0.02)
-        return True
+        return self.ros.spin_until(predicate, timeout)
 
     def close(self) -> None:
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
+        self.ros.close()

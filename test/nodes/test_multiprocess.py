@@ -24,16 +24,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import pytest
-import rclpy
 from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import Odometry
-from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 from std_msgs.msg import String, UInt32
 
 from hybrid_nav_ros.core.worlds import load_world
 from hybrid_nav_ros.nodes.simulator_node import LATCHED
+from test.nodes.conftest import RosHarness
 
 pytestmark = pytest.mark.multiprocess
 
@@ -114,11 +111,8 @@ class Observer:
     """In-test node (own context, same domain) watching the robots and sending goals."""
 
     def __init__(self, domain: int, namespaces: list[str]) -> None:
-        self.context = Context()
-        rclpy.init(context=self.context, domain_id=domain)
-        self.node = Node('observer', context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
+        self.ros = RosHarness(domain_id=domain)
+        self.node = self.ros.node('observer')
         self.watches = {ns: Watch(ns) for ns in namespaces}
         self.goal_pubs = {}
         for ns, w in self.watches.items():
@@ -144,13 +138,11 @@ class Observer:
                     if not w.has_goal:
                         self.goal_pubs[ns].publish(goal_message(target))
                 last_goal = time.monotonic()
-            self.executor.spin_once(timeout_sec=0.05)
+            self.ros.executor.spin_once(timeout_sec=0.05)
         return False
 
     def close(self) -> None:
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
+        self.ros.close()
 
 
 def goal_message(target: tuple[float, float]) -> PoseStamped:
