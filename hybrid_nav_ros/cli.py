@@ -12,7 +12,7 @@ import importlib
 import sys
 from typing import Sequence
 
-from .core.errors import HybridNavError
+from .errors import HybridNavError
 
 VERB_MODULES = (
     'hybrid_nav_ros.tools.offline',

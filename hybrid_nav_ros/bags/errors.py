@@ -7,7 +7,7 @@ Each message names the bag and says what is wrong, never just "cannot read".
 
 from __future__ import annotations
 
-from ..core.errors import HybridNavError
+from ..errors import HybridNavError
 
 
 class BagError(HybridNavError):

@@ -44,13 +44,13 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..core.errors import ParameterError
-from ..core.params import ControllerParams
-from ..core.pipeline import ControlPipeline, SafetyParams, yaw_from_quaternion
-from ..core.scan import ScanParams
-from ..core.unicycle import UnicycleParams
 from .errors import BagTopicError
 from .reader import BagMessage, BagReader, header_stamp_ns
+from ..control.params import ControllerParams
+from ..control.pipeline import ControlPipeline, SafetyParams, yaw_from_quaternion
+from ..control.unicycle_mapping import UnicycleParams
+from ..errors import ParameterError
+from ..perception.scan import ScanParams
 
 ROLES = ('odom', 'scan', 'obstacles', 'goal_pose', 'cmd_vel', 'controller/state')
 #: Inputs whose header stamps the controller reports in ``~/state`` (``input_stamps``).

@@ -12,8 +12,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from ..core.errors import ParameterError
-from ..core.params import check_fields, param_field
+from ..control.params import check_fields, param_field
+from ..errors import ParameterError
 
 DEFAULT_TOPICS = 'odom,scan,cmd_vel,goal_pose,obstacles,controller/state'
 CLOCK_SOURCES = ('auto', 'log', 'stamps')

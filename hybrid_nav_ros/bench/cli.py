@@ -12,12 +12,12 @@ import sys
 import time
 from pathlib import Path
 
-from ..core.errors import HybridNavError
-from . import suites
 from .compute import run_compute
 from .report import BenchResults, write_report
-from .unicycle import run_unicycle
 from .suites import group, summarize
+from .unicycle import run_unicycle
+from ..bench import suites
+from ..errors import HybridNavError
 
 SUITES = ('scenarios', 'montecarlo', 'hysteresis', 'compute', 'latency', 'unicycle')
 DEFAULT_N = 1000

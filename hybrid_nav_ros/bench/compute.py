@@ -4,9 +4,10 @@ Inputs are the poses of the hybrid's own run through ``COMPUTE_WORLD`` (robot pr
 obstacles), heading along the motion. Each controller ticks along that pose sequence with
   * ``truth``: the true disks (what the offline simulator passes);
   * ``scan360`` / ``scan1440``: a simulated full-circle scan (cast beforehand, not timed)
-    through :func:`~..core.scan.extract_obstacles` and the :class:`~..core.scan.ObstacleTracker`,
+    through :func:`~..perception.scan.extract_obstacles` and the
+    :class:`~..perception.tracker.ObstacleTracker`,
     then the tick, i.e. the whole scan→command step of the controller node minus messages.
-For the hybrid, ``pipeline360`` also times :class:`~..core.pipeline.ControlPipeline`
+For the hybrid, ``pipeline360`` also times :class:`~..control.pipeline.ControlPipeline`
 (on_odom + on_scan + step, the node's exact call sequence), the figure behind the goal
 "median < 0.1 ms for the full scan→command step at 360 beams".
 
@@ -26,19 +27,20 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from ..core.baselines import CONTROLLERS, make_controller
-from ..core.geometry import Obstacles
-from ..core.params import ControllerParams
-from ..core.pipeline import ControlPipeline
-from ..core.raycast import RangeSensorParams, cast_scan
-from ..core.scan import ObstacleTracker, ScanParams, extract_obstacles
-from ..core.simulation import simulate
-from ..core.worlds import load_world
+from ..baselines import CONTROLLERS, make_controller
+from ..control.geometry import Obstacles
+from ..control.params import ControllerParams
+from ..control.pipeline import ControlPipeline
+from ..perception.scan import ScanParams, extract_obstacles
+from ..perception.tracker import ObstacleTracker
+from ..sim.closed_loop import simulate
+from ..sim.raycast import RangeSensorParams, cast_scan
+from ..sim.worlds import load_world
 
 COMPUTE_WORLD = 'robot_code_5_four_obstacles'
 BEAM_COUNTS = (360, 1440)
 #: Range noise of the second pipeline case [m]: a typical 2-D lidar's 1 σ. The fit then needs
-#: two or three Gauss–Newton steps instead of one (``core.scan.FIT_TOLERANCE_M``).
+#: two or three Gauss–Newton steps instead of one (``perception.scan.FIT_TOLERANCE_M``).
 NOISY_SIGMA_M = 0.01
 #: Source name of the pipeline case on noisy scans.
 NOISY_PIPELINE = f'pipeline360 σ={100 * NOISY_SIGMA_M:g}cm'

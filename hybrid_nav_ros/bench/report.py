@@ -9,13 +9,13 @@ from typing import Sequence
 
 import numpy as np
 
-from ..core.baselines import CONTROLLERS
-from ..core.worlds import load_world
-from . import suites
 from .compute import GOAL_US, NOISY_SIGMA_M, Timing
 from .runner import STALL_FRACTION, STALL_WINDOW_S, RunRecord
 from .suites import Stats, group, summarize
 from .unicycle import unicycle_section
+from ..baselines import CONTROLLERS
+from ..bench import suites
+from ..sim.worlds import load_world
 
 
 @dataclass
@@ -90,7 +90,7 @@ def _preamble(results: BenchResults) -> list[str]:
              f'position, in 1 s means, stayed within {STALL_FRACTION:g}·b_o for '
              f'{STALL_WINDOW_S:g} s; the run is cut there); **timeout** (none of these '
              'before the horizon). *ratio* = path length / exact shortest path among the '
-             'disks (tangent graph, `core.shortest_path`), into the goal-tolerance disk, over '
+             'disks (tangent graph, `planning.shortest_path`), into the goal-tolerance disk, over '
              'reached runs; runs stop when the *measured* position is within tol_goal, so '
              'with noise a ratio can dip below 1 by about σ/(path length). For '
              '`vortex-cross` and `cbt-hybrid` the *q sw.* column counts flips of their '
@@ -110,7 +110,7 @@ STATS_HEADER = ['runs', 'reached', 'collided', 'blocked', 'stuck', 'timeout', 'r
 
 def _montecarlo_section(records: list[RunRecord], out_dir: Path) -> list[str]:
     lines = ['## Headline: Monte Carlo (suite 2)', '',
-             f'Random worlds of `core.random_worlds`, profile `{suites.MC_PROFILE}`, '
+             f'Random worlds of `sim.random_worlds`, profile `{suites.MC_PROFILE}`, '
              f'measurement noise σ = {suites.MC_NOISE:g} m. Family **a2**: A1 and A2 hold '
              '(one obstacle detected at a time: the hybrid\'s guarantees apply). Family '
              '**hard**: clusters with narrow gaps that violate A2 (best effort). One row '

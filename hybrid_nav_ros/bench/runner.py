@@ -1,7 +1,7 @@
 """One benchmark run as data, its metrics, and a process pool that runs many of them.
 
 A :class:`RunSpec` names a world (shipped, or random by family/profile/seed), a controller
-from :data:`~..core.baselines.CONTROLLERS`, the measurement noise and the seed. Workers
+from :data:`~..baselines.CONTROLLERS`, the measurement noise and the seed. Workers
 rebuild the world from the spec, so only small picklable records cross process borders.
 
 Metrics per run (:class:`RunRecord`): outcome (reached, collided, blocked, stuck, timeout),
@@ -28,14 +28,14 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..core.automaton import JUMP_KINDS, HybridState, Mode, TickResult
-from ..core.baselines import make_controller
-from ..core.geometry import Obstacles
-from ..core.params import ControllerParams, profile
-from ..core.random_worlds import random_world
-from ..core.shortest_path import shortest_path_length
-from ..core.simulation import simulate
-from ..core.worlds import World, load_world
+from ..baselines import make_controller
+from ..control.automaton import JUMP_KINDS, HybridState, Mode, TickResult
+from ..control.geometry import Obstacles
+from ..control.params import ControllerParams, profile
+from ..planning.shortest_path import shortest_path_length
+from ..sim.closed_loop import simulate
+from ..sim.random_worlds import random_world
+from ..sim.worlds import World, load_world
 
 STALL_WINDOW_S = 10.0
 STALL_FRACTION = 0.05

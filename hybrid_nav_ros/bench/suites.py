@@ -17,9 +17,9 @@ from typing import Sequence
 
 import numpy as np
 
-from ..core.baselines import CONTROLLERS
-from ..core.worlds import default_worlds_dir, load_world
 from .runner import RunRecord, RunSpec, run_many
+from ..baselines import CONTROLLERS
+from ..sim.worlds import default_worlds_dir, load_world
 
 #: Measurement-noise levels σ [m] per profile (suite 1), stated in the report.
 NOISE_LEVELS = {'paper': (0.0, 0.01, 0.03), 'robot': (0.0, 0.02, 0.05)}

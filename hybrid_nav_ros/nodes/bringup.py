@@ -53,22 +53,22 @@ from rclpy.parameter import Parameter
 from rclpy.utilities import remove_ros_args
 from std_msgs.msg import String, UInt32
 
-from ..bags import timestamped_bag_path
-from ..core.automaton import JUMP_KINDS, HybridState, JumpEvent, Mode, TickResult
-from ..core.errors import HybridNavError
-from ..core.params import describe, robot_model_of
-from ..core.pipeline import ROBOT_MODELS
-from ..core.raycast import RangeSensorParams
-from ..core.simulation import RunResult, Trajectory, count_q_changes
-from ..core.unicycle import MAPPINGS
-from ..core.worlds import World, load_world
-from ..tools.offline import add_parameter_options, parse_overrides, summary_line
-from ..tools.plotting import plot_run
 from .controller_node import ControllerNode
 from .node_main import init_ros
 from .range_sensor_node import RangeSensorNode
 from .recorder_node import recorder_factory, replay_hint
 from .simulator_node import LATCHED, SimulatorNode
+from ..bags import timestamped_bag_path
+from ..control.automaton import JUMP_KINDS, HybridState, JumpEvent, Mode, TickResult
+from ..control.params import describe, robot_model_of
+from ..control.pipeline import ROBOT_MODELS
+from ..control.unicycle_mapping import MAPPINGS
+from ..errors import HybridNavError
+from ..sim.closed_loop import RunResult, Trajectory, count_q_changes
+from ..sim.raycast import RangeSensorParams
+from ..sim.worlds import World, load_world
+from ..tools.offline import add_parameter_options, parse_overrides, summary_line
+from ..tools.plotting import plot_run
 
 #: Modes of ``~/state`` that end a run.
 TERMINAL_MODES = (Mode.REACHED.value, Mode.BLOCKED.value, Mode.JUMP_LIMIT.value)
@@ -224,7 +224,7 @@ class RunMonitor(Node):
 
         Jumps come from the tick's ``events`` list, so a tick with several jumps counts each;
         q switches and ESCAPE episodes follow the offline definitions
-        (:func:`~..core.simulation.count_q_changes`, docs/design.md) over the ticks the
+        (:func:`~..sim.closed_loop.count_q_changes`, docs/design.md) over the ticks the
         automaton ran (a STOPPED tick runs none and changes neither q nor the mode).
         """
         out, traj = self.outcome, self.outcome.trajectory

@@ -1,6 +1,6 @@
 """ROS 2 controller node: odom + scan (or PoseArray) + goal → cmd_vel through the hybrid automaton.
 
-Everything between messages and the core lives in :class:`~..core.pipeline.ControlPipeline`;
+Everything between messages and the core lives in :class:`~..control.pipeline.ControlPipeline`;
 this node only converts messages and parameters (CONVENTIONS §2.1, §3.2):
 
 Subscriptions (relative names): ``odom`` (nav_msgs/Odometry, reliable 10), ``scan``
@@ -41,15 +41,15 @@ from sensor_msgs.msg import LaserScan
 from std_msgs.msg import ColorRGBA, String
 from visualization_msgs.msg import Marker, MarkerArray
 
-from ..core.automaton import Mode
-from ..core.errors import ParameterError
-from ..core.params import PROFILES, param_field, profile
-from ..core.pipeline import (ROBOT_MODELS, Command, ControlPipeline, SafetyParams,
-                             yaw_from_quaternion)
-from ..core.scan import ScanParams
-from ..core.unicycle import UnicycleParams, feasibility_warnings
 from .node_main import run_node
 from .ros_params import DataclassParameters
+from ..control.automaton import Mode
+from ..control.params import PROFILES, param_field, profile
+from ..control.pipeline import (ROBOT_MODELS, Command, ControlPipeline, SafetyParams,
+                                yaw_from_quaternion)
+from ..control.unicycle_mapping import UnicycleParams, feasibility_warnings
+from ..errors import ParameterError
+from ..perception.scan import ScanParams
 
 NODE_NAME = 'controller'
 DIAGNOSTICS_PERIOD_S = 1.0

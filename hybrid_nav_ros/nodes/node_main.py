@@ -20,7 +20,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from ..core.errors import HybridNavError
+from ..errors import HybridNavError
 
 NodeT = TypeVar('NodeT', bound=Node)
 #: Exit code of a node that stopped on bad input (parameters, world, bag) unless told otherwise.

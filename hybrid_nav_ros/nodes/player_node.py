@@ -30,12 +30,12 @@ from rclpy.time import Time
 from rosbags.interfaces import Qos
 from rosgraph_msgs.msg import Clock
 
-from ..bags import BagError, BagReader, BagTypeError, header_stamp_ns
-from ..bags.playback import BagClock, PlayerParams, PlayStats, output_name, parse_remaps, \
-    split_topics
-from ..bags.qos import playback_qos
 from .node_main import run_node
 from .ros_params import DataclassParameters
+from ..bags import BagError, BagReader, BagTypeError, header_stamp_ns
+from ..bags.playback import (BagClock, PlayerParams, PlayStats, output_name, parse_remaps,
+                             split_topics)
+from ..bags.qos import playback_qos
 
 EXIT_FAILED = 1
 #: Longest single executor wait, so /clock and the schedule are serviced on time.

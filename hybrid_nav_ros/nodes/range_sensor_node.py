@@ -4,7 +4,7 @@ Topics (relative names):
 
 * ``odom`` ← ``nav_msgs/Odometry`` (the simulator's true pose).
 * ``scan`` → ``sensor_msgs/LaserScan`` with ``qos_profile_sensor_data`` (CONVENTIONS §2.5),
-  ranges from :func:`..core.raycast.cast_scan` (REP-117 special values). Frame: ``base_link``.
+  ranges from :func:`..sim.raycast.cast_scan` (REP-117 special values). Frame: ``base_link``.
   There is no tf2 here, so no ``laser`` frame is published; a laser mounted off-centre is
   described by the ``laser_*`` parameters, which the controller's scan parameters repeat.
 * ``obstacles`` → ``geometry_msgs/PoseArray`` in ``odom``: the true centres whose surface is
@@ -30,13 +30,13 @@ from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import LaserScan
 
-from ..core.errors import HybridNavError
-from ..core.params import check_fields, param_field
-from ..core.pipeline import yaw_from_quaternion
-from ..core.raycast import RangeSensorParams, cast_scan, visible_centres
-from ..core.worlds import World, load_world
 from .node_main import run_node
 from .ros_params import DataclassParameters
+from ..control.params import check_fields, param_field
+from ..control.pipeline import yaw_from_quaternion
+from ..errors import HybridNavError
+from ..sim.raycast import RangeSensorParams, cast_scan, visible_centres
+from ..sim.worlds import World, load_world
 
 SCAN_FRAME = 'base_link'
 

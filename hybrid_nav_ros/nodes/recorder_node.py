@@ -20,20 +20,19 @@ from pathlib import Path
 from typing import Any, Callable
 
 from rclpy.context import Context
-from rclpy.parameter import Parameter
-
 from rclpy.node import Node
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.topic_endpoint_info import TopicEndpointInfo
 from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
                                 QosTime)
 
+from .node_main import run_node
+from .player_node import message_class
+from .ros_params import DataclassParameters
 from ..bags import BagTypeError, BagWriter, timestamped_bag_path
 from ..bags.playback import RecorderParams, split_topics
-from ..core.params import ControllerParams, profile
-from .player_node import message_class
-from .node_main import run_node
-from .ros_params import DataclassParameters
+from ..control.params import ControllerParams, profile
 
 DEFAULT_PARENT = 'bags'
 _ZERO = QosTime(0, 0)

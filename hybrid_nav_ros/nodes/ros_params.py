@@ -1,4 +1,4 @@
-"""Bridge between ``param_field`` dataclasses (core.params) and ROS 2 parameters.
+"""Bridge between ``param_field`` dataclasses (control.params) and ROS 2 parameters.
 
 One :class:`DataclassParameters` per node declares every field of one or more frozen
 parameter dataclasses as ROS parameters and keeps a validated instance of each in step with
@@ -38,8 +38,8 @@ from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from ..core.errors import ParameterError
-from ..core.params import FieldInfo, check_fields, describe
+from ..control.params import FieldInfo, check_fields, describe
+from ..errors import ParameterError
 
 T = TypeVar('T')
 

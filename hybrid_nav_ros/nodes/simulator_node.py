@@ -1,4 +1,4 @@
-"""``simulator`` node: the robot of :mod:`..core.pointmass` behind cmd_vel → odom + /clock.
+"""``simulator`` node: the robot of :mod:`..sim.pointmass` behind cmd_vel → odom + /clock.
 
 Robot (read-only ``robot_model``): ``holonomic``, the point mass (cmd_vel linear.x/y, the
 yaw stays ``start_yaw_rad``); or ``unicycle``, a differential-drive base (SPEC §7) that takes
@@ -39,12 +39,12 @@ from rclpy.time import Time
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import UInt32
 
-from ..core.pointmass import (PointMassSim, SimulatorParams, StepResult, UnicycleSim,
-                              yaw_to_quaternion)
-from ..core.unicycle import UnicycleParams
-from ..core.worlds import World, load_world
 from .node_main import run_node
 from .ros_params import DataclassParameters
+from ..control.unicycle_mapping import UnicycleParams
+from ..sim.pointmass import PointMassSim, SimulatorParams, StepResult, yaw_to_quaternion
+from ..sim.unicycle_model import UnicycleSim
+from ..sim.worlds import World, load_world
 
 #: ``~/collisions`` keeps its last value for late subscribers (a supervisor, bringup).
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)

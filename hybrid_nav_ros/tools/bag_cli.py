@@ -13,13 +13,13 @@ import argparse
 import dataclasses
 import json
 
+from .offline import add_parameter_options, parse_overrides
 from ..bags import BagReader
 from ..bags.evaluate import evaluate_bag
-from ..core.errors import ParameterError
-from ..core.params import coerce_values, describe, profile
-from ..core.pipeline import SafetyParams
-from ..core.scan import ScanParams
-from .offline import add_parameter_options, parse_overrides
+from ..control.params import coerce_values, describe, profile
+from ..control.pipeline import SafetyParams
+from ..errors import ParameterError
+from ..perception.scan import ScanParams
 
 EXIT_PROBLEMS = 1
 SCAN_PREFIX = 'scan.'
@@ -74,7 +74,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         args.bag, params, ScanParams(**scan),
         dataclasses.replace(SafetyParams(), **safety) if safety else None, args.tolerance)
     if args.plot:
-        from .evaluate_plot import plot_evaluation   # matplotlib only when asked for
+        from .evaluate_plot import plot_evaluation  # matplotlib only when asked for
         plot_evaluation(evaluation, args.plot)
     print(json.dumps(evaluation.as_dict()) if args.json else evaluation.text())
     return 0

@@ -7,13 +7,14 @@ import json
 import math
 from pathlib import Path
 
-from ..core.baselines import CONTROLLERS, make_controller
-from ..core.errors import HybridNavError
-from ..core.params import robot_model_of
-from ..core.simulation import RunResult, simulate
-from ..core.unicycle import MAPPINGS, UnicycleParams, simulate_unicycle
-from ..core.worlds import World, default_worlds_dir, load_world
 from .plotting import plot_run
+from ..baselines import CONTROLLERS, make_controller
+from ..control.params import robot_model_of
+from ..control.unicycle_mapping import MAPPINGS, UnicycleParams
+from ..errors import HybridNavError
+from ..sim.closed_loop import RunResult, simulate
+from ..sim.unicycle_model import simulate_unicycle
+from ..sim.worlds import World, default_worlds_dir, load_world
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

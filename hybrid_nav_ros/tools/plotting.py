@@ -17,9 +17,9 @@ import numpy as np  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 from matplotlib.patches import Circle  # noqa: E402
 
-from ..core.geometry import ObstacleFrame, wedge_boundary  # noqa: E402
-from ..core.simulation import RunResult  # noqa: E402
-from ..core.worlds import World  # noqa: E402
+from ..control.geometry import ObstacleFrame, wedge_boundary  # noqa: E402
+from ..sim.closed_loop import RunResult  # noqa: E402
+from ..sim.worlds import World  # noqa: E402
 
 Q_COLOURS = {1: 'tab:blue', 2: 'tab:orange'}
 JUMP_MARKERS = {'D1a': ('o', 'tab:green'), 'D1b': ('s', 'tab:red'),

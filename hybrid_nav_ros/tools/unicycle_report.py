@@ -1,6 +1,6 @@
 """Unicycle results table (SPEC §7): both mappings on the TurtleBot-scale worlds.
 
-:func:`rows` runs :func:`~..core.unicycle.simulate_unicycle` for every world × mapping × seed
+:func:`rows` runs :func:`~..sim.unicycle_model.simulate_unicycle` for every world × mapping × seed
 and aggregates per (world, mapping): success rate (reached without body contact), the worst
 body clearance (axle distance to the physical disks minus the robot radius, over every arc),
 mean time to goal and mean path length of the successful runs. :func:`markdown` formats them;
@@ -21,10 +21,11 @@ import statistics
 import sys
 from typing import Sequence
 
-from ..core.errors import ParameterError
-from ..core.simulation import RunResult
-from ..core.unicycle import MAPPINGS, UnicycleParams, simulate_unicycle
-from ..core.worlds import load_world
+from ..control.unicycle_mapping import MAPPINGS, UnicycleParams
+from ..errors import ParameterError
+from ..sim.closed_loop import RunResult
+from ..sim.unicycle_model import simulate_unicycle
+from ..sim.worlds import load_world
 
 TURTLEBOT_WORLDS = ('turtlebot_1_single', 'turtlebot_2_two', 'turtlebot_3_four_down',
                     'turtlebot_4_reduction')

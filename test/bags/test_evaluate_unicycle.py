@@ -9,16 +9,16 @@ from __future__ import annotations
 import json
 import shlex
 from pathlib import Path
+from test.nodes.conftest import RosHarness
 
 import pytest
 
 from hybrid_nav_ros.bags.evaluate import HOLONOMIC, evaluate_bag, recorded_robot
 from hybrid_nav_ros.cli import main
-from hybrid_nav_ros.core.unicycle import UnicycleParams
-from hybrid_nav_ros.core.worlds import World, load_world
+from hybrid_nav_ros.control.unicycle_mapping import UnicycleParams
 from hybrid_nav_ros.nodes.bringup import RunOptions, run
 from hybrid_nav_ros.nodes.recorder_node import recorder_factory, replay_hint
-from test.nodes.conftest import RosHarness
+from hybrid_nav_ros.sim.worlds import World, load_world
 
 pytestmark = pytest.mark.ros
 WORLD = 'turtlebot_1_single'

@@ -16,12 +16,12 @@ import pytest
 from geometry_msgs.msg import TwistStamped
 from std_msgs.msg import String
 
-from hybrid_nav_ros.core.params import profile
-from hybrid_nav_ros.core.pipeline import ControlPipeline, SafetyParams
-from hybrid_nav_ros.core.simulation import simulate
-from hybrid_nav_ros.core.worlds import default_worlds_dir, load_world
+from hybrid_nav_ros.control.params import profile
+from hybrid_nav_ros.control.pipeline import ControlPipeline, SafetyParams
 from hybrid_nav_ros.nodes import bringup
 from hybrid_nav_ros.nodes.bringup import RunMonitor, RunOptions, run
+from hybrid_nav_ros.sim.closed_loop import simulate
+from hybrid_nav_ros.sim.worlds import default_worlds_dir, load_world
 
 pytestmark = pytest.mark.ros
 

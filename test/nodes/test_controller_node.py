@@ -13,6 +13,7 @@ import signal
 import subprocess
 import sys
 from pathlib import Path
+from test.nodes.conftest import RosHarness, SimClock, sim_time_override
 
 import numpy as np
 import pytest
@@ -27,12 +28,11 @@ from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
-from hybrid_nav_ros.core.errors import ParameterError
-from hybrid_nav_ros.core.params import profile, robot_model_of
-from hybrid_nav_ros.core.unicycle import UnicycleParams
+from hybrid_nav_ros.control.params import profile, robot_model_of
+from hybrid_nav_ros.control.unicycle_mapping import UnicycleParams
+from hybrid_nav_ros.errors import ParameterError
 from hybrid_nav_ros.nodes.controller_node import ControllerNode
 from hybrid_nav_ros.tools.param_files import SHIPPED_PROFILES, file_name, render
-from test.nodes.conftest import RosHarness, SimClock, sim_time_override
 
 ROOT = Path(__file__).resolve().parents[2]
 CONFIG = ROOT / 'config'

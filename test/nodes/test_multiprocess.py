@@ -22,15 +22,15 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from test.nodes.conftest import RosHarness
 
 import pytest
 from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import Odometry
 from std_msgs.msg import String, UInt32
 
-from hybrid_nav_ros.core.worlds import load_world
 from hybrid_nav_ros.nodes.simulator_node import LATCHED
-from test.nodes.conftest import RosHarness
+from hybrid_nav_ros.sim.worlds import load_world
 
 pytestmark = pytest.mark.multiprocess
 

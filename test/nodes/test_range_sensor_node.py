@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from test.nodes.conftest import SimClock, sim_time_override
 
 import numpy as np
 import pytest
@@ -12,10 +13,9 @@ from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import LaserScan
 
-from hybrid_nav_ros.core.pointmass import yaw_to_quaternion
-from hybrid_nav_ros.core.raycast import cast_scan
 from hybrid_nav_ros.nodes.range_sensor_node import RangeSensorNode
-from test.nodes.conftest import SimClock, sim_time_override
+from hybrid_nav_ros.sim.pointmass import yaw_to_quaternion
+from hybrid_nav_ros.sim.raycast import cast_scan
 
 pytestmark = pytest.mark.ros
 

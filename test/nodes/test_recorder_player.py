@@ -16,6 +16,8 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from test.bags.factory import (bare_mcap, downgrade_metadata, humble_sqlite, synthetic_run,
+                               tree_digest, write_bag)
 
 import pytest
 from rclpy.parameter import Parameter
@@ -25,15 +27,13 @@ from std_msgs.msg import String
 
 from hybrid_nav_ros.bags import BagEmptyError, BagReader, BagReadError, BagTopicError
 from hybrid_nav_ros.bags.evaluate import evaluate_bag
-from hybrid_nav_ros.core.params import profile
-from hybrid_nav_ros.core.worlds import load_world
+from hybrid_nav_ros.control.params import profile
 from hybrid_nav_ros.nodes.controller_node import ControllerNode
 from hybrid_nav_ros.nodes.player_node import PlayerNode, message_class
 from hybrid_nav_ros.nodes.range_sensor_node import RangeSensorNode
 from hybrid_nav_ros.nodes.recorder_node import RecorderNode
 from hybrid_nav_ros.nodes.simulator_node import SimulatorNode
-from test.bags.factory import (bare_mcap, downgrade_metadata, humble_sqlite, synthetic_run,
-                               tree_digest, write_bag)
+from hybrid_nav_ros.sim.worlds import load_world
 
 from .conftest import RosHarness
 

@@ -9,8 +9,8 @@ from rcl_interfaces.msg import ParameterType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from hybrid_nav_ros.core.errors import ParameterError
-from hybrid_nav_ros.core.params import ControllerParams, param_field, profile
+from hybrid_nav_ros.control.params import ControllerParams, param_field, profile
+from hybrid_nav_ros.errors import ParameterError
 from hybrid_nav_ros.nodes.ros_params import DataclassParameters
 
 pytestmark = pytest.mark.ros

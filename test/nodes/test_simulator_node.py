@@ -12,8 +12,8 @@ from rclpy.qos import DurabilityPolicy, QoSProfile
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import UInt32
 
-from hybrid_nav_ros.core.errors import ParameterError, WorldError
-from hybrid_nav_ros.core.pipeline import yaw_from_quaternion
+from hybrid_nav_ros.control.pipeline import yaw_from_quaternion
+from hybrid_nav_ros.errors import ParameterError, WorldError
 from hybrid_nav_ros.nodes.simulator_node import SimulatorNode
 
 pytestmark = pytest.mark.ros

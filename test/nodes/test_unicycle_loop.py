@@ -23,13 +23,14 @@ from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import LaserScan
 
-from hybrid_nav_ros.core.errors import HybridNavError
-from hybrid_nav_ros.core.pipeline import yaw_from_quaternion
-from hybrid_nav_ros.core.unicycle import UnicycleParams, simulate_unicycle, wrap_angle
-from hybrid_nav_ros.core.worlds import load_world
+from hybrid_nav_ros.control.pipeline import yaw_from_quaternion
+from hybrid_nav_ros.control.unicycle_mapping import UnicycleParams, wrap_angle
+from hybrid_nav_ros.errors import HybridNavError
 from hybrid_nav_ros.nodes.bringup import RunOptions, controller_overrides, run, start_yaw
 from hybrid_nav_ros.nodes.range_sensor_node import RangeSensorNode
 from hybrid_nav_ros.nodes.simulator_node import SimulatorNode
+from hybrid_nav_ros.sim.unicycle_model import simulate_unicycle
+from hybrid_nav_ros.sim.worlds import load_world
 
 pytestmark = pytest.mark.ros
 

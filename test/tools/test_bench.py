@@ -6,13 +6,13 @@ import re
 import numpy as np
 import pytest
 
+from hybrid_nav_ros.baselines import CONTROLLERS
 from hybrid_nav_ros.bench.compute import NOISY_PIPELINE, bare_hybrid_flow
 from hybrid_nav_ros.bench.report import _goal_text
 from hybrid_nav_ros.bench.runner import RunSpec, run_one
 from hybrid_nav_ros.cli import main
-from hybrid_nav_ros.core.automaton import HybridController, Mode
-from hybrid_nav_ros.core.baselines import CONTROLLERS
-from hybrid_nav_ros.core.worlds import load_world
+from hybrid_nav_ros.control.automaton import HybridController, Mode
+from hybrid_nav_ros.sim.worlds import load_world
 
 
 def table_rows(text, first_header):

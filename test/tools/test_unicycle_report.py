@@ -4,8 +4,9 @@ import math
 
 import pytest
 
-from hybrid_nav_ros.core.unicycle import UnicycleParams, simulate_unicycle
-from hybrid_nav_ros.core.worlds import load_world
+from hybrid_nav_ros.control.unicycle_mapping import UnicycleParams
+from hybrid_nav_ros.sim.unicycle_model import simulate_unicycle
+from hybrid_nav_ros.sim.worlds import load_world
 from hybrid_nav_ros.tools.unicycle_report import main, markdown, rows
 
 

@@ -1,0 +1,532 @@
+"""What the controller node does between its messages and the hybrid automaton (pure, no ROS).
+
+:class:`ControlPipeline` holds the latest odometry pose, the obstacles derived from the latest
+scan (or from a ``PoseArray``), the goal and the :class:`~.automaton.HybridController`; each
+control tick :meth:`ControlPipeline.step` turns them into a body-frame :class:`Command`. The
+controller node only converts messages to the arguments of ``on_odom``/``on_scan``/
+``on_obstacles``/``set_goal`` and the :class:`Command` back to a Twist, so the offline
+evaluation tool can replay recorded odom/scan through this class tick by tick exactly as the
+node would. Times are seconds of ROS time (sim or bag time under ``use_sim_time``), taken
+when a message is received (CONVENTIONS §2.6: receive time is robust to stamp offsets).
+
+Safety rules (CONVENTIONS §3.2): missing or stale odometry or obstacle input, no goal, a
+failed or malformed scan, BLOCKED, REACHED and JUMP_LIMIT all give a zero command with a
+reason; non-finite inputs are rejected with a reason and the last good value is kept; the
+returned command is always finite with speed ≤ v_max, checked on every tick.
+
+Obstacle identity (SPEC §5.2): scan detections and PoseArray centres each go through their
+own :class:`~..perception.tracker.ObstacleTracker`, so ids follow obstacles by position whatever the input
+order. In ``both`` mode the two track sets stay separate (a PoseArray and a scan of the same
+world are different measurements) and :func:`merge_obstacles` joins them: PoseArray tracks
+win, their ids shifted by :data:`POSE_ARRAY_ID_OFFSET`, and a scan track within the
+association radius of one of them is dropped as the same obstacle.
+
+Robot models: without :class:`~.unicycle_mapping.UnicycleParams` the robot is the holonomic point
+mass (command ``(vx, vy)`` in base_link). With them it is a differential-drive base
+(SPEC §7): the automaton runs with b_o inflated by the point offset l
+(:func:`~.unicycle_mapping.inflated_params`), ticks at the controlled point
+(:func:`~.unicycle_mapping.control_point`) on the perceived disks grown by l, and its u is mapped to
+``(v, ω)`` (:func:`~.unicycle_mapping.unicycle_command`); the command is then ``vx = v``, ``vy = 0``,
+``wz = ω``, checked against the body limits v_max and omega_max. Perception (disk fit,
+tracking, PoseArray radii) keeps the world's b_o: only the automaton sees the grown disks.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from .automaton import HybridController, JumpEvent, Mode, TickResult
+from ..errors import HybridNavError, ParameterError
+from .geometry import ObstacleFrame, Obstacles, Vec, wedge_boundary
+from .params import ControllerParams, check_fields, param_field
+from ..perception.tracker import ObstacleTracker
+from ..perception.scan import ScanError, ScanParams, extract_obstacles
+from .unicycle_mapping import (UnicycleParams, control_point, inflated_obstacles, inflated_params,
+                               unicycle_command)
+
+OBSTACLE_SOURCES = ('scan', 'obstacles', 'both')
+#: Robot models of the ROS loop: the point mass ẋ = u, or a differential-drive base (§7).
+ROBOT_MODELS = ('holonomic', 'unicycle')
+#: Ids of PoseArray obstacles in ``both`` mode start here, clear of the scan tracker's ids.
+POSE_ARRAY_ID_OFFSET = 1_000_000
+#: Relative slack of the speed check (saturation rescales in floating point).
+SPEED_SLACK = 1e-9
+
+STOPPED = 'STOPPED'     # the pipeline withheld the tick (inputs missing/stale/invalid)
+IDLE = 'IDLE'           # no goal yet
+
+
+@dataclass(frozen=True)
+class SafetyParams:
+    """Watchdog settings of the controller: input timeouts and the obstacle source."""
+
+    odom_timeout_s: float = param_field(
+        0.5, 's', 'odometry older than this gives a zero command; 0 disables', low=0.0)
+    scan_timeout_s: float = param_field(
+        0.5, 's', 'a scan older than this gives a zero command; 0 disables', low=0.0)
+    obstacles_timeout_s: float = param_field(
+        1.0, 's', 'an obstacles PoseArray older than this gives a zero command; 0 disables',
+        low=0.0)
+    obstacle_source: str = param_field(
+        'scan', '', "where obstacles come from: 'scan' (LaserScan on scan), 'obstacles' "
+        "(PoseArray of centres on obstacles, ids tracked by position) or 'both' (merged)")
+
+    def __post_init__(self) -> None:
+        if self.obstacle_source not in OBSTACLE_SOURCES:
+            raise ParameterError('obstacle_source', f'must be one of {OBSTACLE_SOURCES}',
+                                 self.obstacle_source)
+        check_fields(self)
+
+    @property
+    def uses_scan(self) -> bool:
+        """True when scans feed the controller."""
+        return self.obstacle_source in ('scan', 'both')
+
+    @property
+    def uses_pose_array(self) -> bool:
+        """True when PoseArray obstacles feed the controller."""
+        return self.obstacle_source in ('obstacles', 'both')
+
+
+@dataclass(frozen=True)
+class Command:
+    """One tick's output: body-frame velocity, and why.
+
+    Holonomic point mass: ``vx, vy`` are in base_link (REP-103) and ``wz`` is always 0 (the
+    point mass does not turn). Unicycle: ``vx = v``, ``vy = 0``, ``wz = ω``. ``u`` is the
+    automaton's world-frame command (odom frame). ``stop_reason`` is empty while moving.
+    """
+
+    vx: float
+    vy: float
+    wz: float
+    u: Vec
+    mode: str
+    tick: TickResult | None
+    stop_reason: str
+
+    @classmethod
+    def stop(cls, mode: str, reason: str, tick: TickResult | None = None) -> 'Command':
+        """The zero command with its reason."""
+        return cls(0.0, 0.0, 0.0, (0.0, 0.0), mode, tick, reason)
+
+    @property
+    def speed(self) -> float:
+        """|v| [m/s]."""
+        return math.hypot(self.vx, self.vy)
+
+
+@dataclass(frozen=True)
+class Overlay:
+    """Geometry for debug markers, in the odom frame (SPEC §3)."""
+
+    robot: Vec                               # the controlled point (axle or look-ahead p)
+    target: Vec
+    detection_radius: float                  # b_o + c: detection circle around the robot
+    ell: Vec | None                          # stored obstacle centre ℓ
+    wedge: np.ndarray | None                 # boundary polyline of the active H_q
+    u: Vec                                   # commanded world velocity
+
+
+@dataclass(frozen=True)
+class _Stamped:
+    """A value with the ROS time [s] it was received (and its message's header stamp)."""
+
+    t: float
+    value: object
+    stamp_ns: int | None = None
+
+
+def yaw_from_quaternion(x: float, y: float, z: float, w: float) -> float:
+    """Yaw (rotation about +z) of a quaternion; NaN for a zero or non-finite one."""
+    norm = x * x + y * y + z * z + w * w
+    if not (math.isfinite(norm) and norm > 0.0):
+        return math.nan
+    return math.atan2(2.0 * (w * z + x * y), w * w + x * x - y * y - z * z)
+
+
+def world_to_body(u: Sequence[float], yaw: float) -> Vec:
+    """Rotate a world-frame vector by −yaw into base_link."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return (c * u[0] + s * u[1], -s * u[0] + c * u[1])
+
+
+class ControlPipeline:
+    """Latest inputs + hybrid controller → one :class:`Command` per control tick.
+
+    ``robot`` = None drives a holonomic point mass; :class:`UnicycleParams` drive a
+    differential-drive base (module docstring). ``params`` are the world's (perception's)
+    parameters; :attr:`control_params` are what the automaton runs with.
+    """
+
+    def __init__(self, params: ControllerParams, scan_params: ScanParams | None = None,
+                 safety: SafetyParams | None = None,
+                 robot: UnicycleParams | None = None) -> None:
+        self.robot = robot
+        self.params = params
+        self.control_params = self._inflated(params)
+        self.scan_params = scan_params if scan_params is not None else ScanParams()
+        self.safety = safety if safety is not None else SafetyParams()
+        self.tracker = ObstacleTracker(self.scan_params)             # scan detections
+        self.pose_array_tracker = ObstacleTracker(self.scan_params)  # PoseArray centres
+        self.controller: HybridController | None = None
+        self.pose: _Stamped | None = None            # (x, y, yaw)
+        self.scan: _Stamped | None = None            # Obstacles from the tracker
+        self.scan_failure = ''                       # reason the latest scan is unusable
+        self.pose_array: _Stamped | None = None      # Obstacles from a PoseArray
+        self.last_event: JumpEvent | None = None
+        #: Header stamp [ns] of the latest odom/scan/obstacles message handed to ``on_*``
+        #: (used or not), and as ``scan_pose`` that of the pose the latest usable scan was
+        #: placed with: which inputs a tick had, in which order, where log order cannot tell.
+        self.input_stamps: dict[str, int] = {}
+        self.last_command: Command | None = None
+
+    # -- configuration ------------------------------------------------------------------
+    @property
+    def goal(self) -> Vec | None:
+        """The current target x_t, or None."""
+        return None if self.controller is None else self.controller.target
+
+    def set_goal(self, x: float, y: float) -> str | None:
+        """New target (odom frame); the hybrid state resets. Returns a reason if rejected."""
+        if not (math.isfinite(x) and math.isfinite(y)):
+            return f'goal rejected: must be finite, got ({x}, {y})'
+        if self.controller is None:
+            self.controller = HybridController(self.control_params, (x, y))
+        else:
+            self.controller.set_target((x, y))
+        return None
+
+    def set_params(self, params: ControllerParams) -> None:
+        """Validated controller parameters, used from the next tick on.
+
+        Unicycle: the automaton gets them inflated by l; raises :class:`ParameterError`
+        (nothing changes) if the inflated b_o is infeasible (SPEC §3.5).
+        """
+        control_params = self._inflated(params)
+        self.params, self.control_params = params, control_params
+        if self.controller is not None:
+            self.controller.set_params(control_params)
+
+    def set_robot(self, robot: UnicycleParams) -> None:
+        """New unicycle limits or gains (same mapping and l), used from the next tick on."""
+        if self.robot is None or robot.point_offset != self.robot.point_offset:
+            raise ParameterError('robot', 'the robot model and its point offset are fixed '
+                                 'for the life of the pipeline', robot)
+        self.robot = robot
+
+    def _inflated(self, params: ControllerParams) -> ControllerParams:
+        """The automaton's parameters: b_o grown by the point offset l (SPEC §7a)."""
+        if self.robot is None:
+            return params
+        return inflated_params(params, self.robot.point_offset)
+
+    def set_scan_params(self, params: ScanParams) -> None:
+        """Validated perception parameters, used from the next scan on (tracks kept)."""
+        self.scan_params = params
+        self.tracker.set_params(params)
+        self.pose_array_tracker.set_params(params)
+
+    def set_safety(self, safety: SafetyParams) -> None:
+        """Validated watchdog settings, used from the next tick on."""
+        self.safety = safety
+
+    # -- inputs ---------------------------------------------------------------------------
+    def on_odom(self, t: float, x: float, y: float, yaw: float,
+                stamp_ns: int | None = None) -> str | None:
+        """Store the robot pose; a non-finite one is rejected (reason returned).
+
+        ``stamp_ns`` (every ``on_*`` input takes it): the message's header stamp, reported in
+        :meth:`state_dict` whatever became of the message (see :attr:`input_stamps`).
+        """
+        self._heard('odom', stamp_ns)
+        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(yaw)):
+            return f'odometry rejected: pose must be finite, got ({x}, {y}, yaw {yaw})'
+        self.pose = _Stamped(t, (float(x), float(y), float(yaw)), stamp_ns)
+        return None
+
+    def on_scan(self, t: float, ranges: Sequence[float] | np.ndarray, angle_min: float,
+                angle_increment: float, range_min: float, range_max: float,
+                angle_max: float | None = None, stamp_ns: int | None = None) -> str | None:
+        """Turn a scan into tracked obstacles (odom frame) using the latest pose.
+
+        A malformed scan (including a ray count that does not fit ``angle_max``, when given)
+        or a sensor failure (REP-117 rules of perception.scan) is recorded so that :meth:`step`
+        stops; a scan that cannot be placed because odometry is missing or stale is ignored.
+        Returns the reason when the scan is not used, else None.
+        """
+        self._heard('scan', stamp_ns)
+        odom_problem = self._odom_problem(t)
+        if odom_problem:
+            return f'scan ignored: {odom_problem}'
+        if angle_max is not None:
+            count_problem = ray_count_problem(len(ranges), angle_min, angle_max, angle_increment)
+            if count_problem:
+                return self._scan_failed(t, f'malformed scan: {count_problem}')
+        try:
+            result = extract_obstacles(ranges, angle_min, angle_increment, range_min,
+                                       range_max, self.pose.value, self.params.obstacle_radius,
+                                       self.scan_params)
+        except ScanError as err:
+            return self._scan_failed(t, f'malformed scan: {err}')
+        if not result.ok:
+            return self._scan_failed(t, result.failure)
+        obstacles = self.tracker.update(result.centres, self.params.obstacle_radius)
+        self.scan, self.scan_failure = _Stamped(t, obstacles), ''
+        if self.pose.stamp_ns is not None:
+            self.input_stamps['scan_pose'] = self.pose.stamp_ns
+        return None
+
+    def on_obstacles(self, t: float, centres: Sequence[Sequence[float]] | np.ndarray,
+                     stamp_ns: int | None = None) -> str | None:
+        """Track PoseArray obstacle centres (odom frame); rejects non-finite ones.
+
+        Ids come from :attr:`pose_array_tracker` (association by position, SPEC §5.2
+        "Obstacle identity"), not from the array order: a PoseArray that gains, loses or
+        reorders obstacles as they enter and leave sensor range keeps every id, so no
+        spurious D1a fires. A rejected array leaves the tracks untouched.
+        """
+        self._heard('obstacles', stamp_ns)
+        points = np.asarray(centres, dtype=float).reshape(-1, 2)
+        if not np.isfinite(points).all():
+            return 'obstacles rejected: every centre must be finite'
+        obstacles = self.pose_array_tracker.update(points, self.params.obstacle_radius)
+        self.pose_array = _Stamped(t, obstacles)
+        return None
+
+    def _heard(self, topic: str, stamp_ns: int | None) -> None:
+        """Note the header stamp of the latest message of an input topic."""
+        if stamp_ns is not None:
+            self.input_stamps[topic] = int(stamp_ns)
+
+    # -- the tick -------------------------------------------------------------------------
+    def step(self, t: float) -> Command:
+        """The command for ROS time ``t`` [s]: a hybrid tick, or zero with the reason."""
+        command = self._step(t)
+        self.last_command = command
+        return command
+
+    def _step(self, t: float) -> Command:
+        if self.controller is None:
+            return Command.stop(IDLE, 'no goal')
+        problem = self._odom_problem(t) or self._obstacle_problem(t)
+        if problem:
+            return Command.stop(STOPPED, problem)
+        yaw = self.pose.value[2]
+        try:
+            tick = self.controller.tick(self.control_point(), self._tick_obstacles(), t)
+        except HybridNavError as err:
+            return Command.stop(STOPPED, f'controller rejected its input: {err}')
+        if tick.events:
+            self.last_event = tick.events[-1]
+        if tick.mode in (Mode.BLOCKED, Mode.REACHED, Mode.JUMP_LIMIT):
+            return Command.stop(tick.mode.value, _STOP_TEXT[tick.mode], tick)
+        return self._checked(tick, yaw)
+
+    def control_point(self) -> Vec:
+        """The point the automaton steers (pose required): the robot position, or p (§7)."""
+        x, y, yaw = self.pose.value
+        if self.robot is None:
+            return (x, y)
+        return control_point((x, y, yaw), self.robot)
+
+    def _tick_obstacles(self) -> Obstacles:
+        """The automaton's obstacles: the perceived ones, grown by l for a unicycle (§7a)."""
+        obstacles = self._obstacles()
+        if self.robot is None or self.robot.point_offset == 0.0:
+            return obstacles
+        return inflated_obstacles(obstacles, self.robot.point_offset)
+
+    def _checked(self, tick: TickResult, yaw: float) -> Command:
+        """Body-frame command; a non-finite or over-limit command (a bug) becomes zero."""
+        ux, uy = tick.u
+        speed = math.hypot(ux, uy)
+        v_max = self.control_params.v_max
+        if not (math.isfinite(speed) and speed <= v_max * (1.0 + SPEED_SLACK)):
+            return Command.stop(STOPPED, f'invalid command from the controller: u = {tick.u} '
+                                f'(v_max = {v_max:g}); stopped', tick)
+        if self.robot is not None:
+            return self._unicycle_command(tick, yaw)
+        vx, vy = world_to_body(tick.u, yaw)
+        return Command(vx, vy, 0.0, (ux, uy), tick.mode.value, tick, '')
+
+    def _unicycle_command(self, tick: TickResult, yaw: float) -> Command:
+        """(v, ω) of the robot's mapping (SPEC §7), zero if it breaks the body limits."""
+        robot = self.robot
+        try:
+            v, omega = unicycle_command(tick.u, yaw, robot)
+        except HybridNavError as err:
+            return Command.stop(STOPPED, f'invalid unicycle command: {err}; stopped', tick)
+        if not (abs(v) <= robot.v_max * (1.0 + SPEED_SLACK)
+                and abs(omega) <= robot.omega_max * (1.0 + SPEED_SLACK)):
+            return Command.stop(STOPPED, f'invalid unicycle command (v, omega) = ({v}, {omega}) '
+                                f'(limits {robot.v_max:g} m/s, {robot.omega_max:g} rad/s); '
+                                'stopped', tick)
+        return Command(v, 0.0, omega, (tick.u[0], tick.u[1]), tick.mode.value, tick, '')
+
+    def _odom_problem(self, t: float) -> str:
+        """Why the pose cannot be used at time t ('' if it can)."""
+        return _age_problem('odometry', self.pose, t, self.safety.odom_timeout_s)
+
+    def _obstacle_problem(self, t: float) -> str:
+        """Why the obstacle input cannot be used at time t ('' if it can)."""
+        safety = self.safety
+        if safety.uses_scan:
+            if self.scan_failure:
+                return self.scan_failure
+            problem = _age_problem('scan', self.scan, t, safety.scan_timeout_s)
+            if problem:
+                return problem
+        if safety.uses_pose_array:
+            return _age_problem('obstacles', self.pose_array, t, safety.obstacles_timeout_s)
+        return ''
+
+    def _obstacles(self) -> Obstacles:
+        """Obstacles for the tick from the configured source(s)."""
+        source = self.safety.obstacle_source
+        if source == 'scan':
+            return self.scan.value
+        if source == 'obstacles':
+            return self.pose_array.value
+        return merge_obstacles(self.pose_array.value, self.scan.value,
+                               self.scan_params.association_radius(self.params.obstacle_radius))
+
+    def _scan_failed(self, t: float, reason: str) -> str:
+        """Record an unusable scan: step() stops until a good scan arrives."""
+        self.scan, self.scan_failure = _Stamped(t, Obstacles()), reason
+        return reason
+
+    # -- reporting ------------------------------------------------------------------------
+    def ages(self, t: float) -> dict[str, float | None]:
+        """Age [s] of the latest odometry, scan and PoseArray at time t (None = never)."""
+        return {name: None if s is None else t - s.t
+                for name, s in (('odom', self.pose), ('scan', self.scan),
+                                ('obstacles', self.pose_array))}
+
+    def state_dict(self, t: float) -> dict:
+        """JSON-friendly snapshot for ``~/state``: x, q, p, c, ℓ, mode, jumps, reason.
+
+        ``events`` lists every jump of the latest :meth:`step` in order (a tick can jump
+        several times, e.g. D1b then D1a), each as ``{kind, t, before, after}`` with the
+        discrete states as :meth:`HybridState.as_dict` (q, p, c, ell_id, ell); it is empty
+        when that step did not jump or ran no automaton tick. Publish one state per step, so a
+        subscriber that sums the ``events`` of every message counts each jump once.
+        ``last_event`` ({kind, t} of the latest jump of any tick so far) is kept for older
+        consumers. ``input_stamps`` maps each input topic to the header stamp [ns] of its
+        latest message before the tick, plus ``scan_pose`` (:attr:`input_stamps`). A
+        unicycle adds ``point`` (the controlled point), ``twist`` ([v, ω] commanded) and
+        ``unicycle`` (its UnicycleParams).
+        """
+        cmd = self.last_command
+        state = self.controller.state.as_dict() if self.controller is not None else {}
+        event = self.last_event
+        tick_events = [] if cmd is None or cmd.tick is None else cmd.tick.events
+        return {
+            't': t,
+            'x': None if self.pose is None else list(self.pose.value[:2]),
+            'yaw': None if self.pose is None else self.pose.value[2],
+            'goal': None if self.goal is None else list(self.goal),
+            **{k: state.get(k) for k in ('q', 'p', 'c', 'ell_id', 'ell')},
+            'mode': None if cmd is None else cmd.mode,
+            'u': None if cmd is None else list(cmd.u),
+            'stop_reason': None if cmd is None else cmd.stop_reason,
+            'events': [event_dict(e) for e in tick_events],
+            'last_event': None if event is None else {'kind': event.kind, 't': event.t},
+            'scan_failure': self.scan_failure,
+            'input_stamps': dict(self.input_stamps),
+            **self._unicycle_state(),
+        }
+
+    def _unicycle_state(self) -> dict:
+        """The unicycle entries of :meth:`state_dict` (none for the point mass).
+
+        ``unicycle`` holds the :class:`UnicycleParams` in force, so a recorded run says which
+        robot model, mapping and limits produced its commands (``hybrid-nav evaluate``).
+        """
+        if self.robot is None:
+            return {}
+        cmd = self.last_command
+        return {'point': None if self.pose is None else list(self.control_point()),
+                'twist': None if cmd is None else [cmd.vx, cmd.wz],
+                'unicycle': dataclasses.asdict(self.robot)}
+
+    def overlay(self) -> Overlay | None:
+        """Marker geometry for the latest tick; None without pose, goal or tick."""
+        if self.pose is None or self.controller is None or self.last_command is None:
+            return None
+        prm, st = self.control_params, self.controller.state
+        target = self.controller.target
+        robot = self.control_point()
+        ell = wedge = None
+        if st.p >= 1 and st.ell is not None:
+            ell = st.ell
+            wedge = wedge_boundary(ObstacleFrame.toward(ell, target), st.q,
+                                   prm.safety_radius(st.ell_radius),
+                                   arm_length=2.0 * (st.ell_radius + prm.c0))
+        return Overlay(robot, target, prm.obstacle_radius + st.c, ell, wedge,
+                       self.last_command.u)
+
+
+_STOP_TEXT = {
+    Mode.BLOCKED: 'blocked: two or more obstacles detected even at c_min (SPEC §5.4)',
+    Mode.REACHED: 'goal reached',
+    Mode.JUMP_LIMIT: 'jump limit J_MAX reached without settling (SPEC §5.3)',
+}
+
+
+def event_dict(event: JumpEvent) -> dict:
+    """A jump as JSON for ``~/state``: kind, t and the discrete state before and after."""
+    return {'kind': event.kind, 't': event.t, 'before': event.before.as_dict(),
+            'after': event.after.as_dict()}
+
+
+def _age_problem(name: str, stamped: _Stamped | None, t: float, timeout: float) -> str:
+    """'' if ``stamped`` exists and is fresh at t (timeout 0 = no age check), else why not."""
+    if stamped is None:
+        return f'no {name} received yet'
+    age = t - stamped.t
+    if age < 0.0:
+        return f'{name} received in the future ({-age:.3f} s ahead; clock jumped back?)'
+    if timeout > 0.0 and age > timeout:
+        return f'{name} stale: {age:.3f} s old > timeout {timeout:g} s'
+    return ''
+
+
+def ray_count_problem(rays: int, angle_min: float, angle_max: float,
+                      angle_increment: float) -> str:
+    """'' if ``rays`` fits the header, else why not (a truncated scan must not look free).
+
+    Producers disagree on the count (CONVENTIONS §2.4): ``int(span/inc)`` or that plus one,
+    so a count within two rays of ``span/inc + 0.5`` is accepted.
+    """
+    if not all(math.isfinite(v) for v in (angle_min, angle_max, angle_increment)) \
+            or angle_increment == 0.0:
+        return (f'angles must be finite with a non-zero increment (angle_min={angle_min!r}, '
+                f'angle_max={angle_max!r}, angle_increment={angle_increment!r})')
+    ideal = (angle_max - angle_min) / angle_increment
+    if ideal < 0.0 or abs(rays - (ideal + 0.5)) > 2.0:
+        return (f'{rays} rays do not fit angle_min={angle_min:g}, angle_max={angle_max:g}, '
+                f'angle_increment={angle_increment:g} (about {ideal + 1.0:.0f} expected)')
+    return ''
+
+
+def merge_obstacles(known: Obstacles, scanned: Obstacles, same_within: float) -> Obstacles:
+    """Known (PoseArray) obstacles plus scanned ones that are not one of them.
+
+    A scanned centre within ``same_within`` of a known centre is the same obstacle and is
+    dropped, so one obstacle is never detected twice (which would force reductions, G1b).
+    Known ids are shifted by :data:`POSE_ARRAY_ID_OFFSET` to stay unique.
+    """
+    keep = np.ones(len(scanned), dtype=bool)
+    if len(known) and len(scanned):
+        gap = np.linalg.norm(scanned.centres[:, None, :] - known.centres[None, :, :], axis=2)
+        keep = gap.min(axis=1) > same_within
+    return Obstacles(np.vstack((known.centres, scanned.centres[keep])),
+                     np.concatenate((known.radii, scanned.radii[keep])),
+                     tuple(POSE_ARRAY_ID_OFFSET + i for i in known.ids)
+                     + tuple(i for i, k in zip(scanned.ids, keep) if k))

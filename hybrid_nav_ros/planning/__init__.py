@@ -1,0 +1,1 @@
+"""Planning: exact shortest paths among the inflated obstacles (evaluation and, later, plans)."""
