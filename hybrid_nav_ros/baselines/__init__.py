@@ -2,8 +2,8 @@
 
 Every baseline is a point-mass feedback ``u = f(x)`` (SPEC §6 heading) with the same goal
 tolerance and the same direction-keeping saturation ``|u| ≤ v_max`` as
-:class:`~..control.automaton.HybridController`, so :func:`~..sim.closed_loop.simulate`, the nodes and the
-benchmark drive any of them through ``tick(x, obstacles, t) -> TickResult``:
+:class:`~..control.automaton.HybridController`, so :func:`~..sim.closed_loop.simulate`, the
+nodes and the benchmark drive any of them through ``tick(x, obstacles, t) -> TickResult``:
 
 =============  ===========================================================  =========
 name           law                                                          SPEC

@@ -14,22 +14,22 @@ failed or malformed scan, BLOCKED, REACHED and JUMP_LIMIT all give a zero comman
 reason; non-finite inputs are rejected with a reason and the last good value is kept; the
 returned command is always finite with speed ≤ v_max, checked on every tick.
 
-Obstacle identity (SPEC §5.2): scan detections and PoseArray centres each go through their
-own :class:`~..perception.tracker.ObstacleTracker`, so ids follow obstacles by position whatever the input
-order. In ``both`` mode the two track sets stay separate (a PoseArray and a scan of the same
-world are different measurements) and :func:`merge_obstacles` joins them: PoseArray tracks
-win, their ids shifted by :data:`POSE_ARRAY_ID_OFFSET`, and a scan track within the
+Obstacle identity (SPEC §5.2): scan detections and PoseArray centres each go through their own
+:class:`~..perception.tracker.ObstacleTracker`, so ids follow obstacles by position whatever
+the input order. In ``both`` mode the two track sets stay separate (a PoseArray and a scan of
+the same world are different measurements) and :func:`merge_obstacles` joins them: PoseArray
+tracks win, their ids shifted by :data:`POSE_ARRAY_ID_OFFSET`, and a scan track within the
 association radius of one of them is dropped as the same obstacle.
 
-Robot models: without :class:`~.unicycle_mapping.UnicycleParams` the robot is the holonomic point
-mass (command ``(vx, vy)`` in base_link). With them it is a differential-drive base
-(SPEC §7): the automaton runs with b_o inflated by the point offset l
+Robot models: without :class:`~.unicycle_mapping.UnicycleParams` the robot is the holonomic
+point mass (command ``(vx, vy)`` in base_link). With them it is a differential-drive base (SPEC
+§7): the automaton runs with b_o inflated by the point offset l
 (:func:`~.unicycle_mapping.inflated_params`), ticks at the controlled point
-(:func:`~.unicycle_mapping.control_point`) on the perceived disks grown by l, and its u is mapped to
-``(v, ω)`` (:func:`~.unicycle_mapping.unicycle_command`); the command is then ``vx = v``, ``vy = 0``,
-``wz = ω``, checked against the body limits v_max and omega_max. Perception (disk fit,
-tracking, PoseArray radii) keeps the world's b_o: only the automaton sees the grown disks.
-"""
+(:func:`~.unicycle_mapping.control_point`) on the perceived disks grown by l, and its u is
+mapped to ``(v, ω)`` (:func:`~.unicycle_mapping.unicycle_command`); the command is then ``vx =
+v``, ``vy = 0``, ``wz = ω``, checked against the body limits v_max and omega_max. Perception
+(disk fit, tracking, PoseArray radii) keeps the world's b_o: only the automaton sees the grown
+disks."""
 
 from __future__ import annotations
 

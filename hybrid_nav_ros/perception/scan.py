@@ -22,8 +22,8 @@ Pipeline of :func:`extract_obstacles`, for one ``sensor_msgs/LaserScan``:
 4. Laser frame → ``base_link`` (static offset, no tf2) → ``odom`` (robot pose).
 
 :class:`ObstacleTracker` turns per-scan centres (or externally supplied ones, e.g. a
-``PoseArray``) into :class:`~..control.geometry.Obstacles` whose ids stay fixed while an obstacle is
-seen, so the controller's frozen ℓ (jump G1a) keeps its identity.
+``PoseArray``) into :class:`~..control.geometry.Obstacles` whose ids stay fixed while an
+obstacle is seen, so the controller's frozen ℓ (jump G1a) keeps its identity.
 
 Points are complex numbers (x + iy): a rotation is one multiplication, which keeps the hot path
 short. At a few hundred returns numpy's per-call overhead, not the per-point work, sets the

@@ -28,8 +28,9 @@ DROPOUT_VALUES = {'nan': math.nan, 'inf': math.inf}
 class RangeSensorParams(LaserMount):
     """Fake lidar: beam layout, limits, noise, dropouts, rate and mount (read-only = hardware).
 
-    The mount fields come from :class:`~..perception.laser.LaserMount`, as in :class:`~..perception.scan.ScanParams`,
-    so sensor and controller describe the laser with the same parameters.
+    The mount fields come from :class:`~..perception.laser.LaserMount`, as in
+    :class:`~..perception.scan.ScanParams`, so sensor and controller describe the laser with
+    the same parameters.
     """
 
     beams: int = param_field(360, '1', 'number of beams of one scan', low=2, dynamic=False)
