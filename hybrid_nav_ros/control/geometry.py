@@ -26,66 +26,118 @@ Vec = tuple[float, float]
 
 @dataclass(frozen=True)
 class Obstacles:
-    """Detected (or true) obstacle disks: centres ``o_i``, safety radii ``b_o,i`` and ids.
+    """Detected (or true) obstacles as capsules ``Ō_i = S_i ⊕ ρ_i·B̄`` (REAL_WORLD R2), with ids.
 
-    Ids identify an obstacle across ticks (perception track ids, or world indices), so the
-    stored ℓ can be recognised (SPEC §5.2 "Obstacle identity").
+    ``S_i`` is the segment ``[o_i − h_i, o_i + h_i]`` of centre ``o_i`` (``centres``) and half
+    axis ``h_i`` (``half_axes``); a disk has ``h_i = 0``, so ``S_i = {o_i}`` and ``ρ_i`` is the
+    paper's safety radius b_o,i. ``radii`` holds ρ_i: the physical radius (0 for a wall) grown
+    by the robot radius and the margin. Ids identify an obstacle across ticks (perception track
+    ids, or world indices), so the stored ℓ can be recognised (SPEC §5.2 "Obstacle identity").
     """
 
     centres: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     radii: np.ndarray = field(default_factory=lambda: np.zeros(0))
     ids: tuple[int, ...] = ()
+    half_axes: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         centres = np.asarray(self.centres, dtype=float).reshape(-1, 2)
         radii = np.asarray(self.radii, dtype=float).reshape(-1)
         ids = tuple(int(i) for i in self.ids) or tuple(range(len(centres)))
-        if len(radii) != len(centres) or len(ids) != len(centres):
-            raise HybridNavError('obstacles: centres, radii and ids must have equal lengths')
+        half_axes = (np.zeros_like(centres) if self.half_axes is None
+                     else np.asarray(self.half_axes, dtype=float).reshape(-1, 2))
+        if len(radii) != len(centres) or len(ids) != len(centres) \
+                or len(half_axes) != len(centres):
+            raise HybridNavError('obstacles: centres, radii, ids and half_axes must have equal '
+                                 'lengths')
         if len(set(ids)) != len(ids):
             raise HybridNavError('obstacles: ids must be unique')
         object.__setattr__(self, 'centres', centres)
         object.__setattr__(self, 'radii', radii)
         object.__setattr__(self, 'ids', ids)
+        object.__setattr__(self, 'half_axes', half_axes)
         object.__setattr__(self, '_finite', bool(np.isfinite(centres).all()
-                                                 and np.isfinite(radii).all()))
+                                                 and np.isfinite(radii).all()
+                                                 and np.isfinite(half_axes).all()))
 
     @classmethod
     def from_points(cls, points: Iterable[Sequence[float]], radius: float,
                     ids: Iterable[int] | None = None) -> 'Obstacles':
-        """Obstacles of one common radius (the paper's b_o)."""
+        """Disks of one common radius (the paper's b_o)."""
         centres = np.asarray(list(points), dtype=float).reshape(-1, 2)
         return cls(centres, np.full(len(centres), float(radius)),
                    tuple(ids) if ids is not None else ())
 
     @classmethod
-    def trusted(cls, centres: np.ndarray, radii: np.ndarray, ids: tuple[int, ...]) -> 'Obstacles':
+    def from_segments(cls, starts: np.ndarray, ends: np.ndarray, radii: np.ndarray,
+                      ids: Iterable[int] | None = None) -> 'Obstacles':
+        """Capsules ``[a_i, b_i] ⊕ ρ_i·B̄`` from their segment end points (a = b: a disk)."""
+        a = np.asarray(starts, dtype=float).reshape(-1, 2)
+        b = np.asarray(ends, dtype=float).reshape(-1, 2)
+        return cls(0.5 * (a + b), radii, tuple(ids) if ids is not None else (), 0.5 * (b - a))
+
+    @classmethod
+    def trusted(cls, centres: np.ndarray, radii: np.ndarray, ids: tuple[int, ...],
+                half_axes: np.ndarray | None = None) -> 'Obstacles':
         """Obstacles from arrays already in the form ``__post_init__`` produces, unchecked.
 
         For per-scan hot paths whose output is valid by construction (the scan tracker):
-        ``centres`` float (m, 2), ``radii`` float (m,), ``ids`` a tuple of m unique ints.
-        Skips the conversions and checks (about 5 µs a call); the values must be finite.
+        ``centres`` float (m, 2), ``radii`` float (m,), ``ids`` a tuple of m unique ints,
+        ``half_axes`` float (m, 2) or None for disks. Skips the conversions and checks (about
+        5 µs a call); the values must be finite.
         """
         obstacles = object.__new__(cls)
         object.__setattr__(obstacles, 'centres', centres)
         object.__setattr__(obstacles, 'radii', radii)
         object.__setattr__(obstacles, 'ids', ids)
+        object.__setattr__(obstacles, 'half_axes',
+                           np.zeros_like(centres) if half_axes is None else half_axes)
         object.__setattr__(obstacles, '_finite', True)
         return obstacles
 
     def __len__(self) -> int:
         return len(self.ids)
 
+    @property
+    def segment_starts(self) -> np.ndarray:
+        """a_i = o_i − h_i, the first end point of each capsule's segment (m, 2)."""
+        return self.centres - self.half_axes
+
+    @property
+    def segment_ends(self) -> np.ndarray:
+        """b_i = o_i + h_i, the second end point of each capsule's segment (m, 2)."""
+        return self.centres + self.half_axes
+
     def is_finite(self) -> bool:
-        """True when every centre and radius is a finite number (checked once, at creation)."""
+        """True when every centre, radius and half axis is finite (checked once, at creation)."""
         return self._finite
 
+    def has_segments(self) -> bool:
+        """True when some obstacle is a capsule of positive length (not a disk)."""
+        return bool(len(self) and np.any(self.half_axes))
+
+    def distances(self, x: Sequence[float]) -> np.ndarray:
+        """dist(x, Ō_i) for every obstacle: distance to S_i minus ρ_i, negative inside (R2)."""
+        return segment_distances(x, self.segment_starts, self.segment_ends) - self.radii
+
     def clearance(self, x: Sequence[float]) -> float:
-        """Distance from x to the nearest disk boundary, negative inside (inf if none)."""
+        """Distance from x to the nearest obstacle boundary, negative inside (inf if none)."""
         if not len(self):
             return math.inf
-        d = np.hypot(self.centres[:, 0] - x[0], self.centres[:, 1] - x[1]) - self.radii
-        return float(d.min())
+        if not self.has_segments():
+            d = np.hypot(self.centres[:, 0] - x[0], self.centres[:, 1] - x[1]) - self.radii
+            return float(d.min())
+        return float(self.distances(x).min())
+
+
+def segment_distances(x: Sequence[float], a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Euclidean distance from point x to each segment [a_i, b_i] (a_i = b_i: to the point)."""
+    p = np.asarray(x, dtype=float)[:2]
+    ab = b - a
+    length2 = np.einsum('ij,ij->i', ab, ab)
+    s = np.einsum('ij,ij->i', p - a, ab) / np.where(length2 > 0.0, length2, 1.0)
+    nearest = a + np.clip(s, 0.0, 1.0)[:, None] * ab
+    return np.hypot(p[0] - nearest[:, 0], p[1] - nearest[:, 1])
 
 
 @dataclass(frozen=True)

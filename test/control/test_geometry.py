@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 
 from hybrid_nav_ros.control.geometry import (ObstacleFrame, Obstacles, wedge_boundary,
                                              wedge_distance, wedge_distance_local)
+from hybrid_nav_ros.errors import HybridNavError
 
 R_S = 0.6          # robot profile: b_o + δ = 0.5 + 0.1
 BO, DELTA = 0.5, 0.1
@@ -118,3 +119,31 @@ def test_gradient_is_unit_even_for_subnormal_offsets(y, q):
     """Found by hypothesis: hypot of subnormals rounds, which bent the apex normal."""
     d, g = wedge_distance_local(y, q, R_S)
     assert d == pytest.approx(-R_S) and math.hypot(*g) == pytest.approx(1.0, abs=1e-12)
+
+
+def test_capsule_obstacles_measure_distance_to_their_segment():
+    caps = Obstacles.from_segments([[0.0, -1.0], [3.0, 0.0]], [[0.0, 1.0], [3.0, 0.0]],
+                                   [0.2, 0.5], ids=(7, 9))
+    assert caps.has_segments()
+    np.testing.assert_allclose(caps.centres, [[0.0, 0.0], [3.0, 0.0]])
+    np.testing.assert_allclose(caps.half_axes, [[0.0, 1.0], [0.0, 0.0]])
+    np.testing.assert_allclose(caps.segment_starts, [[0.0, -1.0], [3.0, 0.0]])
+    # beside the wall, beyond its end, and inside the disk
+    np.testing.assert_allclose(caps.distances((1.0, 0.5)), [1.0 - 0.2, 2.0615528 - 0.5],
+                               rtol=1e-6)
+    np.testing.assert_allclose(caps.distances((0.0, 2.0)), [1.0 - 0.2, math.hypot(3, 2) - 0.5])
+    assert caps.clearance((3.1, 0.0)) == pytest.approx(-0.4)
+
+
+def test_disks_have_zero_half_axes_and_the_disk_clearance():
+    disks = Obstacles.from_points([(0.0, 0.0), (2.0, 0.0)], 0.5)
+    assert not disks.has_segments()
+    np.testing.assert_array_equal(disks.half_axes, np.zeros((2, 2)))
+    assert disks.clearance((1.0, 0.0)) == pytest.approx(0.5)
+    np.testing.assert_allclose(disks.distances((1.0, 0.0)), [0.5, 0.5])
+
+
+def test_obstacles_reject_mismatched_or_non_finite_half_axes():
+    with pytest.raises(HybridNavError, match='half_axes'):
+        Obstacles([[0.0, 0.0]], [0.5], half_axes=np.zeros((2, 2)))
+    assert not Obstacles([[0.0, 0.0]], [0.5], half_axes=[[math.inf, 0.0]]).is_finite()
