@@ -1,1 +1,1 @@
-"""hybrid_nav_ros: hybrid feedback obstacle avoidance for ROS 2 (pure layers in control/, perception/, sim/)."""
+"""hybrid_nav_ros: hybrid feedback obstacle avoidance for ROS 2 (see README "Layout")."""
