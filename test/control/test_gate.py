@@ -1,0 +1,132 @@
+"""The collision gate (REAL_WORLD R5): closed-form contact distances against sampled paths, and
+the property that the gated command never brings the predicted body inside the stop margin."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from hybrid_nav_ros.control.gate import (GateParams, arc_contact_distance, gate_command,
+                                         line_contact_distance)
+from hybrid_nav_ros.errors import ParameterError
+
+BODY = 0.18
+PARAMS = GateParams(horizon_s=1.0, stop_margin_m=0.05)
+REACH = BODY + PARAMS.stop_margin_m
+
+
+def path_centres(vx: float, vy: float, wz: float, unicycle: bool, duration: float,
+                 samples: int = 2000) -> np.ndarray:
+    """Body centre along the held command, sampled (base_link at t = 0)."""
+    t = np.linspace(0.0, duration, samples)
+    if not unicycle or abs(wz) < 1e-12:
+        return np.column_stack((vx * t, vy * t))
+    theta = wz * t
+    return np.column_stack((vx / wz * np.sin(theta), vx / wz * (1.0 - np.cos(theta))))
+
+
+def sampled_contact(centres: np.ndarray, points: np.ndarray, reach: float) -> float:
+    """Path length to the first sample within reach of a point (inf if none)."""
+    d = np.linalg.norm(centres[:, None, :] - points[None, :, :], axis=2).min(axis=1)
+    steps = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(centres, axis=0), axis=1))]
+    inside = np.nonzero(d < reach)[0]
+    return math.inf if not len(inside) else float(steps[inside[0]])
+
+
+def test_straight_at_a_wall_the_command_is_scaled_to_reach_the_margin_at_the_horizon():
+    wall = np.column_stack((np.full(21, 1.0), np.linspace(-1.0, 1.0, 21)))
+    res = gate_command(1.0, 0.0, 0.0, wall, BODY, PARAMS, unicycle=False)
+    sigma = 1.0 - REACH
+    assert res.contact_distance == pytest.approx(sigma)
+    assert res.scale == pytest.approx(sigma / 1.0)
+    assert res.vx == pytest.approx(sigma) and res.vy == 0.0 and res.intervened
+
+
+def test_a_far_or_sideways_return_leaves_the_command_unchanged():
+    points = np.array([[3.0, 0.0], [0.0, 1.0]])
+    res = gate_command(0.3, 0.0, 0.0, points, BODY, PARAMS, unicycle=False)
+    assert (res.vx, res.vy, res.scale, res.intervened) == (0.3, 0.0, 1.0, False)
+    behind = gate_command(-0.3, 0.0, 0.0, np.array([[0.5, 0.0]]), BODY, PARAMS, unicycle=False)
+    assert not behind.intervened
+
+
+def test_inside_the_margin_only_moves_away_pass_and_the_unicycle_keeps_turning():
+    near = np.array([[0.2, 0.0]])
+    toward = gate_command(0.2, 0.0, 0.7, near, BODY, PARAMS, unicycle=True)
+    assert (toward.vx, toward.vy, toward.wz) == (0.0, 0.0, 0.7) and toward.intervened
+    away = gate_command(-0.2, 0.0, 0.0, near, BODY, PARAMS, unicycle=True)
+    assert away.vx == -0.2 and not away.intervened
+
+
+def test_non_finite_commands_become_zero_and_disabled_gate_passes_everything():
+    res = gate_command(math.nan, 0.0, 0.0, np.zeros((0, 2)), BODY, PARAMS, unicycle=False)
+    assert (res.vx, res.vy, res.wz) == (0.0, 0.0, 0.0) and res.intervened
+    off = GateParams(enabled=False)
+    res = gate_command(0.3, 0.0, 0.0, np.array([[0.1, 0.0]]), BODY, off, unicycle=False)
+    assert res.vx == 0.3 and not res.intervened
+
+
+def test_parameters_are_range_checked():
+    with pytest.raises(ParameterError, match='horizon_s'):
+        GateParams(horizon_s=0.0)
+    with pytest.raises(ParameterError, match='stop_margin_m'):
+        GateParams(stop_margin_m=-0.1)
+
+
+coords = st.floats(-3.0, 3.0, allow_nan=False)
+point_sets = st.lists(st.tuples(coords, coords), min_size=1, max_size=12).map(np.array)
+
+
+@settings(max_examples=150, deadline=None)
+@given(v=st.floats(-0.5, 0.5), w=st.floats(-2.0, 2.0), points=point_sets)
+def test_arc_and_line_contact_distances_match_the_sampled_path(v, w, points):
+    points = points[np.hypot(points[:, 0], points[:, 1]) > REACH + 1e-3]
+    if not len(points) or abs(v) < 1e-3:
+        return
+    if abs(w) < 1e-3:
+        exact = line_contact_distance(math.copysign(1.0, v), 0.0, points, REACH)
+        centres = path_centres(math.copysign(1.0, v), 0.0, 0.0, False, 6.0)
+    else:
+        exact = arc_contact_distance(v, w, points, REACH)
+        turn_time = 2.0 * math.pi / abs(w)
+        centres = path_centres(v, 0.0, w, True, turn_time, samples=4000)
+    sampled = sampled_contact(centres, points, REACH)
+    path_length = float(np.sum(np.linalg.norm(np.diff(centres, axis=0), axis=1)))
+    step = path_length / (len(centres) - 1)
+    if math.isinf(sampled):
+        assert exact >= path_length - 2 * step or math.isinf(exact)
+    else:
+        assert exact == pytest.approx(sampled, abs=2 * step + 1e-6)
+
+
+@settings(max_examples=200, deadline=None)
+@given(vx=st.floats(-0.5, 0.5), vy=st.floats(-0.5, 0.5), w=st.floats(-2.0, 2.0),
+       unicycle=st.booleans(), points=point_sets)
+def test_the_gated_command_never_brings_the_predicted_body_inside_the_margin(
+        vx, vy, w, unicycle, points):
+    if unicycle:
+        vy = 0.0
+    start_clear = np.hypot(points[:, 0], points[:, 1]).min()
+    res = gate_command(vx, vy, w, points, BODY, PARAMS, unicycle)
+    assert all(math.isfinite(c) for c in (res.vx, res.vy, res.wz))
+    assert math.hypot(res.vx, res.vy) <= math.hypot(vx, vy) + 1e-12
+    centres = path_centres(res.vx, res.vy, res.wz, unicycle, PARAMS.horizon_s, samples=400)
+    clear = np.linalg.norm(centres[:, None, :] - points[None, :, :], axis=2).min(axis=1)
+    if start_clear >= REACH:
+        assert clear.min() >= REACH - 1e-6
+    else:   # already inside: the first motion does not close in on the near returns
+        assert clear[1] >= start_clear - 1e-9 or res.vx == res.vy == 0.0
+
+
+def test_applied_every_tick_the_robot_slows_down_and_never_reaches_the_margin():
+    wall = np.column_stack((np.full(41, 1.0), np.linspace(-2.0, 2.0, 41)))
+    x, dt = 0.0, 0.05
+    for _ in range(400):
+        res = gate_command(0.5, 0.0, 0.0, wall - [x, 0.0], BODY, PARAMS, unicycle=False)
+        x += res.vx * dt
+    assert 1.0 - x >= REACH - 1e-9
+    assert 1.0 - x == pytest.approx(REACH, abs=0.01)      # and it does get there
