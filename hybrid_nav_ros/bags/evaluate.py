@@ -208,14 +208,19 @@ class Evaluation:
 def evaluate_bag(path: str | Path, params: ControllerParams,
                  scan_params: ScanParams | None = None, safety: SafetyParams | None = None,
                  tolerance: float = 1e-3,
-                 robot: UnicycleParams | str = RECORDED) -> Evaluation:
+                 robot: UnicycleParams | str = RECORDED,
+                 topics: dict[str, str] | None = None, namespace: str | None = None
+                 ) -> Evaluation:
     """Re-run the controller on the bag's inputs (see module docstring).
 
     ``robot``: :data:`RECORDED` (the recorded controller's model), :data:`HOLONOMIC`, or the
-    :class:`UnicycleParams` to re-run with.
+    :class:`UnicycleParams` to re-run with. ``topics``: role → exact topic name (e.g.
+    ``{'odom': '/robot1/odom'}``) for roles not found by name; ``namespace``: only topics
+    under it (``/robot1``) fill the other roles. Without either, each role takes the first
+    topic whose name ends in ``/<role>``, in any namespace.
     """
     with BagReader(path) as bag:
-        topics = _find_topics(bag)
+        topics = _find_topics(bag, topics or {}, namespace)
         messages = [(m, bag.deserialize(m)) for m in bag.messages(list(topics.values()))]
     role = {name: r for r, name in topics.items()}
     if safety is None:
@@ -433,13 +438,24 @@ def _scan_after_its_pose(due: list[tuple[BagMessage, Any, float]], role: dict[st
     return due
 
 
-def _find_topics(bag: BagReader) -> dict[str, str]:
-    """Role → topic name (any namespace), e.g. 'odom' → '/robot1/odom'."""
+def _find_topics(bag: BagReader, explicit: dict[str, str], namespace: str | None
+                 ) -> dict[str, str]:
+    """Role → topic name, e.g. 'odom' → '/robot1/odom' (see :func:`evaluate_bag`)."""
     names = [t.name for t in bag.topics() if t.count > 0]
     found = {}
+    for role, name in explicit.items():
+        if role not in ROLES:
+            raise ParameterError('topics', f'unknown role {role!r}; roles are {ROLES}', name)
+        wanted = '/' + name.lstrip('/')
+        if wanted not in names:
+            raise BagTopicError(bag.path, f'{role} topic {wanted} has no messages in the bag '
+                                f'(it has: {", ".join(names) or "none"})')
+        found[role] = wanted
+    prefix = '/' + namespace.strip('/') + '/' if namespace and namespace.strip('/') else '/'
     for role in ROLES:
-        match = [n for n in names if n == '/' + role or n.endswith('/' + role)]
-        if match:
+        match = [n for n in names if n.startswith(prefix)
+                 and (n == prefix + role or (namespace is None and n.endswith('/' + role)))]
+        if match and role not in found:
             found[role] = match[0]
     if 'odom' not in found or not ({'scan', 'obstacles'} & found.keys()):
         raise BagTopicError(bag.path, 'evaluate needs recorded odom and scan (or obstacles) '

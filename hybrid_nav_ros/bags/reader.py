@@ -7,7 +7,15 @@ read-only and MCAP files ``'rb'``, so nothing in a source bag is ever modified):
   own history is in rosbags' ``DirectoryReader`` docstring), sqlite3 or MCAP storage;
 * a bare ``.mcap`` or ``.db3`` storage file (MCAP carries its own channels, schemas and QoS);
 * a directory whose ``metadata.yaml`` is missing but that holds exactly one storage file
-  (a recording that was never closed): read as a bare file, and reported as a problem.
+  (copied without it, or a recording that was never closed): read as a bare file, and
+  reported as a problem with the right hint;
+* an MCAP file without footer (a recorder that was killed), in a directory or bare: read
+  chunk by chunk (:mod:`.recover`) into a temporary recovered copy, which is read instead
+  and removed on :meth:`BagReader.close`; reported as a problem naming ``bag-recover``.
+
+:meth:`BagReader.info` also reads an MCAP file front to back and reports every chunk whose
+CRC-32, compression or records are damaged (rosbags' index reader would only fail once
+iteration reaches it).
 
 Every failure of the storage layer (missing, truncated, corrupted, unsupported) is raised as
 one of the :mod:`.errors` classes with the bag path and the reason; a requested topic that is
@@ -17,6 +25,8 @@ the metadata counts some, raises :class:`BagEmptyError`.
 
 from __future__ import annotations
 
+import shutil
+import tempfile
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Iterator, Sequence
@@ -31,6 +41,7 @@ from ruamel.yaml.error import YAMLError
 from .errors import (BagEmptyError, BagError, BagReadError, BagTopicError, BagTypeError,
                      BagVersionError)
 from .qos import describe_qos
+from .recover import McapScan, metadata_counts, scan_mcap, write_recovered
 
 #: metadata.yaml versions this package reads: 4 (Foxy/Galactic, QoS as a YAML string) to 9.
 SUPPORTED_VERSIONS = range(4, 10)
@@ -127,6 +138,8 @@ class BagReader:
         self._storage_path, self._layout, self._version = self._resolve(self.path)
         self._reader: Reader | None = None
         self._typestore: Typestore | None = None
+        self._recovered_dir: Path | None = None
+        self._scan: McapScan | None = None
 
     # -- opening ------------------------------------------------------------------------
     def _resolve(self, path: Path) -> tuple[Path, str, int | None]:
@@ -147,26 +160,79 @@ class BagReader:
         if len(files) != 1:
             found = ', '.join(p.name for p in files) or 'no .mcap or .db3 file'
             raise BagReadError(path, f'not a rosbag2 bag: no metadata.yaml, and {found}')
-        self._problems.append(f'metadata.yaml is missing (recording not closed?); read '
-                              f'{files[0].name} directly')
+        self._problems.append(f'metadata.yaml is missing: {files[0].name} is read on its own'
+                              + (' (an MCAP file carries its topics, types and QoS); '
+                                 f'hybrid-nav bag-recover {path} writes a complete bag '
+                                 'directory with metadata.yaml'
+                                 if files[0].suffix == '.mcap' else
+                                 ' (a sqlite3 store without metadata has no QoS or '
+                                 'ros_distro)'))
         return files[0], 'bare file', None
 
     def open(self) -> 'BagReader':
-        """Read metadata and indexes; raises :class:`BagReadError` if the bag is unusable."""
+        """Read metadata and indexes; raises :class:`BagReadError` if the bag is unusable.
+
+        An MCAP file without footer is read through a recovered copy (module docstring).
+        """
         try:
             reader = Reader(self._storage_path)
             reader.open()
         except Exception as exc:     # rosbags/apsw/OS errors alike: one clear message
-            raise BagReadError(self.path, f'cannot be opened: {_reason(exc)}') from exc
+            error = BagReadError(self.path, f'cannot be opened: {_reason(exc)}')
+            reader = self._open_recovered(error)
+            if reader is None:
+                raise error from exc
         self._reader = reader
         self._check_counts()
         return self
 
+    def _mcap_file(self) -> Path | None:
+        """The bag's single MCAP file, None for sqlite3 (or several storage files)."""
+        if self._storage_path.is_file():
+            return self._storage_path if self._storage_path.suffix == '.mcap' else None
+        files = sorted(self._storage_path.glob('*.mcap'))
+        return files[0] if len(files) == 1 else None
+
+    def _open_recovered(self, error: BagReadError) -> Reader | None:
+        """A reader on a recovered copy of a footer-less MCAP; None if that does not apply."""
+        mcap = self._mcap_file()
+        if mcap is None:
+            return None
+        try:
+            scan = scan_mcap(mcap)
+        except BagReadError:
+            return None
+        if scan.complete:
+            return None
+        if not scan.messages:
+            raise BagReadError(self.path, f'{error.problem}; the recording was not closed and '
+                               f'holds no readable message: {scan.summary()}'
+                               + ''.join(f'; {p}' for p in scan.problems))
+        self._recovered_dir = Path(tempfile.mkdtemp(prefix='hybrid_nav_recovered_'))
+        copy = self._recovered_dir / 'bag'
+        counts = write_recovered(scan, copy)
+        known = metadata_counts(self._storage_path if self._storage_path.is_dir()
+                                else self.path)
+        lost = ('' if known is None else
+                f'; its last metadata.yaml counted {sum(known.values())}')
+        self._problems.append(
+            f'recording was not closed: {mcap.name} has no MCAP footer; read through a '
+            f'recovered copy of {sum(counts.values())} messages ({scan.summary()}{lost}); '
+            f'hybrid-nav bag-recover {self.path} writes it as a closed bag')
+        self._problems.extend(scan.problems)
+        self._scan = scan
+        reader = Reader(copy)
+        reader.open()
+        return reader
+
     def close(self) -> None:
-        """Close the storage files (idempotent)."""
+        """Close the storage files and remove a recovered copy (idempotent)."""
         reader, self._reader = self._reader, None
         if reader is not None:
             reader.close()
+        recovered, self._recovered_dir = self._recovered_dir, None
+        if recovered is not None:
+            shutil.rmtree(recovered, ignore_errors=True)
 
     def __enter__(self) -> 'BagReader':
         return self.open()
@@ -205,8 +271,12 @@ class BagReader:
                     previous.offered_qos + qos, previous.has_definition and has_def)
         return list(out.values())
 
-    def info(self) -> BagInfo:
-        """Everything ``bag-info`` reports, problems included (types that do not resolve)."""
+    def info(self, verify: bool = True) -> BagInfo:
+        """Everything ``bag-info`` reports, problems included (types that do not resolve).
+
+        ``verify``: also read an MCAP file front to back and report damaged chunks (a full
+        pass over the file). A topic without messages is listed with count 0, no problem.
+        """
         reader = self._open_reader
         problems = list(self._problems)
         for topic in self.topics():
@@ -214,8 +284,8 @@ class BagReader:
                 self.check_type(topic.msgtype, topic.name)
             except BagTypeError as err:
                 problems.append(err.problem)
-            if topic.count == 0:
-                problems.append(f'topic {topic.name} has no messages')
+        if verify:
+            problems.extend(self._integrity_problems())
         count = reader.message_count
         return BagInfo(
             path=str(self.path), layout=self._layout, storage=self.storage,
@@ -223,6 +293,17 @@ class BagReader:
             start_ns=reader.start_time if count else 0,
             duration_ns=max(reader.duration - 1, 0) if count else 0,
             message_count=count, topics=tuple(self.topics()), problems=tuple(problems))
+
+    def _integrity_problems(self) -> list[str]:
+        """Damaged chunks of a closed MCAP file (a recovered one was scanned already)."""
+        mcap = self._mcap_file()
+        if mcap is None or self._scan is not None:
+            return []
+        try:
+            self._scan = scan_mcap(mcap, keep_messages=False)
+        except BagReadError as err:
+            return [err.problem]
+        return list(self._scan.problems)
 
     @property
     def problems(self) -> list[str]:
@@ -274,7 +355,8 @@ class BagReader:
             raise
         except Exception as exc:
             raise BagReadError(self.path, f'read failed after {yielded} message(s): '
-                               f'{_reason(exc)}') from exc
+                               f'{_reason(exc)} (hybrid-nav bag-info lists damaged chunks; '
+                               'hybrid-nav bag-recover copies the intact ones)') from exc
         if yielded == 0:
             window = '' if start_ns is None and stop_ns is None else ' in the requested window'
             raise BagEmptyError(self.path, f'yielded no message{window} from '
