@@ -6,8 +6,9 @@ rebuilds a closed bag from the intact chunks of a truncated, footer-less or dama
 and reports what it recovered and what was lost (exit 0 if nothing was lost, 1 otherwise).
 ``evaluate`` re-runs the controller on the bag's recorded odom and scan (or obstacles)
 through the controller node's own pipeline (:mod:`..bags.evaluate`; ``--odom-topic``,
-``--scan-topic`` and ``--namespace`` choose the topics) and reports the recomputed vs recorded commands, the modes and the
-run's metrics. A bag that cannot be read is bad input (exit 2, via the CLI's HybridNavError).
+``--scan-topic`` and ``--namespace`` choose the topics) and reports the recomputed vs recorded
+commands, the modes and the run's metrics. A bag that cannot be read is bad input (exit 2,
+via the CLI's HybridNavError).
 """
 
 from __future__ import annotations
