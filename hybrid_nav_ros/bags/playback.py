@@ -39,6 +39,10 @@ class RecorderParams:
     queue_depth: int = param_field(
         1000, '1', 'subscription history depth, deep so a busy recorder drops nothing',
         low=1, dynamic=False)
+    flush_period_s: float = param_field(
+        0.5, 's', 'wall time between flushes of the bag to its file (MCAP: end the chunk; '
+        'sqlite3: commit) and refreshes of metadata.yaml; a killed recorder loses at most '
+        'this much traffic', low=0.0, low_open=True, high=60.0, dynamic=False)
 
     def __post_init__(self) -> None:
         if self.storage not in ('mcap', 'sqlite3'):
@@ -74,9 +78,24 @@ class PlayerParams:
         "(log times shifted onto the header stamps, for sim-time stamps logged in wall "
         "time) or 'auto' (stamps when they differ from log times by more than 1 s)",
         dynamic=False)
-    delay: float = param_field(0.5, 's', 'wall time to wait before the first message, so '
-                               'subscribers can discover the publishers', low=0.0,
-                               dynamic=False)
+    wait_for_subscribers_s: float = param_field(
+        5.0, 's', 'before the first message, wait at most this wall time until every played '
+        'topic has min_subscribers matched subscriptions (discovery takes seconds on a '
+        'loaded machine); then play anyway, warning about the unmatched topics; 0 = no wait',
+        low=0.0, dynamic=False)
+    min_subscribers: int = param_field(
+        1, '1', 'matched subscriptions each played topic waits for (see '
+        'wait_for_subscribers_s)', low=0, dynamic=False)
+    delay: float = param_field(0.5, 's', 'further wall time to wait after the subscriber '
+                               'wait, before the first message (lets late joiners match too)',
+                               low=0.0, dynamic=False)
+    ack_timeout_s: float = param_field(
+        2.0, 's', 'after the last message, wait at most this wall time per reliable topic '
+        'until its subscribers acknowledged everything (Publisher.wait_for_all_acked)',
+        low=0.0, dynamic=False)
+    fail_on_unknown_type: bool = param_field(
+        False, '', 'fail (exit 1) on a topic whose message type is not installed, instead of '
+        'skipping it with one warning', dynamic=False)
 
     def __post_init__(self) -> None:
         if self.clock_source not in CLOCK_SOURCES:
@@ -141,6 +160,9 @@ class PlayStats:
     worst_lateness_s: float = 0.0
     lateness_sum_s: float = 0.0
     loops: int = 0
+    skipped: dict[str, str] = field(default_factory=dict)    # topic → reason
+    unacked: list[str] = field(default_factory=list)          # reliable topics not acked
+    interrupted: bool = False
 
     def add(self, topic: str, log_ns: int, lateness_s: float) -> None:
         """Account one published message."""
@@ -172,7 +194,14 @@ class PlayStats:
         """The report the player logs at the end."""
         mean = self.lateness_sum_s / self.total if self.total else 0.0
         per_topic = ', '.join(f'{t}: {n}' for t, n in sorted(self.counts.items()))
-        return (f'played {self.total} messages ({per_topic}) spanning {self.bag_duration_s:.3f}'
+        text = (f'{"interrupted after " if self.interrupted else ""}played {self.total} '
+                f'messages ({per_topic}) spanning {self.bag_duration_s:.3f}'
                 f' s of bag time in {self.wall_s:.3f} s wall ({self.throughput:.0f} msgs/s); '
                 f'timing error worst {1e3 * self.worst_lateness_s:.2f} ms, mean '
                 f'{1e3 * mean:.2f} ms')
+        if self.skipped:
+            skipped = sorted(self.skipped.items())
+            text += '; skipped ' + ', '.join(f'{t} ({why})' for t, why in skipped)
+        if self.unacked:
+            text += '; not acknowledged in time: ' + ', '.join(self.unacked)
+        return text

@@ -8,10 +8,18 @@ on it keep running. With ``clock:=true`` a ``/clock`` message (bag time, see
 :class:`..bags.playback.BagClock`) precedes every message and is repeated at
 ``clock_rate_hz`` while waiting, so ``use_sim_time`` consumers follow bag time.
 
-It never plays nothing silently: an unreadable bag, an absent topic, a type that does not
-resolve, or a bag (window) that yields no message raises a :class:`..bags.errors.BagError`;
-the console script logs it and exits 1. At the end it logs :class:`..bags.playback.PlayStats`
-(messages per topic, bag duration, worst and mean timing error, throughput).
+Lossless start and end: before the first message it waits (at most
+``wait_for_subscribers_s``) until every played topic has ``min_subscribers`` matched
+subscriptions, then ``delay``; after the last message it waits (at most ``ack_timeout_s``
+per topic) until reliable subscribers acknowledged everything, so exiting does not drop the
+tail. A topic whose message type is not installed is skipped with one warning (or fails the
+playback with ``fail_on_unknown_type``).
+
+It never plays nothing silently: an unreadable bag, an absent topic, a bag with no playable
+topic, or a bag (window) that yields no message raises a :class:`..bags.errors.BagError`;
+the console script logs it and exits 1. At the end, and when stopped by SIGINT/SIGTERM, it
+logs :class:`..bags.playback.PlayStats` (messages per topic, skipped topics, bag duration,
+worst and mean timing error, throughput).
 """
 
 from __future__ import annotations
@@ -22,8 +30,10 @@ import time
 from typing import Any
 
 import rclpy
+from rclpy.duration import Duration
 from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.publisher import Publisher
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
                        ReliabilityPolicy)
 from rclpy.time import Time
@@ -71,22 +81,38 @@ class PlayerNode(Node):
             raise BagError('-', "no bag given: set the 'bag' parameter (-p bag:=PATH)")
         self._remaps = parse_remaps(self.params.remap)
         self._reader = BagReader(self.params.bag).open()
+        self.stats = PlayStats()
         try:
             self._topics = self._reader.select(split_topics(self.params.topics))
             if self.params.clock:
                 self._topics = [t for t in self._topics if t.name != CLOCK_TOPIC]
-            self._bag_publishers = {
-                t.name: self._make_publisher(t.name, t.msgtype, t.offered_qos)
-                for t in self._topics}
+            self._bag_publishers = self._make_publishers()
+            self._topics = [t for t in self._topics if t.name in self._bag_publishers]
             self._clock_pub = (self.create_publisher(Clock, CLOCK_TOPIC, 10)
                                if self.params.clock else None)
             self.bag_clock = self._choose_clock()
         except BaseException:
             self._reader.close()
             raise
-        self.stats = PlayStats()
 
-    def _make_publisher(self, topic: str, msgtype: str, offered: list[Qos]):
+    def _make_publishers(self) -> dict[str, Publisher]:
+        """One publisher per selected topic; uninstalled types skipped (or fatal)."""
+        publishers = {}
+        for t in self._topics:
+            try:
+                publishers[t.name] = self._make_publisher(t.name, t.msgtype, t.offered_qos)
+            except BagTypeError as err:
+                if self.params.fail_on_unknown_type:
+                    raise
+                self.stats.skipped[t.name] = f'{t.msgtype} not installed'
+                self.get_logger().warning(f'skipping {t.name} ({t.count} messages): '
+                                          f'{err.problem}')
+        if self._topics and not publishers:
+            raise BagTypeError(self.params.bag, 'no topic can be played: '
+                               + '; '.join(f'{k}: {v}' for k, v in self.stats.skipped.items()))
+        return publishers
+
+    def _make_publisher(self, topic: str, msgtype: str, offered: list[Qos]) -> Publisher:
         try:
             cls = message_class(msgtype)
         except BagTypeError as err:
@@ -114,24 +140,61 @@ class PlayerNode(Node):
 
     # -- playback ---------------------------------------------------------------------------
     def play(self, executor: Executor | None = None) -> PlayStats:
-        """Play the bag (again and again with ``loop``), spinning ``executor`` while waiting."""
+        """Play the bag (again and again with ``loop``), spinning ``executor`` while waiting.
+
+        The statistics are logged on every way out, SIGINT/SIGTERM (KeyboardInterrupt)
+        included.
+        """
         prm = self.params
+        self.wait_for_subscribers(executor)
         self._wait(executor, time.monotonic() + prm.delay, None)
         start = time.monotonic()
-        while True:
-            self._play_once(executor)
-            self.stats.loops += 1
-            if not prm.loop or not rclpy.ok(context=self.context):
-                break
-        self.stats.wall_s = time.monotonic() - start
-        self.get_logger().info(self.stats.text())
+        try:
+            while True:
+                self._play_once(executor)
+                self.stats.loops += 1
+                if not prm.loop or not rclpy.ok(context=self.context):
+                    break
+            self.wait_for_acks()
+        except KeyboardInterrupt:
+            self.stats.interrupted = True
+            raise
+        finally:
+            self.stats.wall_s = time.monotonic() - start
+            self.get_logger().info(self.stats.text())
         return self.stats
+
+    def wait_for_subscribers(self, executor: Executor | None) -> list[str]:
+        """Spin until each topic has ``min_subscribers`` matches (bounded); the unmatched."""
+        deadline = time.monotonic() + self.params.wait_for_subscribers_s
+        while True:
+            missing = [name for name, pub in self._bag_publishers.items()
+                       if pub.get_subscription_count() < self.params.min_subscribers]
+            if not missing or time.monotonic() >= deadline:
+                break
+            self._wait(executor, min(deadline, time.monotonic() + 0.05), None)
+        if missing and self.params.wait_for_subscribers_s > 0:
+            self.get_logger().warning(
+                f'playing although {", ".join(missing)} matched fewer than '
+                f'{self.params.min_subscribers} subscriber(s) within '
+                f'{self.params.wait_for_subscribers_s:g} s')
+        return missing
+
+    def wait_for_acks(self) -> None:
+        """Wait (bounded per topic) until reliable subscribers acknowledged every message."""
+        timeout = Duration(nanoseconds=round(self.params.ack_timeout_s * 1e9))
+        for name, pub in self._bag_publishers.items():
+            if not pub.wait_for_all_acked(timeout):
+                self.stats.unacked.append(name)
+        if self.stats.unacked:
+            self.get_logger().warning(f'not acknowledged within {self.params.ack_timeout_s:g}'
+                                      f' s: {", ".join(self.stats.unacked)}')
 
     def _play_once(self, executor: Executor | None) -> None:
         prm = self.params
         start_ns = None
         if prm.start_offset > 0.0:
-            start_ns = self._reader.info().start_ns + round(prm.start_offset * 1e9)
+            start_ns = self._reader.info(verify=False).start_ns + round(prm.start_offset * 1e9)
         wall0 = bag0 = None
         for msg in self._reader.messages([t.name for t in self._topics], start_ns=start_ns):
             if bag0 is None:

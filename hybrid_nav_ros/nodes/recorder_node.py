@@ -10,7 +10,12 @@ transient local if all are), and the offered profiles are written to the bag.
 
 :meth:`RecorderNode.close` finalises the bag; ``destroy_node`` calls it, and the console
 script turns SIGINT and SIGTERM into a clean close (CONVENTIONS §3.3), so an interrupted run
-leaves a complete, readable bag.
+leaves a complete, readable bag. A recorder that cannot close (SIGKILL, power cut of the
+process) loses at most ``flush_period_s`` of traffic: the writer flushes a chunk and
+refreshes metadata.yaml that often (see :mod:`..bags.writer`); the rest reads with
+``bag-info``, the player and ``evaluate``, and ``hybrid-nav bag-recover`` rebuilds a closed
+bag. The discovery and flush timers run on the steady (wall) clock, so they keep working
+under ``use_sim_time`` when ``/clock`` stops or has not started.
 """
 
 from __future__ import annotations
@@ -19,6 +24,7 @@ import sys
 from pathlib import Path
 from typing import Any, Callable
 
+from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
 from rclpy.parameter import Parameter
 
@@ -66,7 +72,8 @@ class RecorderNode(Node):
         self.params: RecorderParams = DataclassParameters(self).declare(RecorderParams()).value
         self.path = Path(self.params.output or timestamped_bag_path(DEFAULT_PARENT))
         self._wanted = [self.resolve_topic_name(t) for t in split_topics(self.params.topics)]
-        self._writer = BagWriter(self.path, self.params.storage).open()
+        self._writer = BagWriter(self.path, self.params.storage,
+                                 flush_period_s=self.params.flush_period_s).open()
         self._recorded_subs: dict[str, Any] = {}
         self._skipped: set[str] = set()
         self._closed = False
@@ -74,7 +81,11 @@ class RecorderNode(Node):
         self.get_logger().info(f'recording {", ".join(self._wanted)} to {self.path} '
                                f'({self.params.storage})')
         self._discover()
-        self._timer = self.create_timer(self.params.discovery_period_s, self._discover)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._timers = [
+            self.create_timer(self.params.discovery_period_s, self._discover, clock=steady),
+            self.create_timer(self.params.flush_period_s, self._writer.flush_if_due,
+                              clock=steady)]
 
     @property
     def counts(self) -> dict[str, int]:
@@ -126,7 +137,8 @@ class RecorderNode(Node):
         if self._closed:
             return self.counts
         self._closed = True
-        self._timer.cancel()
+        for timer in self._timers:
+            timer.cancel()
         for sub in self._recorded_subs.values():
             self.destroy_subscription(sub)
         self._recorded_subs.clear()
