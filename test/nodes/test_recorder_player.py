@@ -23,8 +23,10 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
-from hybrid_nav_ros.bags import BagEmptyError, BagReader, BagReadError, BagTopicError
+from hybrid_nav_ros.bags import (BagEmptyError, BagReader, BagReadError, BagTopicError,
+                                 BagTypeError)
 from hybrid_nav_ros.bags.evaluate import evaluate_bag
+from hybrid_nav_ros.cli import main as main_cli
 from hybrid_nav_ros.core.params import profile
 from hybrid_nav_ros.core.worlds import load_world
 from hybrid_nav_ros.nodes.controller_node import ControllerNode
@@ -323,3 +325,100 @@ def test_evaluate_reproduces_the_recorded_closed_loop_and_shows_parameter_change
     later = evaluate_bag(recorded['mcap'], profile('robot', c0=0.4))   # smaller detection
     first_avoid = [k for k, t in enumerate(same.ticks) if t.mode == 'AVOIDING'][0]
     assert later.ticks[first_avoid].mode == 'GO_TO_GOAL'
+
+
+def _with_unknown_type(tmp_path: Path) -> Path:
+    """A bag with cmd_vel and a topic of a type this machine does not have installed."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from test.bags.factory import TS, twist_bytes
+    path = tmp_path / 'unknown'
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        cmd = writer.add_connection('/cmd_vel', 'geometry_msgs/msg/Twist', typestore=TS)
+        thing = writer.add_connection('/thing', 'acme_msgs/msg/Thing', msgdef='int32 x',
+                                      rihs01='RIHS01_' + '0' * 64)
+        for i in range(5):
+            writer.write(cmd, 1_000_000_000 + i * 10_000_000, twist_bytes(0.1 * i))
+            writer.write(thing, 1_000_000_001 + i * 10_000_000, b'\0\1\0\0\7\0\0\0')
+    return path
+
+
+def test_player_skips_unknown_types_or_fails_on_request(ros, tmp_path):
+    bag = _with_unknown_type(tmp_path)
+    got: list[bytes] = []
+    ros.node('skip_probe').create_subscription(
+        message_class('geometry_msgs/msg/Twist'), '/cmd_vel', got.append, 100, raw=True)
+    player = _play(ros, bag, rate=0.0)
+    assert player.stats.counts == {'/cmd_vel': 5} and len(got) == 5
+    assert player.stats.skipped == {'/thing': 'acme_msgs/msg/Thing not installed'}
+    assert 'skipped /thing' in player.stats.text() and not player.stats.unacked
+    with pytest.raises(BagTypeError, match='acme_msgs/msg/Thing'):
+        PlayerNode(context=ros.context, parameter_overrides=[
+            P('bag', value=str(bag)), P('fail_on_unknown_type', value=True)])
+    with pytest.raises(BagTypeError, match='no topic can be played'):
+        PlayerNode(context=ros.context, parameter_overrides=[
+            P('bag', value=str(bag)), P('topics', value='thing')])
+
+
+def test_player_waits_for_a_late_subscriber_and_for_acks(ros, format_bags):
+    bag = format_bags['mcap_v9']
+    player = ros.add(PlayerNode(context=ros.context, parameter_overrides=[
+        P('bag', value=str(bag)), P('delay', value=0.0), P('rate', value=0.0),
+        P('topics', value='cmd_vel'), P('wait_for_subscribers_s', value=10.0)]))
+    got: list[bytes] = []
+    late = ros.node('late_probe')
+    t0 = time.monotonic()
+    # the subscriber appears 1 s after the player started waiting: nothing may be lost
+    timer = late.create_timer(1.0, lambda: (timer.cancel(), late.create_subscription(
+        message_class('geometry_msgs/msg/Twist'), '/cmd_vel', got.append,
+        QoSProfile(depth=100), raw=True)))
+    stats = player.play(ros.executor)
+    waited = time.monotonic() - t0
+    ros.spin_for(0.2)
+    assert stats.counts == {'/cmd_vel': 12} and len(got) == 12
+    assert not stats.unacked
+    assert 0.9 < waited < 10.0
+    missing = PlayerNode(context=ros.context, parameter_overrides=[
+        P('bag', value=str(bag)), P('topics', value='odom'),
+        P('wait_for_subscribers_s', value=0.3)]).wait_for_subscribers(ros.executor)
+    assert missing == ['/odom']
+
+
+@pytest.mark.multiprocess
+def test_recorder_killed_with_sigkill_leaves_a_readable_bag(tmp_path):
+    """SIGKILL cannot be handled: what was flushed (all but <= flush_period_s) must read."""
+    env = _ros_env(83)
+    sim = subprocess.Popen([_script('simulator'), '--ros-args', '-p', f'world:={WORLD}'],
+                           env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    bag = tmp_path / 'killed'
+    rec = subprocess.Popen(
+        [_script('recorder'), '--ros-args', '-p', f'output:={bag}', '-p', 'topics:=odom',
+         '-p', 'flush_period_s:=0.5'],
+        env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        meta = bag / 'metadata.yaml'
+        deadline = time.monotonic() + 30.0            # start-up and discovery
+        while time.monotonic() < deadline and not (
+                meta.is_file() and 'message_count: 0' not in meta.read_text()):
+            time.sleep(0.2)
+        time.sleep(3.0)                                # a few seconds of traffic
+        rec.kill()
+        rec.wait(timeout=30)
+        killed_at = time.monotonic()
+    finally:
+        sim.send_signal(signal.SIGTERM)
+        sim.wait(timeout=30)
+        if rec.poll() is None:
+            rec.kill()
+    assert (bag / 'metadata.yaml').is_file()
+    with BagReader(bag) as reader:
+        info = reader.info()
+        times = [m.log_time_ns for m in reader.messages(['odom'])]
+    assert any('no MCAP footer' in p for p in info.problems)
+    assert len(times) > 20                              # simulator odom runs at >= 20 Hz
+    # bounded tail: the last message kept was received < flush_period_s (+ margin) before
+    wall_at_kill = time.time() - (time.monotonic() - killed_at)
+    assert 0.0 <= wall_at_kill - times[-1] / 1e9 < 1.5
+    assert main_cli(['bag-recover', str(bag), '-o', str(tmp_path / 'rec')]) in (0, 1)
+    with BagReader(tmp_path / 'rec') as reader:
+        assert reader.info().problems == ()
+        assert sum(1 for _ in reader.messages(['odom'])) == len(times)
