@@ -24,6 +24,12 @@ similar; see :func:`scaled_constants`.
 Baselines that choose a side per obstacle (vortex-cross: σ_i; cbt-hybrid: j) count how
 often that choice flips while the obstacle stays in range in ``side_switches``: the
 benchmark reports it in the place of the hybrid's q switches (SPEC §6.2, §6.4).
+
+Capsule obstacles (walls, REAL_WORLD R2): APF, both vortex fields and the CBF-QP use the
+distance to, and the outward normal at, the nearest point of each capsule's segment
+(:func:`~.common.nearest_points`), which is exact for a capsule (the CBF's h = dist(x, S)² −
+(ρ + δ)² is C¹ outside S). CBT-hybrid's tangent-cone construction exists only for balls: it
+sees each capsule as the disk about the nearest point of its segment (an approximation).
 """
 
 from __future__ import annotations

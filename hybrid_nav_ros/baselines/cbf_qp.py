@@ -7,7 +7,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .common import CbfConstants, PointBaseline, scaled_constants
+from .common import CbfConstants, PointBaseline, nearest_points, scaled_constants
 from ..control.automaton import saturate
 from ..control.geometry import Obstacles, Vec
 from ..control.params import ControllerParams
@@ -34,7 +34,7 @@ class CbfQpController(PointBaseline):
         nominal = saturate(tuple(self._attraction(x, prm.k).tolist()), prm.v_max)
         if not len(obstacles):
             return nominal, False
-        rel = x - obstacles.centres
+        rel = x - nearest_points(x, obstacles)           # capsules: h = dist(x, S_i)² − r²
         a = 2.0 * rel
         h = np.einsum('ij,ij->i', rel, rel) - (obstacles.radii + c.delta) ** 2
         u = solve_qp_2d(np.asarray(nominal), a, -c.gamma * h)

@@ -7,7 +7,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .common import CbtConstants, PointBaseline, scaled_constants
+from .common import CbtConstants, PointBaseline, nearest_points, scaled_constants
 from ..control.geometry import Obstacles, Vec
 from ..control.params import ControllerParams
 
@@ -21,6 +21,11 @@ class CbtHybridController(PointBaseline):
     toward one of two virtual destinations beside the target, blended with u_d over ε_s.
     The side j is a memoryless sign test on the obstacle–target line ([TBT4] code, no
     hysteresis); its flips are counted in ``side_switches``.
+
+    Capsules: the construction is for balls (the tangent cone of a disk), so a capsule is seen
+    each tick as the disk of radius ρ_i about the point of its segment nearest to x. That disk
+    lies inside the capsule, so its shadow cone is too narrow: an approximation without the
+    ball case's guarantees, kept so the baseline can run in the wall scenes.
     """
 
     def __init__(self, params: ControllerParams, target: Sequence[float],
@@ -57,7 +62,7 @@ class CbtHybridController(PointBaseline):
         (apex x_d, half-angle φ_d = asin((r + r_r)/|o − x_d|)) contains x."""
         xd = np.asarray(self.target)
         best = None
-        for k, (o, r0) in enumerate(zip(obstacles.centres, obstacles.radii)):
+        for k, (o, r0) in enumerate(zip(nearest_points(x, obstacles), obstacles.radii)):
             r = float(r0) + self.constants.margin
             od, xr = o - xd, x - xd
             nod, nxr = math.hypot(*od), math.hypot(*xr)

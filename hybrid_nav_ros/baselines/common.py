@@ -130,9 +130,25 @@ class PointBaseline(abc.ABC):
         return gain * (np.asarray(self.target) - x)
 
 
+def nearest_points(x: np.ndarray, obstacles: Obstacles) -> np.ndarray:
+    """The point of each obstacle's segment S_i nearest to x (its centre for a disk).
+
+    A capsule S_i ⊕ ρ_i·B̄ is, seen from x, the disk of radius ρ_i about this point: its
+    distance and outward normal there are exact, which is all APF, the vortex field and the
+    CBF use (REAL_WORLD R2).
+    """
+    if not obstacles.has_segments():
+        return obstacles.centres
+    a, ab = obstacles.segment_starts, 2.0 * obstacles.half_axes
+    length2 = np.einsum('ij,ij->i', ab, ab)
+    s = np.einsum('ij,ij->i', x - a, ab) / np.where(length2 > 0.0, length2, 1.0)
+    return a + np.clip(s, 0.0, 1.0)[:, None] * ab
+
+
 def surface_geometry(x: np.ndarray, obstacles: Obstacles) -> tuple[np.ndarray, np.ndarray]:
-    """ρ_i = |x − o_i| − r_i (floored) and the unit normals n_i = (x − o_i)/|x − o_i|."""
-    rel = x - obstacles.centres
+    """ρ_i = dist(x, S_i) − r_i (floored) and the unit normals n_i = (x − s_i)/|x − s_i|,
+    s_i the nearest point of S_i (the centre o_i for a disk)."""
+    rel = x - nearest_points(x, obstacles)
     dist = np.hypot(rel[:, 0], rel[:, 1])
     normals = rel / np.where(dist > 0.0, dist, 1.0)[:, None]
     return np.maximum(dist - obstacles.radii, _RHO_FLOOR), normals

@@ -7,7 +7,7 @@ from typing import Sequence
 import numpy as np
 
 from .common import (PointBaseline, VortexConstants, firas_weights, scaled_constants,
-                     surface_geometry)
+                     nearest_points, surface_geometry)
 from ..control.geometry import Obstacles, Vec
 from ..control.params import ControllerParams
 
@@ -52,8 +52,9 @@ class VortexController(PointBaseline):
         """σ_i per obstacle; flips of an in-range obstacle's σ count as side switches."""
         if not self.cross:
             return np.ones(len(obstacles))
-        to_target = np.asarray(self.target) - obstacles.centres
-        to_robot = x - obstacles.centres
+        nearest = nearest_points(x, obstacles)
+        to_target = np.asarray(self.target) - nearest
+        to_robot = x - nearest
         cross = to_target[:, 0] * to_robot[:, 1] - to_target[:, 1] * to_robot[:, 0]
         sigma = np.where(cross > 0.0, -1.0, 1.0)                        # −sgn, sgn(0) = +1
         current = {i: s for i, s, a in zip(obstacles.ids, sigma.tolist(), active) if a}

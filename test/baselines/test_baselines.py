@@ -8,7 +8,8 @@ import pytest
 from hybrid_nav_ros.baselines import CONTROLLERS, make_controller
 from hybrid_nav_ros.baselines.apf import ApfController
 from hybrid_nav_ros.baselines.cbf_qp import solve_qp_2d
-from hybrid_nav_ros.baselines.common import ApfConstants, CbfConstants, scaled_constants
+from hybrid_nav_ros.baselines.common import (ApfConstants, CbfConstants, nearest_points,
+                                             scaled_constants, surface_geometry)
 from hybrid_nav_ros.control.automaton import Mode
 from hybrid_nav_ros.control.geometry import Obstacles
 from hybrid_nav_ros.control.params import profile
@@ -152,3 +153,30 @@ def test_constants_scale_with_the_profile_length():
 def test_unknown_controller_name_lists_the_choices():
     with pytest.raises(HybridNavError, match='cbf-qp'):
         make_controller('dwa', profile('paper'), (1.0, 0.0))
+
+
+def test_capsule_distance_and_normal_are_taken_at_the_nearest_point_of_the_segment():
+    wall = Obstacles.from_segments([[2.0, -1.0]], [[2.0, 1.0]], [0.3])
+    x = np.array([0.0, 0.5])
+    np.testing.assert_allclose(nearest_points(x, wall), [[2.0, 0.5]])
+    rho, normals = surface_geometry(x, wall)
+    assert rho[0] == pytest.approx(2.0 - 0.3)
+    np.testing.assert_allclose(normals, [[-1.0, 0.0]])
+    beyond = np.array([2.0, 3.0])
+    np.testing.assert_allclose(nearest_points(beyond, wall), [[2.0, 1.0]])
+
+
+@pytest.mark.parametrize('name', sorted(set(CONTROLLERS) - {'hybrid'}))
+def test_every_baseline_avoids_a_wall_capsule_across_the_path(name):
+    """A 1 m wall (capsule ρ = 0.3) between start and goal: no baseline enters it."""
+    params = profile('robot')
+    wall = Obstacles.from_segments([[2.0, -0.5]], [[2.0, 0.5]], [0.3])
+    controller = make_controller(name, params, (4.0, 0.3))
+    x, least = np.array([0.0, 0.0]), np.inf
+    for k in range(1200):
+        res = controller.tick(x, wall, k * params.dt)
+        if res.mode.value in ('REACHED', 'BLOCKED') or not np.isfinite(res.u).all():
+            break
+        x = x + params.dt * np.asarray(res.u)
+        least = min(least, wall.clearance(x))
+    assert least > 0.0
