@@ -19,8 +19,8 @@ Nav2's collision monitor, with its "stop" behaviour as the limit:
   ``exp(−t/T)``, so the body never reaches the stop margin of a static return (one tick moves
   ``s·|v|·Δt = σ_c·Δt/T < σ_c``), and it stops smoothly instead of at a wall.
 * **Already inside (G3).** If some return is already within ``r_body + stop_margin``, the
-  command passes only if it does not bring the body closer to any such return (its velocity
-  points away from all of them, to first order); otherwise translation stops.
+  command passes only if it moves the body away from every such return (its velocity has a
+  positive component away from each, to first order); otherwise translation stops.
 * **Rotation.** The body is a disk about base_link, so turning in place never collides; when
   translation stops a unicycle keeps its ω (it may need to turn away).
 
@@ -40,6 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..perception.laser import LaserMount
 from .params import check_fields, param_field
 
 #: |ω|·(horizon path) below which an arc is treated as a line [rad] (curvature negligible).
@@ -163,7 +164,25 @@ def _inside(vx: float, vy: float, wz: float, near: np.ndarray) -> GateResult:
     """G3: pass a command only if it moves the body away from every return inside the reach."""
     # d|c − p|²/dt at c = 0 is −2 p·ċ; the initial velocity of either model is (vx, vy).
     closing = near[:, 0] * vx + near[:, 1] * vy
-    if (closing <= 0.0).all():
+    if (closing < 0.0).all():
         return GateResult(vx, vy, wz, 1.0, 0.0, '')
     return GateResult(0.0, 0.0, wz, 0.0, 0.0,
                       'a return is inside the stop margin: translation stopped')
+
+
+def returns_in_base(ranges: np.ndarray, angle_min: float, angle_increment: float,
+                    range_min: float, range_max: float, mount: LaserMount) -> np.ndarray:
+    """The gate's points: every return of a scan that marks an object, in base_link (n, 2).
+
+    REP-117: finite ranges in [range_min, range_max] are returns; −inf means an object closer
+    than range_min, placed at range_min on its beam (the nearest it can be and still be
+    measured: the conservative choice); NaN, +inf and out-of-range values mark nothing.
+    """
+    r = np.asarray(ranges, dtype=float).ravel()
+    r = np.where(r == -math.inf, range_min, r)
+    valid = (r >= range_min) & (r <= range_max)
+    index = valid.nonzero()[0]
+    angles = angle_min + angle_increment * index + mount.laser_yaw_rad
+    rr = r[index]
+    return np.column_stack((mount.laser_x_m + rr * np.cos(angles),
+                            mount.laser_y_m + rr * np.sin(angles)))

@@ -119,7 +119,8 @@ def test_the_gated_command_never_brings_the_predicted_body_inside_the_margin(
     if start_clear >= REACH:
         assert clear.min() >= REACH - 1e-6
     else:   # already inside: the first motion does not close in on the near returns
-        assert clear[1] >= start_clear - 1e-9 or res.vx == res.vy == 0.0
+        # moving strictly away to first order; an arc's curvature is second order in the step
+        assert clear[1] >= start_clear - 1e-5 or res.vx == res.vy == 0.0
 
 
 def test_applied_every_tick_the_robot_slows_down_and_never_reaches_the_margin():
@@ -130,3 +131,13 @@ def test_applied_every_tick_the_robot_slows_down_and_never_reaches_the_margin():
         x += res.vx * dt
     assert 1.0 - x >= REACH - 1e-9
     assert 1.0 - x == pytest.approx(REACH, abs=0.01)      # and it does get there
+
+
+def test_gate_points_keep_returns_and_too_close_beams_in_base_link():
+    from hybrid_nav_ros.control.gate import returns_in_base
+    from hybrid_nav_ros.perception.laser import LaserMount
+    mount = LaserMount(laser_x_m=0.1, laser_y_m=0.0, laser_yaw_rad=math.pi / 2)
+    ranges = np.array([1.0, math.nan, math.inf, -math.inf, 0.01, 50.0])
+    pts = returns_in_base(ranges, 0.0, math.pi / 2, 0.1, 12.0, mount)
+    # beam 0 (laser +x = base +y) at 1 m; beam 3 (−inf, laser −y = base +x) at range_min
+    np.testing.assert_allclose(pts, [[0.1, 1.0], [0.2, 0.0]], atol=1e-12)
