@@ -25,8 +25,7 @@ from rosbags.interfaces import Connection, MessageDefinitionFormat, Qos
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
-from ruamel.yaml import YAML
-from ruamel.yaml.error import YAMLError
+import yaml
 
 from .errors import (BagEmptyError, BagError, BagReadError, BagTopicError, BagTypeError,
                      BagVersionError)
@@ -345,8 +344,8 @@ def _idl_documents(text: str) -> list[str]:
 def _metadata(meta: Path) -> dict[str, Any]:
     """The ``rosbag2_bagfile_information`` mapping of a metadata.yaml."""
     try:
-        doc = YAML(typ='safe').load(meta.read_text())
-    except (OSError, YAMLError, UnicodeDecodeError) as exc:
+        doc = yaml.safe_load(meta.read_text())
+    except (OSError, yaml.YAMLError, UnicodeDecodeError) as exc:
         raise BagReadError(meta.parent, f'metadata.yaml is unreadable: {_reason(exc)}') from exc
     info = doc.get('rosbag2_bagfile_information') if isinstance(doc, dict) else None
     if not isinstance(info, dict):

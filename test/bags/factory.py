@@ -10,7 +10,6 @@ A Humble sqlite3 store has schema 3: no ``message_definitions`` table and no has
 from __future__ import annotations
 
 import hashlib
-import io
 import shutil
 import sqlite3
 from dataclasses import dataclass
@@ -20,7 +19,7 @@ from typing import Iterable
 import numpy as np
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
-from ruamel.yaml import YAML
+import yaml
 
 from hybrid_nav_ros.bags.qos import RELIABLE, SENSOR_DATA
 
@@ -107,9 +106,8 @@ def downgrade_metadata(bag: Path, version: int) -> None:
     The QoS string stays as v8 wrote it (a YAML string with integer enums, as v4-v8 do): it
     must equal the one in the storage file, or rosbags matches no connection.
     """
-    yaml = YAML(typ='safe')
     meta_path = bag / 'metadata.yaml'
-    doc = yaml.load(meta_path.read_text())
+    doc = yaml.safe_load(meta_path.read_text())
     info = doc['rosbag2_bagfile_information']
     info['version'] = version
     info.pop('ros_distro', None)
@@ -161,8 +159,4 @@ def tree_digest(path: Path) -> str:
 
 
 def _yaml_text(obj: object) -> str:
-    yaml = YAML(typ='safe')
-    yaml.default_flow_style = False
-    out = io.StringIO()
-    yaml.dump(obj, out)
-    return out.getvalue()
+    return yaml.safe_dump(obj, default_flow_style=False, sort_keys=False)
