@@ -5,7 +5,7 @@
   ros__parameters:
     # base profile; the values below override it (read-only)
     profile: 'robot'
-    # holonomic (point mass) or unicycle (differential drive, SPEC §7) (read-only)
+    # holonomic (point mass) or unicycle (differential drive, docs/controller.md §7) (read-only)
     robot_model: 'holonomic'
     # b_o: safety radius = obstacle radius + robot radius (+ localisation error; a unicycle adds its look-ahead l itself); obstacle i is detected iff |x-o_i| <= b_o + c [m] (0, inf) (read-only)
     obstacle_radius: 0.5
@@ -27,15 +27,15 @@
     lam: 0.1
     # k: gradient gain of the steering law kappa = -k grad V_q (eq. 12) [1/s] (0, inf)
     k: 1.0
-    # kappa_B: barrier weight per length scale, k_B = kappa_B * L_b (SPEC §4.2) [m] (0, inf)
+    # kappa_B: barrier weight per length scale, k_B = kappa_B * L_b (docs/controller.md §4.2) [m] (0, inf)
     kappa_b: 1.0
-    # L_b: barrier length scale y = d/L_b; 0 derives L_b = (b_o + c_o)/sqrt(2) - r_s (SPEC §3.5) [m] [0, inf) (read-only)
+    # L_b: barrier length scale y = d/L_b; 0 derives L_b = (b_o + c_o)/sqrt(2) - r_s (docs/controller.md §3.5) [m] [0, inf) (read-only)
     barrier_length: 0.0
     # v_max: speed saturation (keeps the direction of the command) [m/s] (0, inf)
     v_max: 0.3
     # 1/dt: rate of the discrete-time hybrid tick [Hz] (0, 1000] (read-only)
     control_rate_hz: 20.0
-    # beta: discrete-time step guard |u| dt <= beta * d (SPEC §5.2) [1] (0, 1)
+    # beta: discrete-time step guard |u| dt <= beta * d (docs/controller.md §5.2) [1] (0, 1)
     beta: 0.5
     # rho_a: Huber cap on the attractive gradient; 0 = off (paper-faithful) [m] [0, inf)
     attraction_cap: 0.0
@@ -64,13 +64,13 @@
       fit_radius_m: 0.0
       # a cluster whose fitted circle misses one of its returns by more than this is taken for several disks and split in two (recursively); about 5x the lidar's range noise sigma (default: sigma <= 2 cm); 0 disables splitting [m] [0, inf)
       split_residual_m: 0.1
-      # a detection continues a track iff it lies within this distance of it; 0 = 0.5*b_o (SPEC §5.2) [m] [0, inf)
+      # a detection continues a track iff it lies within this distance of it; 0 = 0.5*b_o (docs/controller.md §5.2) [m] [0, inf)
       association_radius_m: 0.0
       # sensor failure when more than this fraction of the beams is NaN; 1 disables the check [1] [0, 1]
       max_nan_fraction: 0.5
       # a track not seen for more than this many consecutive updates is dropped; until then it is still reported at its last position [1] [0, inf)
       max_missed_scans: 5
-      # low-pass gain of a track centre toward each new detection (SPEC §5.2 allows re-estimating centres only after filtering); 1 = raw detections [1] (0, 1]
+      # low-pass gain of a track centre toward each new detection (docs/controller.md §5.2 allows re-estimating centres only after filtering); 1 = raw detections [1] (0, 1]
       track_gain: 0.5
     # publish cmd_vel as TwistStamped (header.frame_id = base_frame_id) instead of Twist, as Nav2 enable_stamped_cmd_vel (read-only)
     enable_stamped_cmd_vel: false

@@ -4,7 +4,7 @@
 
 The simulator owns simulated time and publishes ``/clock`` (it never follows it, so it gets
 no ``use_sim_time``); the sensor, the controller and RViz follow it when ``use_sim_time`` is
-true (docs/controller.md §8.5). The controller starts with ``goal_x``/``goal_y`` (the default
+true (controller.md §8.5). The controller starts with ``goal_x``/``goal_y`` (the default
 is the target of the default world ``robot_2_two``); a "2D Goal Pose" from RViz (fixed frame
 ``odom``) replaces it. With ``robot_model:=unicycle`` pass a unicycle parameter file too,
 e.g. ``params_file:=.../controller_turtlebot.yaml world:=turtlebot_2_two``.

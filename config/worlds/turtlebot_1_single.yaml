@@ -1,4 +1,4 @@
-# TurtleBot 4 scale (SPEC §7): one obstacle on the start-target axis.
+# TurtleBot 4 scale (docs/controller.md §7): one obstacle on the start-target axis.
 # b_o = r_obs 0.2 + robot radius 0.18 + margin 0.05 = 0.43 m; the look-ahead controller inflates
 # it by l = 0.15 m. Detection reaches b_o + l + c0 = 1.03 m from the centre (lidar 1.5-3.5 m).
 name: turtlebot_1_single

@@ -1,4 +1,4 @@
-# TurtleBot 4 scale (SPEC §7), after paper_3_four_down: four small obstacles stepping down,
+# TurtleBot 4 scale (docs/controller.md §7), after paper_3_four_down: four small obstacles stepping down,
 # each pushing the robot the same way. b_o = r_obs 0.15 + robot 0.18 + margin 0.05 = 0.38 m;
 # grown by l = 0.15 m the controller's disks leave 0.24-0.28 m gaps between neighbours.
 name: turtlebot_3_four_down

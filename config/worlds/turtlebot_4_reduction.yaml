@@ -1,4 +1,4 @@
-# TurtleBot 4 scale (SPEC §7), after paper_4_reduction: two obstacles detected together, so the
+# TurtleBot 4 scale (docs/controller.md §7), after paper_4_reduction: two obstacles detected together, so the
 # detection margin c is reduced until one is left, then the robot passes between them.
 # b_o = r_obs 0.2 + robot 0.18 + margin 0.05 = 0.43 m; physical gap 0.9 m for a 0.36 m body;
 # grown by l = 0.15 m the controller's disks leave a 0.14 m gap for p.

@@ -260,7 +260,7 @@ def recorded_robot(states: Sequence[dict]) -> UnicycleParams | None:
     """The unicycle a recorded controller reported in ``~/state``, None for the point mass.
 
     Reads the ``unicycle`` entry (its UnicycleParams); older states have only ``point`` and
-    ``twist``, and then the mapping follows from the look-ahead ``|point - x|`` (SPEC §7a:
+    ``twist``, and then the mapping follows from the look-ahead ``|point - x|`` (controller.md §7a:
     p = x + l(cosθ, sinθ); the heading mapping steers the axle itself, l = 0).
     """
     names = {f.name for f in dataclasses.fields(UnicycleParams)}

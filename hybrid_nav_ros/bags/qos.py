@@ -3,7 +3,7 @@
 rclpy's ``QoSProfile`` enums carry the same integer values as rosbags' (RMW values), so the
 nodes convert by value; this module stays free of rclpy. Durations are written as 0
 ("default"), never as the RMW "infinite" sentinels, a known cross-RMW hazard
-(ros2/rosbag2#656, CONVENTIONS §4.4).
+(ros2/rosbag2#656, controller.md §8.9).
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ PLAYBACK_MIN_DEPTH = 100
 RELIABLE = Qos(QosHistory.KEEP_LAST, 10, QosReliability.RELIABLE, QosDurability.VOLATILE,
                _ZERO, _ZERO, QosLiveliness.AUTOMATIC, _ZERO, False)
 
-#: ``qos_profile_sensor_data``: KEEP_LAST 5, BEST_EFFORT, VOLATILE (CONVENTIONS §2.5).
+#: ``qos_profile_sensor_data``: KEEP_LAST 5, BEST_EFFORT, VOLATILE (controller.md §8.5).
 SENSOR_DATA = RELIABLE._replace(depth=5, reliability=QosReliability.BEST_EFFORT)
 
 

@@ -1,6 +1,6 @@
 """Writing rosbag2 bags from serialized (CDR) bytes, as ``ros2 bag record`` on Jazzy does.
 
-:class:`BagWriter` wraps rosbags' ``Writer`` (CONVENTIONS §4.2): metadata version 9, MCAP by
+:class:`BagWriter` wraps rosbags' ``Writer`` (controller.md §8.9): metadata version 9, MCAP by
 default or sqlite3, each topic with the offered QoS of its publishers and its message
 definition and RIHS01 hash from the Jazzy typestore, so a reader needs no typestore. The
 bytes are written untouched. :meth:`BagWriter.close` always finalises the bag (index,

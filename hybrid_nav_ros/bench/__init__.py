@@ -1,4 +1,6 @@
-"""Benchmark suites of ``hybrid-nav bench`` (SPEC §6, §8.3): runs, metrics, report.
+"""Benchmark suites of ``hybrid-nav bench``: runs, metrics, report (docs/benchmarks.md).
+
+The baselines are those of docs/controller.md §6.
 
 Benchmarks print and publish figures (docs/benchmarks.md); they are not timed tests.
 """

@@ -69,7 +69,10 @@ class Timing:
 def bare_hybrid_flow(x: np.ndarray, target: np.ndarray, centres: np.ndarray,
                      radii: np.ndarray, ell: np.ndarray | None, ell_radius: float, q: int,
                      c: float, params: ControllerParams) -> np.ndarray:
-    """u of one hybrid tick in numpy, given the discrete state (ℓ, q, c) (SPEC §4.3, §5.2)."""
+    """u of one hybrid tick in numpy, given the discrete state (ℓ, q, c).
+
+    The law of controller.md §4.3 with the guard and saturation of §5.2.
+    """
     dist = np.hypot(centres[:, 0] - x[0], centres[:, 1] - x[1])
     detected = dist <= radii + c
     grad_att = x - target

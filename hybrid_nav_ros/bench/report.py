@@ -81,10 +81,11 @@ def _preamble(results: BenchResults) -> list[str]:
              'smoke test (well under a minute). Progress goes to stderr.', '',
              'Settings: ' + ', '.join(f'{k} = {v}' for k, v in results.settings.items()) + '.',
              '',
-             'Controllers (SPEC §6, `hybrid-nav run --controller NAME`): '
+             'Controllers (controller.md §6, `hybrid-nav run --controller NAME`): '
              + ', '.join(f'`{n}`' for n in CONTROLLERS) + '. All share the goal tolerance '
              'and the speed saturation of the world\'s profile; baseline constants are the '
-             'SPEC §6 bench values, rescaled by b_o/0.3 m for the robot profile.', '',
+             'bench values of the baselines module, rescaled by b_o/0.3 m for the robot profile.',
+             '',
              'Outcomes: **reached**; **collided** (the path entered a disk); **blocked** (the '
              'controller stopped itself: hybrid BLOCKED, CBF-QP infeasible); **stuck** (the '
              f'position, in 1 s means, stayed within {STALL_FRACTION:g}·b_o for '

@@ -7,11 +7,11 @@ rebuild the world from the spec, so only small picklable records cross process b
 Metrics per run (:class:`RunRecord`): outcome (reached, collided, blocked, stuck, timeout),
 time to goal, path length, the exact shortest path among the disks (into the goal-tolerance
 disk) and the ratio of the two, minimum clearance, jumps by kind, and q switches (for
-baselines with a per-obstacle side choice: the count of its flips, SPEC §6.2/§6.4).
+baselines with a per-obstacle side choice: the count of its flips, controller.md §6.2/§6.4).
 
 *Stuck* is decided by :class:`StallGuard`: a run whose measured position, averaged over
 1 s blocks, has stayed within ``STALL_FRACTION·b_o`` for ``STALL_WINDOW_S`` is stopped
-early. Equilibria of APF, vortex and CBF-QP (SPEC §6.5) would otherwise burn the whole
+early. Equilibria of APF, vortex and CBF-QP (controller.md §6.5) would otherwise burn the whole
 horizon; the hybrid never triggers it unless it really stands still.
 """
 

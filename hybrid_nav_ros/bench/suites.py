@@ -26,7 +26,7 @@ NOISE_LEVELS = {'paper': (0.0, 0.01, 0.03), 'robot': (0.0, 0.02, 0.05)}
 #: Monte Carlo: profile of the random worlds and the measurement noise.
 MC_PROFILE = 'robot'
 MC_NOISE = 0.01
-#: Hysteresis study (SPEC §1.3, §6.5): h values, noise levels, the on-axis world, and λ.
+#: Hysteresis study (controller.md §5.3): h values, noise levels, the on-axis world, and λ.
 HYSTERESIS_H = (1.0, 1.01, 1.1, 1.3)
 HYSTERESIS_NOISE = (0.0, 0.01, 0.02, 0.03)
 HYSTERESIS_WORLD = 'paper_1_single'

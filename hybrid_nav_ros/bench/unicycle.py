@@ -1,4 +1,6 @@
-"""Suite 6: the differential-drive robot (SPEC §7), both mappings, on the TurtleBot worlds.
+"""Suite 6: the differential-drive robot, both mappings, on the TurtleBot worlds.
+
+The mappings are those of controller.md §7.
 
 Rows come from :func:`hybrid_nav_ros.tools.unicycle_report.rows` (offline
 ``simulate_unicycle``): success, worst body clearance, time to goal and path length, without
@@ -28,9 +30,9 @@ def unicycle_section(table: list[dict]) -> list[str]:
     lines = ['## Suite 6: differential drive (unicycle)', '',
              'TurtleBot 4 scale (`turtlebot` profile: v ≤ 0.28 m/s, ω ≤ 1.9 rad/s, robot radius '
              '0.18 m). *lookahead*: the hybrid steers the point p = (x, y) + l(cos θ, sin θ), '
-             'l = 0.15 m, mapped exactly to (v, ω) with b_o inflated by l (SPEC §7a); '
-             '*heading*: heading alignment (SPEC §7b). Body clearance = distance from the axle '
-             'to each physical obstacle minus the robot radius, over every arc.', '']
+             'l = 0.15 m, mapped exactly to (v, ω) with b_o inflated by l (controller.md §7a); '
+             '*heading*: heading alignment (controller.md §7b). Body clearance = distance from '
+             'the axle to each physical obstacle minus the robot radius, over every arc.', '']
     for sigma in sorted({row['noise_m'] for row in table}):
         lines += [f'Measurement noise σ = {sigma:g} m:', '',
                   markdown([r for r in table if r['noise_m'] == sigma]), '']

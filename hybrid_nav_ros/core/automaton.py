@@ -1,4 +1,4 @@
-"""The hybrid automaton of the paper as a discrete-time tick (SPEC §5.2).
+"""The hybrid automaton of the paper as a discrete-time tick (controller.md §5.2).
 
 State χ = (x, ℓ, p, c, q) (paper §IV-C); x is an input. Each :meth:`HybridController.tick`
 first applies jumps to the measured state in the priority D1b > D1a > D2 > D3 (the paper's
@@ -6,7 +6,7 @@ jump map (10) with HyEQ rule 1), at most J_MAX of them, then evaluates the flow 
 κ = −k∇V_q (eq. 11–12) on the post-jump data, with the ESCAPE fallback, the discrete-time
 step guard and saturation. Every jump is returned as a :class:`JumpEvent`.
 
-Jump sets and maps (SPEC §5.1):
+Jump sets and maps (controller.md §5.1):
     D1b  |P_c| ≥ 2                          G1b  c⁺ = η^m c (least m with |P| ≤ 1, c⁺ ≥ c_min)
     D1a  |P_c| = 1, p = 0 or ℓ_id ≠ i*       G1a  ℓ⁺ = o_i*, p⁺ = 1 (q kept)
     D2   |P_c| = 1, p ≥ 1, V_q ≥ h V_(3−q)   G2   q⁺ = 3 − q
@@ -32,7 +32,7 @@ class Mode(str, enum.Enum):
 
     GO_TO_GOAL = 'GO_TO_GOAL'      # C1/C3: u = −k∇V_o
     AVOIDING = 'AVOIDING'          # C2: u = −k∇V_q with the wedge barrier
-    ESCAPE = 'ESCAPE'              # x ∈ H_1 ∩ H_2 or inside a ball: move out (SPEC §5.4)
+    ESCAPE = 'ESCAPE'              # x ∈ H_1 ∩ H_2 or inside a ball: move out (controller.md §5.4)
     BLOCKED = 'BLOCKED'            # ≥ 2 obstacles detected even at c_min: stop
     REACHED = 'REACHED'            # |x − x_t| ≤ tol_goal: stop
     JUMP_LIMIT = 'JUMP_LIMIT'      # J_MAX jumps without settling: stop (never expected)
@@ -83,7 +83,7 @@ class TickResult:
 
 
 class HybridController:
-    """The paper's hybrid feedback for a point mass ẋ = u (eq. 1), SPEC §5.2."""
+    """The paper's hybrid feedback for a point mass ẋ = u (eq. 1), controller.md §5.2."""
 
     def __init__(self, params: ControllerParams, target: Sequence[float]) -> None:
         self.params = params
@@ -95,13 +95,13 @@ class HybridController:
 
     # -- configuration ------------------------------------------------------------------
     def reset(self) -> None:
-        """Initial data of SPEC §2: q = 1, p = 0, c = c0, no stored obstacle."""
+        """Initial data of controller.md §2: q = 1, p = 0, c = c0, no stored obstacle."""
         self.state = HybridState(c=self.params.c0)
         self._flow_obstacle = None
         self._frame = None
 
     def set_target(self, target: Sequence[float]) -> None:
-        """New target. The obstacle frame depends on it (SPEC §3.2), so the state resets."""
+        """New target. The obstacle frame depends on it (controller.md §3.2): the state resets."""
         self.target = finite_point(target, 'target')
         self.reset()
 
@@ -173,7 +173,7 @@ class HybridController:
         return None
 
     def _flow(self, scene: '_Scene', events: list[JumpEvent]) -> TickResult:
-        """Flow map on the post-jump data: C1/C3, C2, or the ESCAPE fallback (SPEC §5.2)."""
+        """Flow map on the post-jump data: C1/C3, C2 or the ESCAPE fallback (§5.2)."""
         st, prm, x = self.state, self.params, scene.x
         detected = scene.detect(st, st.c)
         if not detected:                                               # C1 / C3, eq. (7)
@@ -210,7 +210,7 @@ class HybridController:
         return TickResult(saturate(u, prm.v_max), Mode.AVOIDING, st, events, v, detected)
 
     def _frame_at(self, ell: Vec) -> ObstacleFrame:
-        """The obstacle frame at ℓ toward x_t (SPEC §3.2), rebuilt only when ℓ changes."""
+        """The obstacle frame at ℓ toward x_t (controller.md §3.2), rebuilt only when ℓ changes."""
         frame = self._frame
         if frame is None or frame.origin != ell:
             frame = self._frame = ObstacleFrame.toward(ell, self.target)
@@ -260,7 +260,7 @@ class _Scene:
         return (float(c[0]), float(c[1])), self._radii[k]
 
     def detect(self, st: HybridState, cc: float) -> tuple[int, ...]:
-        """P(x, cc) (eq. 5) plus the hold rule for the stored ℓ (SPEC §3.1)."""
+        """P(x, cc) (eq. 5) plus the hold rule for the stored ℓ (controller.md §3.1)."""
         holds = st.p >= 1 and st.ell_id is not None
         key = (cc, st.ell_id, st.ell, st.ell_radius) if holds else (cc,)
         found = self._detections.get(key)
@@ -277,7 +277,7 @@ class _Scene:
         return tuple(found)
 
     def wedge(self, frame: ObstacleFrame, q: int, r_s: float) -> tuple[float, Vec]:
-        """d̃_q(x, ℓ) and its gradient (SPEC §3.4) for the frame at ℓ."""
+        """d̃_q(x, ℓ) and its gradient (controller.md §3.4) for the frame at ℓ."""
         key = (frame.origin, q, r_s)
         value = self._wedges.get(key)
         if value is None:

@@ -1,12 +1,12 @@
-"""Baseline controllers of SPEC §6 behind the hybrid controller's tick interface.
+"""Baseline controllers of controller.md §6 behind the hybrid controller's tick interface.
 
-Every baseline is a point-mass feedback ``u = f(x)`` (SPEC §6 heading) with the same goal
+Every baseline is a point-mass feedback ``u = f(x)`` (controller.md §6) with the same goal
 tolerance and the same direction-keeping saturation ``|u| ≤ v_max`` as
 :class:`~.automaton.HybridController`, so :func:`~.simulation.simulate`, the nodes and the
 benchmark drive any of them through ``tick(x, obstacles, t) -> TickResult``:
 
 =============  ===========================================================  =========
-name           law                                                          SPEC
+name           law                                                          section
 =============  ===========================================================  =========
 hybrid         the paper's hybrid automaton                                 §5
 apf            Khatib's FIRAS potential field                               §6.1
@@ -16,14 +16,14 @@ cbf-qp         CBF quadratic-program safety filter, exact 2-D active set    §6.
 cbt-hybrid     Cheniouni–Berkane–Tayebi locally optimal avoidance           §6.4
 =============  ===========================================================  =========
 
-The SPEC §6 bench constants are stated for the paper profile (b_o = 0.3 m). For another
+The bench constants below are stated for the paper profile (b_o = 0.3 m). For another
 profile every constant is rescaled by the length ratio ``b_o/0.3`` according to its unit
 (a field in m scales by λ, k_rep in m⁴/s by λ⁴), which keeps the geometry of each field
 similar; see :func:`scaled_constants`.
 
 Baselines that choose a side per obstacle (vortex-cross: σ_i; cbt-hybrid: j) count how
 often that choice flips while the obstacle stays in range in ``side_switches``: the
-benchmark reports it in the place of the hybrid's q switches (SPEC §6.2, §6.4).
+benchmark reports it in the place of the hybrid's q switches (controller.md §6.2, §6.4).
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ from .errors import HybridNavError
 from .geometry import Obstacles, Vec
 from .params import ControllerParams, check_fields, describe, param_field
 
-#: b_o of the paper profile, for which SPEC §6 states the bench constants.
+#: b_o of the paper profile, for which controller.md §6 states the bench constants.
 PAPER_LENGTH = 0.3
 
 #: Power of the length scale carried by each unit used in the constants below.
@@ -54,7 +54,7 @@ _RHO_FLOOR = 1e-9
 
 @dataclass(frozen=True)
 class ApfConstants:
-    """SPEC §6.1 bench values of the Khatib potential field."""
+    """controller.md §6.1 bench values of the Khatib potential field."""
 
     k_att: float = param_field(1.0, '1/s', 'k_att: attraction gain', low=0.0, low_open=True)
     k_rep: float = param_field(0.002, 'm^4/s', 'k_rep: repulsion gain', low=0.0,
@@ -65,14 +65,14 @@ class ApfConstants:
 
 @dataclass(frozen=True)
 class VortexConstants(ApfConstants):
-    """SPEC §6.2 bench values: the APF of §6.1 plus the vortex gain k_v."""
+    """controller.md §6.2 bench values: the APF of §6.1 plus the vortex gain k_v."""
 
     k_v: float = param_field(1.0, '1', 'k_v: vortex gain (tangential over radial)', low=0.0)
 
 
 @dataclass(frozen=True)
 class CbfConstants:
-    """SPEC §6.3 bench values of the CBF-QP safety filter."""
+    """controller.md §6.3 bench values of the CBF-QP safety filter."""
 
     gamma: float = param_field(1.0, '1/s', 'gamma: class-K gain of hdot >= -gamma h',
                                low=0.0, low_open=True)
@@ -81,7 +81,7 @@ class CbfConstants:
 
 @dataclass(frozen=True)
 class CbtConstants:
-    """SPEC §6.4 constants of the Cheniouni–Berkane–Tayebi controller ([TBT4] code)."""
+    """controller.md §6.4 constants of the Cheniouni–Berkane–Tayebi controller ([TBT4] code)."""
 
     k_n: float = param_field(1.5, '1/s', 'k_n: nominal gain of u_d = k_n (x_d - x)', low=0.0,
                              low_open=True)
@@ -164,12 +164,12 @@ def _surface_geometry(x: np.ndarray, obstacles: Obstacles) -> tuple[np.ndarray, 
 
 
 def _firas_weights(rho: np.ndarray, k_rep: float, rho0: float) -> np.ndarray:
-    """w_i = k_rep(1/ρ_i − 1/ρ0)/ρ_i² inside the influence range, 0 outside (SPEC §6.1)."""
+    """w_i = k_rep(1/ρ_i − 1/ρ0)/ρ_i² inside the influence range, else 0 (controller.md §6.1)."""
     return np.where(rho <= rho0, k_rep * (1.0 / rho - 1.0 / rho0) / rho ** 2, 0.0)
 
 
 class ApfController(PointBaseline):
-    """B1, Khatib's FIRAS potential field (SPEC §6.1)::
+    """B1, Khatib's FIRAS potential field (controller.md §6.1)::
 
         u = −k_att(x − x_t) + Σ_{ρ_i ≤ ρ0} k_rep(1/ρ_i − 1/ρ0)(1/ρ_i²)·n_i
 
@@ -194,14 +194,14 @@ class ApfController(PointBaseline):
 
 
 class VortexController(PointBaseline):
-    """B2, potential field plus a vortex (SPEC §6.2)::
+    """B2, potential field plus a vortex (controller.md §6.2)::
 
         u = −k_att(x − x_t) + Σ_{ρ_i ≤ ρ0} w_i·(n_i + k_v·σ_i·J n_i),   J = rot(+90°)
 
     ``cross=False``: σ_i = +1 for every obstacle (fixed sense; opposing circulations at a
     gap make a local minimum). ``cross=True``: σ_i = −sgn((x_t − o_i) × (x − o_i)),
     sgn(0) := +1, circulating on the robot's side: a discontinuous feedback on the
-    obstacle–target line (SPEC §1.3 item 2), whose sign flips are counted.
+    obstacle–target line (controller.md §1 item 2), whose sign flips are counted.
     """
 
     def __init__(self, params: ControllerParams, target: Sequence[float], cross: bool,
@@ -245,7 +245,7 @@ class VortexController(PointBaseline):
 
 
 class CbfQpController(PointBaseline):
-    """B3, CBF-QP safety filter on the saturated attraction (SPEC §6.3)::
+    """B3, CBF-QP safety filter on the saturated attraction (controller.md §6.3)::
 
         u = argmin |u − u_nom|²  s.t.  2(x − o_i)ᵀu ≥ −γ(|x − o_i|² − (r_i + δ)²)  ∀i
         u_nom = sat(−k(x − x_t))
@@ -279,7 +279,7 @@ def solve_qp_2d(nominal: np.ndarray, a: np.ndarray, b: np.ndarray,
                 tol: float = 1e-12) -> np.ndarray | None:
     """Exact minimiser of |u − nominal|² subject to a_i·u ≥ b_i in R² (None if infeasible).
 
-    Active-set enumeration (SPEC §6.3): in 2-D the optimum of this strictly convex QP has
+    Active-set enumeration (controller.md §6.3): in 2-D the optimum of this strictly convex QP has
     at most two active constraints, so it is one of the candidates {nominal} ∪ {projection
     on each line a_i·u = b_i} ∪ {intersection of each pair of lines}. The feasible candidate
     of least cost is therefore optimal. O(m²) candidates, each checked in O(m).
@@ -318,7 +318,7 @@ def _pair_intersections(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 class CbtHybridController(PointBaseline):
-    """B4, locally optimal avoidance in the style of Cheniouni–Berkane–Tayebi (SPEC §6.4).
+    """B4, locally optimal avoidance in the style of Cheniouni–Berkane–Tayebi (controller.md §6.4).
 
     Far from obstacles ``u_d = k_n(x_d − x)``. The active obstacle is the nearest one whose
     shadow cone seen from the target contains x and which lies ahead; within R_o of its

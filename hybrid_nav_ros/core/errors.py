@@ -6,7 +6,7 @@ class HybridNavError(ValueError):
 
 
 class ParameterError(HybridNavError):
-    """A parameter value or a combination of parameters violates a rule of SPEC §2/§3.5."""
+    """A parameter value or a combination violates a rule of controller.md §2/§3.5."""
 
     def __init__(self, name: str, rule: str, value: object = None) -> None:
         self.name = name

@@ -1,9 +1,9 @@
-"""Geometry of SPEC §3: obstacles, detection, the obstacle frame and the wedge distance d̃_q.
+"""Geometry of docs/controller.md §3: obstacles, detection, obstacle frame, wedge distance d̃_q.
 
 The forbidden set for mode q is the rounded 45° cone ``H_q = C0_q ⊕ r_s·B̄`` with apex at the
 stored obstacle centre ℓ and axis along ±e2 of the obstacle frame, whose e1 points from ℓ to
-the target (SPEC §3.2–3.3). The allowed (wedge) set of the paper is ``W_q = R² ∖ int H_q``.
-:func:`wedge_distance` is the exact signed distance to H_q and its gradient (SPEC §3.4): the
+the target (§3.2–3.3). The allowed (wedge) set of the paper is ``W_q = R² ∖ int H_q``.
+:func:`wedge_distance` is the exact signed distance to H_q and its gradient (§3.4): the
 paper's ``d̃_q(x, ℓ)``, positive inside W_q.
 
 Scalar code on Python floats: the controller evaluates a handful of points per tick, where
@@ -29,7 +29,7 @@ class Obstacles:
     """Detected (or true) obstacle disks: centres ``o_i``, safety radii ``b_o,i`` and ids.
 
     Ids identify an obstacle across ticks (perception track ids, or world indices), so the
-    stored ℓ can be recognised (SPEC §5.2 "Obstacle identity").
+    stored ℓ can be recognised (controller.md §5.2 "Obstacle identity").
     """
 
     centres: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
@@ -90,7 +90,7 @@ class Obstacles:
 
 @dataclass(frozen=True)
 class ObstacleFrame:
-    """Frame of SPEC §3.2 at ℓ: e1 = (x_t − ℓ)/|x_t − ℓ|, e2 = e1 rotated by +90°."""
+    """Frame of controller.md §3.2 at ℓ: e1 = (x_t − ℓ)/|x_t − ℓ|, e2 = e1 rotated by +90°."""
 
     origin: Vec
     e1: Vec
@@ -132,7 +132,7 @@ def cone_side(q: int) -> float:
 
 
 def wedge_distance_local(y: Sequence[float], q: int, r_s: float) -> tuple[float, Vec]:
-    """Signed distance d̃_q to H_q and its gradient, in the obstacle frame (SPEC §3.4).
+    """Signed distance d̃_q to H_q and its gradient, in the obstacle frame (controller.md §3.4).
 
     With z = (y1, s·y2): inside the cone C0 (z2 ≥ |z1|) the distance to C0's boundary is
     (z2 − |z1|)/√2 (negative signed); in the apex region (z2 ≤ −|z1|) it is |z|; in the side
@@ -168,7 +168,7 @@ def wedge_boundary(frame: ObstacleFrame, q: int, r_s: float, arm_length: float,
     """Boundary polyline of H_q (two 45° arms joined by the arc |y| = r_s), world frame.
 
     For plots: the arms are the paper's lines x2 = ±(x1 − o1) + b_q with b_1 = −√2 r_s,
-    b_2 = +√2 r_s in the obstacle frame (SPEC §3.3).
+    b_2 = +√2 r_s in the obstacle frame (controller.md §3.3).
     """
     s = cone_side(q)
     # The arc spans the apex region's normals, angles -135°..-45° for q = 1 in z-coordinates.

@@ -3,8 +3,8 @@
 Every consumer derives from :class:`ControllerParams`: the ROS parameter declarations
 (descriptions, ranges, read-only flags), the YAML files in ``config/`` and the validation
 of live updates all read :func:`describe` and :meth:`ControllerParams.validate`.
-Symbols and defaults follow SPEC §2 (table "robot" / "paper"); the cross-field rules are
-SPEC §2 and §3.5.
+Symbols and defaults follow controller.md §2 (table "robot" / "paper"); the cross-field rules are
+controller.md §2 and §3.5.
 """
 
 from __future__ import annotations
@@ -54,7 +54,7 @@ def param_field(default: Any, unit: str, description: str, *, low: float | None 
 
 @dataclass(frozen=True)
 class ControllerParams:
-    """Hybrid controller parameters (SPEC §2). Defaults are the ``robot`` profile.
+    """Hybrid controller parameters (controller.md §2). Defaults are the ``robot`` profile.
 
     Construction validates every single-field range and every cross-field rule and raises
     :class:`ParameterError` naming the parameter and the rule.
@@ -93,11 +93,12 @@ class ControllerParams:
         1.0, '1/s', 'k: gradient gain of the steering law kappa = -k grad V_q (eq. 12)',
         low=0.0, low_open=True)
     kappa_b: float = param_field(
-        1.0, 'm', 'kappa_B: barrier weight per length scale, k_B = kappa_B * L_b (SPEC §4.2)',
+        1.0, 'm', 'kappa_B: barrier weight per length scale, k_B = kappa_B * L_b '
+        '(docs/controller.md §4.2)',
         low=0.0, low_open=True)
     barrier_length: float = param_field(
         0.0, 'm', 'L_b: barrier length scale y = d/L_b; 0 derives L_b = (b_o + c_o)/sqrt(2) - r_s '
-        '(SPEC §3.5)', low=0.0, dynamic=False)
+        '(docs/controller.md §3.5)', low=0.0, dynamic=False)
     v_max: float = param_field(
         0.3, 'm/s', 'v_max: speed saturation (keeps the direction of the command)',
         low=0.0, low_open=True)
@@ -105,7 +106,7 @@ class ControllerParams:
         20.0, 'Hz', '1/dt: rate of the discrete-time hybrid tick', low=0.0, low_open=True,
         high=1000.0, dynamic=False)
     beta: float = param_field(
-        0.5, '1', 'beta: discrete-time step guard |u| dt <= beta * d (SPEC §5.2)',
+        0.5, '1', 'beta: discrete-time step guard |u| dt <= beta * d (docs/controller.md §5.2)',
         low=0.0, high=1.0, low_open=True, high_open=True)
     attraction_cap: float = param_field(
         0.0, 'm', 'rho_a: Huber cap on the attractive gradient; 0 = off (paper-faithful)',
@@ -116,7 +117,7 @@ class ControllerParams:
     def __post_init__(self) -> None:
         self.validate()
 
-    # -- derived quantities (SPEC §2, §3.5, §5.3) ---------------------------------------
+    # -- derived quantities (controller.md §2, §3.5, §5.3) ---------------------------------------
     @property
     def dt(self) -> float:
         """Control period Δt [s]."""
@@ -128,12 +129,12 @@ class ControllerParams:
         return self.mu - self.lam
 
     def safety_radius(self, obstacle_radius: float | None = None) -> float:
-        """r_s = b_o + δ, radius of the rounded forbidden cone H_q (SPEC §3.3)."""
+        """r_s = b_o + δ, radius of the rounded forbidden cone H_q (controller.md §3.3)."""
         bo = self.obstacle_radius if obstacle_radius is None else obstacle_radius
         return bo + self.delta
 
     def barrier_scale(self, obstacle_radius: float | None = None) -> float:
-        """L_b: explicit value, or d_entry = (b_o + c_o)/√2 − r_s (SPEC §3.5)."""
+        """L_b: explicit value, or d_entry = (b_o + c_o)/√2 − r_s (controller.md §3.5)."""
         if self.barrier_length > 0.0:
             return self.barrier_length
         bo = self.obstacle_radius if obstacle_radius is None else obstacle_radius
@@ -141,12 +142,12 @@ class ControllerParams:
 
     @property
     def max_reductions(self) -> int:
-        """m_max = ⌊ln(c_min/c_o)/ln η⌋, the most G1b factors ever applied (SPEC §5.3)."""
+        """m_max = ⌊ln(c_min/c_o)/ln η⌋, the most G1b factors ever applied (controller.md §5.3)."""
         return max(0, math.floor(math.log(self.c_min / self.c0) / math.log(self.eta)))
 
     @property
     def max_jumps_per_tick(self) -> int:
-        """J_MAX = m_max + 4 (SPEC §5.3)."""
+        """J_MAX = m_max + 4 (controller.md §5.3)."""
         return self.max_reductions + 4
 
     # -- validation -----------------------------------------------------------------------
@@ -157,23 +158,23 @@ class ControllerParams:
         self.check_obstacle_radius(self.obstacle_radius, 'obstacle_radius')
         if not self.lam < self.mu - 1.0:
             raise ParameterError('lam', f'needs 0 < lambda < mu - 1 = {self.mu - 1.0:g} so '
-                                 'that h = mu - lambda > 1 (SPEC §1.3, §5.3)', self.lam)
+                                 'that h = mu - lambda > 1 (docs/controller.md §5.3)', self.lam)
         if not self.c_min < self.c0:
             raise ParameterError('c_min', f'needs c_min < c0 = {self.c0:g}', self.c_min)
         if not self.c_min > self.v_max * self.dt:
             raise ParameterError(
                 'c_min', f'needs c_min > v_max*dt = {self.v_max * self.dt:g} so that one step '
-                'cannot cross the detection margin (SPEC §5.3)', self.c_min)
+                'cannot cross the detection margin (docs/controller.md §5.3)', self.c_min)
 
     def check_obstacle_radius(self, bo: float, name: str = 'obstacle_radius') -> None:
-        """Rules that involve b_o: feasibility of head-on entry and L_b > 0 (SPEC §3.5)."""
+        """Rules involving b_o: feasibility of head-on entry and L_b > 0 (controller.md §3.5)."""
         if not bo > 0.0:
             raise ParameterError(name, 'needs b_o > 0', bo)
         r_s = self.safety_radius(bo)
         if not bo + self.c0 > SQRT2 * r_s:
             raise ParameterError(
                 'c0', f'needs b_o + c0 > sqrt(2)*(b_o + delta) = {SQRT2 * r_s:.4g} for b_o = '
-                f'{bo:g} (head-on entry outside H_1 and H_2, SPEC §3.5)', self.c0)
+                f'{bo:g} (head-on entry outside H_1 and H_2, docs/controller.md §3.5)', self.c0)
         if not self.barrier_scale(bo) > 0.0:
             raise ParameterError('barrier_length', 'needs L_b > 0', self.barrier_scale(bo))
 
@@ -198,8 +199,8 @@ class ControllerParams:
         return obj
 
 
-#: SPEC §2 profiles. ``robot`` is the package default; ``paper`` reproduces the paper's
-#: scenario coordinates with the safe geometry of SPEC §3.
+#: controller.md §2 profiles. ``robot`` is the package default; ``paper`` reproduces the paper's
+#: scenario coordinates with the safe geometry of controller.md §3.
 PROFILES: dict[str, dict[str, float]] = {
     'robot': {},
     'paper': {
@@ -208,7 +209,8 @@ PROFILES: dict[str, dict[str, float]] = {
         'kappa_b': 1.0, 'v_max': 0.5, 'control_rate_hz': 100.0, 'beta': 0.5,
         'goal_tolerance': 0.02,
     },
-    # TurtleBot 4 (SPEC §7): b_o = r_obs 0.2 + robot 0.18 + margin 0.05, before the look-ahead
+    # TurtleBot 4 (controller.md §7): b_o = r_obs 0.2 + robot 0.18 + margin 0.05, before the
+    # look-ahead
     # inflation by l = 0.15 (b_o + l + c0 > sqrt(2)(b_o + l + delta) holds for b_o + l < 0.91);
     # v_max 0.28 keeps v_max/l <= omega_max = 1.9, so the look-ahead map never saturates.
     'turtlebot': {

@@ -7,14 +7,14 @@ controller node only converts messages to the arguments of ``on_odom``/``on_scan
 ``on_obstacles``/``set_goal`` and the :class:`Command` back to a Twist, so the offline
 evaluation tool can replay recorded odom/scan through this class tick by tick exactly as the
 node would. Times are seconds of ROS time (sim or bag time under ``use_sim_time``), taken
-when a message is received (CONVENTIONS §2.6: receive time is robust to stamp offsets).
+when a message is received (controller.md §8.6: receive time is robust to stamp offsets).
 
-Safety rules (CONVENTIONS §3.2): missing or stale odometry or obstacle input, no goal, a
+Safety rules (controller.md §8.8): missing or stale odometry or obstacle input, no goal, a
 failed or malformed scan, BLOCKED, REACHED and JUMP_LIMIT all give a zero command with a
 reason; non-finite inputs are rejected with a reason and the last good value is kept; the
 returned command is always finite with speed ≤ v_max, checked on every tick.
 
-Obstacle identity (SPEC §5.2): scan detections and PoseArray centres each go through their
+Obstacle identity (controller.md §5.2): scan detections and PoseArray centres each go through their
 own :class:`~.scan.ObstacleTracker`, so ids follow obstacles by position whatever the input
 order. In ``both`` mode the two track sets stay separate (a PoseArray and a scan of the same
 world are different measurements) and :func:`merge_obstacles` joins them: PoseArray tracks
@@ -23,7 +23,7 @@ association radius of one of them is dropped as the same obstacle.
 
 Robot models: without :class:`~.unicycle.UnicycleParams` the robot is the holonomic point
 mass (command ``(vx, vy)`` in base_link). With them it is a differential-drive base
-(SPEC §7): the automaton runs with b_o inflated by the point offset l
+(controller.md §7): the automaton runs with b_o inflated by the point offset l
 (:func:`~.unicycle.inflated_params`), ticks at the controlled point
 (:func:`~.unicycle.control_point`) on the perceived disks grown by l, and its u is mapped to
 ``(v, ω)`` (:func:`~.unicycle.unicycle_command`); the command is then ``vx = v``, ``vy = 0``,
@@ -122,7 +122,7 @@ class Command:
 
 @dataclass(frozen=True)
 class Overlay:
-    """Geometry for debug markers, in the odom frame (SPEC §3)."""
+    """Geometry for debug markers, in the odom frame (controller.md §3)."""
 
     robot: Vec                               # the controlled point (axle or look-ahead p)
     target: Vec
@@ -205,7 +205,7 @@ class ControlPipeline:
         """Validated controller parameters, used from the next tick on.
 
         Unicycle: the automaton gets them inflated by l; raises :class:`ParameterError`
-        (nothing changes) if the inflated b_o is infeasible (SPEC §3.5).
+        (nothing changes) if the inflated b_o is infeasible (controller.md §3.5).
         """
         control_params = self._inflated(params)
         self.params, self.control_params = params, control_params
@@ -220,7 +220,7 @@ class ControlPipeline:
         self.robot = robot
 
     def _inflated(self, params: ControllerParams) -> ControllerParams:
-        """The automaton's parameters: b_o grown by the point offset l (SPEC §7a)."""
+        """The automaton's parameters: b_o grown by the point offset l (controller.md §7a)."""
         if self.robot is None:
             return params
         return inflated_params(params, self.robot.point_offset)
@@ -285,7 +285,7 @@ class ControlPipeline:
                      stamp_ns: int | None = None) -> str | None:
         """Track PoseArray obstacle centres (odom frame); rejects non-finite ones.
 
-        Ids come from :attr:`pose_array_tracker` (association by position, SPEC §5.2
+        Ids come from :attr:`pose_array_tracker` (association by position, controller.md §5.2
         "Obstacle identity"), not from the array order: a PoseArray that gains, loses or
         reorders obstacles as they enter and leave sensor range keeps every id, so no
         spurious D1a fires. A rejected array leaves the tracks untouched.
@@ -355,7 +355,7 @@ class ControlPipeline:
         return Command(vx, vy, 0.0, (ux, uy), tick.mode.value, tick, '')
 
     def _unicycle_command(self, tick: TickResult, yaw: float) -> Command:
-        """(v, ω) of the robot's mapping (SPEC §7), zero if it breaks the body limits."""
+        """(v, ω) of the robot's mapping (controller.md §7), zero if it breaks the body limits."""
         robot = self.robot
         try:
             v, omega = unicycle_command(tick.u, yaw, robot)
@@ -472,9 +472,10 @@ class ControlPipeline:
 
 
 _STOP_TEXT = {
-    Mode.BLOCKED: 'blocked: two or more obstacles detected even at c_min (SPEC §5.4)',
+    Mode.BLOCKED: 'blocked: two or more obstacles detected even at c_min '
+                  '(docs/controller.md §5.4)',
     Mode.REACHED: 'goal reached',
-    Mode.JUMP_LIMIT: 'jump limit J_MAX reached without settling (SPEC §5.3)',
+    Mode.JUMP_LIMIT: 'jump limit J_MAX reached without settling (docs/controller.md §5.3)',
 }
 
 
@@ -500,7 +501,7 @@ def ray_count_problem(rays: int, angle_min: float, angle_max: float,
                       angle_increment: float) -> str:
     """'' if ``rays`` fits the header, else why not (a truncated scan must not look free).
 
-    Producers disagree on the count (CONVENTIONS §2.4): ``int(span/inc)`` or that plus one,
+    Producers disagree on the count (controller.md §8.4): ``int(span/inc)`` or that plus one,
     so a count within two rays of ``span/inc + 0.5`` is accepted.
     """
     if not all(math.isfinite(v) for v in (angle_min, angle_max, angle_increment)) \

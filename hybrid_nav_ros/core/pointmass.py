@@ -1,5 +1,5 @@
 """The simulated robot of the ROS loop: a point mass ẋ = u (eq. 1), or a differential-drive
-base (SPEC §7, :class:`UnicycleSim`), among the true disks.
+base (controller.md §7, :class:`UnicycleSim`), among the true disks.
 
 :class:`PointMassSim` is what the ``simulator`` node steps. It owns the true pose and the
 simulated time; the node only turns ``cmd_vel`` into :meth:`PointMassSim.set_command` calls
@@ -9,7 +9,7 @@ and :meth:`PointMassSim.step` results into ``/clock`` and ``odom``.
   odom/world frame. The point mass has no attitude dynamics, so yaw stays at its initial
   value and angular.z is ignored. A command holds (zero-order hold) until replaced, and is
   replaced by zero once it is older than ``cmd_timeout_s`` of *simulated* time (the
-  downstream watchdog of CONVENTIONS §3.2/§3.3, as Nav2's loopback simulator does).
+  downstream watchdog of controller.md §8.8, as Nav2's loopback simulator does).
 * Bad input: a command with any non-finite field is rejected; the applied command becomes
   zero (never motion from NaN/Inf) and the rejection is counted.
 * Contact: each step's straight segment is checked against the true disks with
@@ -59,10 +59,11 @@ class SimulatorParams:
         'pose and its disks the true obstacles', dynamic=False)
     enable_stamped_cmd_vel: bool = param_field(
         False, '', 'subscribe to cmd_vel as geometry_msgs/TwistStamped instead of Twist '
-        '(Nav2 Jazzy convention, CONVENTIONS §2.2)', dynamic=False)
+        '(Nav2 Jazzy convention, docs/controller.md §8.2)', dynamic=False)
     robot_model: str = param_field(
         'holonomic', '', "simulated robot: 'holonomic' point mass (cmd_vel linear.x/y) or "
-        "'unicycle' differential drive (linear.x, angular.z; SPEC §7) with the unicycle.* "
+        "'unicycle' differential drive (linear.x, angular.z; docs/controller.md §7) with the "
+        "unicycle.* "
         'parameters', dynamic=False)
     start_yaw_rad: float = param_field(
         0.0, 'rad', 'initial heading of the robot in odom', low=-math.pi, high=math.pi,

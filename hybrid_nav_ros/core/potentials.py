@@ -1,5 +1,5 @@
 """Potentials of the paper: attraction V_o (eq. 6–7), barrier B (eq. 9), its derivative B'
-(eq. 13) and the mode potential V_q with its gradient (eq. 8, 12, 13). SPEC §4.
+(eq. 13) and the mode potential V_q with its gradient (eq. 8, 12, 13). controller.md §4.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from .geometry import Vec
 def barrier(y: float) -> float:
     """B(y) = (y−1)² ln(1/y) on (0, 1), 0 for y ≥ 1, +∞ for y ≤ 0 (eq. 9).
 
-    Stable form of SPEC §4.2: w = 1 − y, ln(1/y) = −log1p(−w) for w < 0.5.
+    Stable form of controller.md §4.2: w = 1 − y, ln(1/y) = −log1p(−w) for w < 0.5.
     """
     if y >= 1.0:
         return 0.0
@@ -44,7 +44,10 @@ def _log_inv(y: float, w: float) -> float:
 
 
 def attraction(x: Sequence[float], target: Sequence[float], cap: float = 0.0) -> float:
-    """V_o(x) = ½|x − x_t|² (eq. 6); with a Huber cap ρ_a > 0 linear beyond ρ_a (SPEC §4.1)."""
+    """V_o(x) = ½|x − x_t|² (eq. 6); with a Huber cap ρ_a > 0, linear beyond ρ_a (§4.1).
+
+    Section numbers are those of docs/controller.md.
+    """
     r = math.hypot(x[0] - target[0], x[1] - target[1])
     if cap > 0.0 and r > cap:
         return cap * r - 0.5 * cap * cap

@@ -3,14 +3,14 @@
 Two families, in the units of the given parameters (``R = b_o + c_0`` is the detection
 radius):
 
-* ``'a2'``: the standing assumptions of SPEC §2 hold. **A1**: the target lies farther than
+* ``'a2'``: the standing assumptions of controller.md §2 hold. **A1**: the target lies farther than
   ``R + ε`` from every centre; **A2**: centres are pairwise at least ``ρ = 2.1·R > 2R``
   apart, so at most one obstacle is ever detected and the reduction never runs. The start
   is outside every detection disk too (``|x_0 − o_i| > R + ε``).
 * ``'hard'``: A1 still holds, A2 is violated on purpose. One to three clusters of two or
   three obstacles sit near the start–target segment, with the disks of a cluster separated
   by narrow gaps of ``2δ`` to ``2c_0``, i.e. centre spacing below ``2R``. Reaching the target
-  is then best effort (SPEC §5.4); BLOCKED is possible when a gap is below ``2c_min``.
+  is then best effort (controller.md §5.4); BLOCKED is possible when a gap is below ``2c_min``.
 
 In both families the obstacles are drawn near the straight start–target segment (so that
 they matter), disks are pairwise disjoint (paper eq. 4) and the target direction is uniform.
@@ -28,7 +28,7 @@ from .params import ControllerParams
 from .worlds import World
 
 FAMILIES = ('a2', 'hard')
-#: A2 spacing ρ as a multiple of 2R (SPEC §2 needs ρ > 2(b_o + c_0)).
+#: A2 spacing ρ as a multiple of 2R (controller.md §2 needs ρ > 2(b_o + c_0)).
 A2_SPACING = 1.05
 #: Start–target distance as multiples of R.
 LENGTH_RANGE = (5.0, 10.0)

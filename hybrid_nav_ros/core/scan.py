@@ -1,8 +1,8 @@
-"""Lidar scan → obstacle centres with stable ids (SPEC §3.1, §5.2 "Obstacle identity", §9 item 7).
+"""Lidar scan → obstacle centres with stable ids (controller.md §3.1, §5.2 "Obstacle identity").
 
 Pipeline of :func:`extract_obstacles`, for one ``sensor_msgs/LaserScan``:
 
-1. Validity per REP-117 (CONVENTIONS §2.4): a beam is a return iff
+1. Validity per REP-117 (controller.md §8.4): a beam is a return iff
    ``range_min <= r <= range_max`` (NaN never is); ``-inf`` ("too close to measure") counts as a
    return at ``range_min``, which is conservative; ``+inf`` (no return) is free space. Beam ``i``
    lies at ``angle_min + i*angle_increment`` for ``i < len(ranges)``: the ray count is the
@@ -104,7 +104,7 @@ class ScanParams(LaserMount):
         "lidar's range noise sigma (default: sigma <= 2 cm); 0 disables splitting", low=0.0)
     association_radius_m: float = param_field(
         0.0, 'm', 'a detection continues a track iff it lies within this distance of it; '
-        '0 = 0.5*b_o (SPEC §5.2)', low=0.0)
+        '0 = 0.5*b_o (docs/controller.md §5.2)', low=0.0)
     max_nan_fraction: float = param_field(
         0.5, '1', 'sensor failure when more than this fraction of the beams is NaN; '
         '1 disables the check', low=0.0, high=1.0)
@@ -112,8 +112,8 @@ class ScanParams(LaserMount):
         5, '1', 'a track not seen for more than this many consecutive updates is dropped; '
         'until then it is still reported at its last position', low=0)
     track_gain: float = param_field(
-        0.5, '1', 'low-pass gain of a track centre toward each new detection (SPEC §5.2 allows '
-        're-estimating centres only after filtering); 1 = raw detections',
+        0.5, '1', 'low-pass gain of a track centre toward each new detection (docs/controller.md '
+        '§5.2 allows re-estimating centres only after filtering); 1 = raw detections',
         low=0.0, high=1.0, low_open=True)
 
     def __post_init__(self) -> None:
@@ -505,7 +505,7 @@ class _Track:
 
 
 class ObstacleTracker:
-    """Stable integer ids for obstacle detections across scans (SPEC §5.2 "Obstacle identity").
+    """Stable integer ids for obstacle detections across scans (controller.md §5.2, identity).
 
     Each :meth:`update` associates detections with tracks by greedy global nearest neighbour
     (closest pair first) within ``params.association_radius(b_o)``; a matched track moves its

@@ -1,6 +1,6 @@
 """Exact shortest collision-free path for a point among pairwise disjoint disks.
 
-The benchmark's path-length ratio (SPEC §8.3) divides a run's path length by this length.
+The benchmark's path-length ratio (docs/benchmarks.md) divides a run's path length by this length.
 
 Among disjoint disks a shortest path consists of straight segments tangent to the disks
 at both ends, joined by arcs of the disk boundaries (the classical tangent-visibility graph).

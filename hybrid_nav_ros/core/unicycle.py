@@ -1,17 +1,18 @@
-"""Differential-drive (unicycle) robots under the point-mass hybrid controller (SPEC §7).
+"""Differential-drive (unicycle) robots under the point-mass hybrid controller (controller.md §7).
 
-Model: ``ẋ = v cosθ, ẏ = v sinθ, θ̇ = ω``. The hybrid controller of SPEC §3–§5 is unchanged;
+Model: ``ẋ = v cosθ, ẏ = v sinθ, θ̇ = ω``. The hybrid controller of controller.md §3–§5 is
+unchanged;
 it steers a *controlled point* and its command ``u = (u1, u2)`` (world frame) is mapped to
 ``(v, ω)`` by one of two mappings:
 
-* ``lookahead`` (SPEC §7a, recommended): the near-identity diffeomorphism of Olfati-Saber.
+* ``lookahead`` (controller.md §7a, recommended): the near-identity diffeomorphism of Olfati-Saber.
   The controlled point is ``p = (x, y) + l(cosθ, sinθ)`` and
   ``v = cosθ u1 + sinθ u2``, ``ω = (−sinθ u1 + cosθ u2)/l``, so ``ṗ = u`` exactly.
   Saturation scales ``u`` by ``s = min(1, v_max/|v|, ω_max/|ω|)`` *before* the mapping, so
   ``ṗ = s·u`` keeps the direction of ``u`` (still a descent direction of V_q, and a shorter
-  step never breaks the step guard of SPEC §5.2). With ``allow_reverse = false`` the robot
+  step never breaks the step guard of controller.md §5.2). With ``allow_reverse = false`` the robot
   turns on the spot while u points behind it; then ṗ ≠ u (weaker guarantee).
-* ``heading`` (SPEC §7b, [TBT4] form, for comparison): the controlled point is the axle
+* ``heading`` (controller.md §7b, [TBT4] form, for comparison): the controlled point is the axle
   centre itself (as in [TBT4] and [A]); ``e = wrap(θ − atan2(u2, u1))``,
   ``v = min(v_max, k_v|u|(1 + cos e)/2)``, ``ω = sat_ω_max(−k_sin sin e − k_e e)``.
   No guarantee transfers: the body lags the heading of u.
@@ -19,7 +20,7 @@ it steers a *controlled point* and its command ``u = (u1, u2)`` (world frame) is
 Obstacle radii (the rule used by every function here):
 
 * A world disk radius is the controller's ``b_o = r_obs + robot_radius + margin``
-  (SPEC §2): the physical obstacle ``r_obs`` grown by the body radius and a safety margin.
+  (controller.md §2): the physical obstacle ``r_obs`` grown by the body radius and a safety margin.
 * The controller of the look-ahead mapping sees every disk grown by ``l`` more
   (:func:`inflated_params`, :func:`inflated_obstacles`): the body centre is within ``l`` of
   p, so p outside ``b_o + l`` keeps the axle outside ``b_o``.
@@ -28,10 +29,10 @@ Obstacle radii (the rule used by every function here):
   ``|c − o_i| − r_obs,i − robot_radius = |c − o_i| − (b_o,i − margin)``; negative is contact.
   The look-ahead guarantee therefore means body clearance ≥ margin (+ δ while avoiding).
 
-Speed check (SPEC §7a, "check that v_max/l ≤ ω_max"): decided as a *warning*
+Speed check (controller.md §7a, "check that v_max/l ≤ ω_max"): decided as a *warning*
 (:func:`feasibility_warnings`), not an error. When the controller's v_max exceeds
 l·ω_max (or the body v_max), the direction-preserving saturation only slows p down; every
-property of SPEC §3–§5 that holds for ṗ = u holds for ṗ = s·u with s ∈ (0, 1], but the
+property of controller.md §3–§5 that holds for ṗ = u holds for ṗ = s·u with s ∈ (0, 1], but the
 controller's own speed figure is no longer what the robot does.
 """
 
@@ -57,15 +58,15 @@ Pose = tuple[float, float, float]
 
 @dataclass(frozen=True)
 class UnicycleParams:
-    """Unicycle robot and mapping parameters (SPEC §7). Defaults: TurtleBot 4 ([TBT4])."""
+    """Unicycle robot and mapping parameters (controller.md §7). Defaults: TurtleBot 4 ([TBT4])."""
 
     mapping: str = param_field(
         'lookahead', '', "u -> (v, omega) mapping: 'lookahead' (near-identity "
-        "diffeomorphism, SPEC §7a) or 'heading' (heading alignment, SPEC §7b)",
+        "diffeomorphism, docs/controller.md §7a) or 'heading' (heading alignment, §7b)",
         dynamic=False)
     lookahead_m: float = param_field(
         0.15, 'm', 'l: distance of the controlled point p ahead of the axle; b_o is '
-        'inflated by l (SPEC §7a)', low=0.0, low_open=True, dynamic=False)
+        'inflated by l (docs/controller.md §7a)', low=0.0, low_open=True, dynamic=False)
     v_max: float = param_field(
         0.31, 'm/s', 'body speed limit |v| (TurtleBot 4: 0.31)', low=0.0, low_open=True)
     omega_max: float = param_field(
@@ -108,14 +109,14 @@ class UnicycleParams:
         return self.lookahead_m if self.mapping == 'lookahead' else 0.0
 
 
-# -- mappings (SPEC §7a, §7b) ---------------------------------------------------------------
+# -- mappings (controller.md §7a, §7b) ------------------------------------------------------------
 def wrap_angle(a: float) -> float:
     """a wrapped into [−π, π)."""
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def lookahead_point(x: float, y: float, theta: float, lookahead: float) -> Vec:
-    """p = (x, y) + l(cosθ, sinθ) (SPEC §7a)."""
+    """p = (x, y) + l(cosθ, sinθ) (controller.md §7a)."""
     return (x + lookahead * math.cos(theta), y + lookahead * math.sin(theta))
 
 
@@ -127,14 +128,14 @@ def control_point(pose: Sequence[float], params: UnicycleParams) -> Vec:
 
 def lookahead_command(u: Sequence[float], theta: float, params: UnicycleParams
                       ) -> tuple[float, float]:
-    """(v, ω) = s·diag(1, 1/l)·R(θ)ᵀ·u with s = min(1, v_max/|v|, ω_max/|ω|) (SPEC §7a).
+    """(v, ω) = s·diag(1, 1/l)·R(θ)ᵀ·u with s = min(1, v_max/|v|, ω_max/|ω|) (controller.md §7a).
 
     The scaling acts on u as a whole, so ṗ = s·u keeps the direction of u.
 
     No-reverse mode (``allow_reverse`` false): when u points behind the axle (v < 0) the
     robot turns on the spot toward u's side, v = 0 and lω = ±|u| (before the scaling), so
     p moves at the commanded speed across the heading with ṗ·u ≥ 0: V_q does not increase
-    to first order, but ṗ ≠ u (the weaker guarantee of SPEC §7a). Plain clamping of v
+    to first order, but ṗ ≠ u (the weaker guarantee of controller.md §7a). Plain clamping of v
     would deadlock with u straight behind (ω = 0); the tie turns left.
     """
     u1, u2 = _finite(u, 2, 'u')
@@ -151,7 +152,7 @@ def lookahead_command(u: Sequence[float], theta: float, params: UnicycleParams
 
 def heading_command(u: Sequence[float], theta: float, params: UnicycleParams
                     ) -> tuple[float, float]:
-    """[TBT4] heading alignment (SPEC §7b): turn toward u, drive only when roughly aligned.
+    """[TBT4] heading alignment (controller.md §7b): turn toward u, drive when roughly aligned.
 
     e = wrap(θ − atan2(u2, u1)); v = min(v_max, k_v|u|(1 + cos e)/2) ≥ 0;
     ω = sat_ω_max(−k_sin sin e − k_e e). u = 0 gives (0, 0).
@@ -177,10 +178,10 @@ def unicycle_command(u: Sequence[float], theta: float, params: UnicycleParams
 
 # -- radii: inflation by l and the physical obstacles ---------------------------------------
 def inflated_params(params: ControllerParams, lookahead: float) -> ControllerParams:
-    """Controller parameters for the look-ahead point: b_o + l, re-validated (SPEC §7a).
+    """Controller parameters for the look-ahead point: b_o + l, re-validated (controller.md §7a).
 
     Raises :class:`ParameterError` naming ``c0`` with the least value that makes the
-    inflated radius feasible (b_o + l + c0 > √2(b_o + l + δ), SPEC §3.5).
+    inflated radius feasible (b_o + l + c0 > √2(b_o + l + δ), controller.md §3.5).
     """
     if lookahead == 0.0:
         return params
@@ -196,7 +197,7 @@ def inflated_params(params: ControllerParams, lookahead: float) -> ControllerPar
 
 
 def inflated_obstacles(obstacles: Obstacles, lookahead: float) -> Obstacles:
-    """The disks the controller of p must avoid: every b_o,i grown by l (SPEC §7a).
+    """The disks the controller of p must avoid: every b_o,i grown by l (controller.md §7a).
 
     No checks, so a node can grow perceived disks every tick; :func:`check_inflated`
     validates a world's disks once.
@@ -205,7 +206,7 @@ def inflated_obstacles(obstacles: Obstacles, lookahead: float) -> Obstacles:
 
 
 def check_inflated(grown: Obstacles, params: ControllerParams) -> None:
-    """Grown disks must be feasible radii (SPEC §3.5) and pairwise disjoint (paper eq. 4).
+    """Grown disks must be feasible radii (controller.md §3.5) and pairwise disjoint (paper eq. 4).
 
     Raises :class:`ParameterError` naming ``c0`` (with its least feasible value) or
     ``lookahead_m`` (with the overlapping pair).
@@ -246,7 +247,7 @@ def body_obstacles(obstacles: Obstacles, params: UnicycleParams) -> Obstacles:
 
 
 def feasibility_warnings(params: ControllerParams, uparams: UnicycleParams) -> list[str]:
-    """Why the robot may move slower than the controller commands (SPEC §7a checks).
+    """Why the robot may move slower than the controller commands (controller.md §7a checks).
 
     The controller's |u| ≤ v_max_ctrl; the look-ahead map gives |v| ≤ |u| and |ω| ≤ |u|/l,
     so saturation never acts if v_max_ctrl ≤ v_max and v_max_ctrl/l ≤ ω_max.
@@ -412,7 +413,7 @@ def _record(traj: UnicycleTrajectory, t: float, n_jumps: int, res: TickResult, p
 
 # -- helpers ------------------------------------------------------------------------------------
 def _least_c0(params: ControllerParams, bo: float) -> float:
-    """Least c0 with b_o + c0 > √2(b_o + δ) (SPEC §3.5)."""
+    """Least c0 with b_o + c0 > √2(b_o + δ) (controller.md §3.5)."""
     return (SQRT2 - 1.0) * bo + SQRT2 * params.delta
 
 

@@ -8,7 +8,8 @@ Usage::
             [--ros-args ...]
 
 Robot model: the point mass (``holonomic``), or a differential-drive base (``unicycle``,
-SPEC §7) whose controller maps u to (v, ω) by ``--mapping``; the simulator then checks body
+controller.md §7) whose controller maps u to (v, ω) by ``--mapping``; the simulator then checks
+body
 contact and the robot starts facing the target. The default is the model of the world's
 profile (``unicycle`` for the ``turtlebot`` profile of the turtlebot_* worlds, else
 ``holonomic``), e.g. ``bringup turtlebot_2_two --mapping heading``.
@@ -107,7 +108,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--plot', metavar='PATH', help='write the paper-style figure here')
     parser.add_argument('--json', action='store_true', help='print one JSON object on stdout')
     parser.add_argument('--robot-model', choices=ROBOT_MODELS, default=None,
-                        help='holonomic point mass or unicycle (differential drive, SPEC §7); '
+                        help='holonomic point mass or unicycle (differential drive, '
+                        'docs/controller.md §7); '
                         'default: the world profile\'s (unicycle for turtlebot)')
     parser.add_argument('--mapping', choices=MAPPINGS, default='lookahead',
                         help='unicycle: u -> (v, omega) by the look-ahead point (default) or '
@@ -294,7 +296,7 @@ def start_yaw(world: World, robot_model: str) -> float:
 def scan_rate_hz(world: World) -> float:
     """One scan per control tick (capped at the sensor's 100 Hz).
 
-    SPEC §5.3's discrete-time safety assumes the obstacles are measured every tick; with a
+    controller.md §5.3's discrete-time safety assumes the obstacles are measured every tick; with a
     10 Hz scan the paper profile (100 Hz, 0.5 m/s, c_min = 1 cm) moves 5 cm between scans and
     can enter a disk before it sees it.
     """

@@ -1,7 +1,7 @@
 """ROS 2 controller node: odom + scan (or PoseArray) + goal → cmd_vel through the hybrid automaton.
 
 Everything between messages and the core lives in :class:`~..core.pipeline.ControlPipeline`;
-this node only converts messages and parameters (CONVENTIONS §2.1, §3.2):
+this node only converts messages and parameters (controller.md §8.2, §8.8):
 
 Subscriptions (relative names): ``odom`` (nav_msgs/Odometry, reliable 10), ``scan``
 (sensor_msgs/LaserScan, sensor-data QoS), ``goal_pose`` (PoseStamped, depth 5, frame must be
@@ -11,7 +11,7 @@ Publications: ``cmd_vel`` (Twist, or TwistStamped in ``base_frame_id`` when
 (MarkerArray in ``frame_id``, only while subscribed), ``/diagnostics`` (about 1 Hz).
 Parameters: ``profile`` (read-only; base values of ControllerParams before overrides),
 ``robot_model`` (read-only: ``holonomic`` point mass, cmd_vel linear.x/linear.y; or
-``unicycle``, SPEC §7, cmd_vel linear.x/angular.z only, with UnicycleParams under
+``unicycle``, controller.md §7, cmd_vel linear.x/angular.z only, with UnicycleParams under
 ``unicycle.``), every ControllerParams field, SafetyParams fields, ScanParams fields under
 ``scan.``, ``enable_stamped_cmd_vel``, ``frame_id``, ``base_frame_id`` (read-only) and
 ``goal_x``/``goal_y`` (initial goal, NaN = none). ``control_rate_hz`` is read-only, so the
@@ -56,7 +56,7 @@ DIAGNOSTICS_PERIOD_S = 1.0
 #: Wall time after start-up before warning that use_sim_time is set but /clock is silent.
 CLOCK_WARN_AFTER_S = 3.0
 #: How long shutdown waits for every reliable cmd_vel subscriber to acknowledge the zero
-#: command: a sample the transport dropped is only resent while the writer lives (§3.3).
+#: command: a sample the transport dropped is only resent while the writer lives (§8.8).
 STOP_ACK_TIMEOUT_S = 1.0
 #: Modes whose zero command is an error worth an ERROR diagnostic.
 _ERROR_MODES = (Mode.BLOCKED.value, Mode.JUMP_LIMIT.value)
@@ -136,7 +136,7 @@ class ControllerNode(Node):
         robot_model = check_robot_model(self.declare_parameter(
             'robot_model', 'holonomic', ParameterDescriptor(
                 description='robot model: holonomic (point mass, cmd_vel linear.x/y) or '
-                'unicycle (differential drive, cmd_vel linear.x/angular.z, SPEC §7)',
+                'unicycle (differential drive, cmd_vel linear.x/angular.z, docs/controller.md §7)',
                 additional_constraints=' | '.join(ROBOT_MODELS), read_only=True)).value)
         self._params = DataclassParameters(self)
         bindings = [self._params.declare(defaults, prefix)
@@ -156,7 +156,7 @@ class ControllerNode(Node):
             self._report(self.pipeline.set_goal(*self._initial_goal))
 
     def _warn_feasibility(self) -> None:
-        """Log why a unicycle may move slower than commanded (SPEC §7a speed check)."""
+        """Log why a unicycle may move slower than commanded (controller.md §7a speed check)."""
         if self._unicycle is not None:
             for text in feasibility_warnings(self._ctl.value, self._unicycle.value):
                 self.get_logger().warning(text)
@@ -243,7 +243,7 @@ class ControllerNode(Node):
             self._cmd_pub.publish(twist)
 
     def publish_stop(self) -> bool:
-        """Publish a zero command and wait until it is acknowledged (CONVENTIONS §3.3).
+        """Publish a zero command and wait until it is acknowledged (controller.md §8.8).
 
         Called on shutdown right before the node is destroyed. DDS resends a reliable sample
         the transport lost (a full shared-memory port on a loaded machine) only while the
@@ -324,7 +324,7 @@ class ControllerNode(Node):
         self._diag_pub.publish(msg)
 
     def _check_clock(self) -> None:
-        """Warn once if use_sim_time is set and /clock has not arrived (CONVENTIONS §2.6)."""
+        """Warn once if use_sim_time is set and /clock has not arrived (controller.md §8.6)."""
         if time.monotonic() - self._started_wall < CLOCK_WARN_AFTER_S:
             return
         self._clock_watch.cancel()
@@ -344,7 +344,7 @@ def _fmt(value: float | None) -> str:
 
 
 def main(args: list[str] | None = None) -> int:
-    """Run the node; on SIGINT/SIGTERM publish a zero command before exiting (§3.3).
+    """Run the node; on SIGINT/SIGTERM publish a zero command before exiting (§8.8).
 
     A bad parameter gives exit code 1 (``controller: error: ...``).
     """

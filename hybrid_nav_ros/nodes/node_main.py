@@ -1,4 +1,4 @@
-"""The ``main()`` pattern every console-script node of the package shares (CONVENTIONS §3.3).
+"""The ``main()`` pattern every console-script node of the package shares (controller.md §8.8).
 
 rclpy's own signal handlers shut the context down before user code runs, so a node could not
 publish (the controller's zero command) or finish its work (the recorder's bag) on SIGINT or
@@ -32,7 +32,7 @@ def _raise_keyboard_interrupt(signum: int, frame: Any) -> None:
 
 
 def install_signal_handlers() -> None:
-    """SIGINT and SIGTERM raise KeyboardInterrupt (use with SignalHandlerOptions.NO, §3.3)."""
+    """SIGINT/SIGTERM raise KeyboardInterrupt (use SignalHandlerOptions.NO; controller.md §8.8)."""
     signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
     signal.signal(signal.SIGINT, _raise_keyboard_interrupt)
 

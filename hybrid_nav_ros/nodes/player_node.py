@@ -2,7 +2,7 @@
 
 Every selected topic gets one publisher of its recorded type with the QoS derived from the
 recorded ``offered_qos_profiles`` (:func:`..bags.qos.playback_qos`; best effort for scans).
-Messages are published as the recorded CDR bytes (``publish(bytes)``, CONVENTIONS §4.1) at
+Messages are published as the recorded CDR bytes (``publish(bytes)``, controller.md §8.9) at
 wall time ``start + (t_log - t_first) / rate``; the wait spins the executor, so other nodes
 on it keep running. With ``clock:=true`` a ``/clock`` message (bag time, see
 :class:`..bags.playback.BagClock`) precedes every message and is repeated at

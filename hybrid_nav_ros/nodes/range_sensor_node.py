@@ -3,7 +3,7 @@
 Topics (relative names):
 
 * ``odom`` ← ``nav_msgs/Odometry`` (the simulator's true pose).
-* ``scan`` → ``sensor_msgs/LaserScan`` with ``qos_profile_sensor_data`` (CONVENTIONS §2.5),
+* ``scan`` → ``sensor_msgs/LaserScan`` with ``qos_profile_sensor_data`` (controller.md §8.5),
   ranges from :func:`..core.raycast.cast_scan` (REP-117 special values). Frame: ``base_link``.
   There is no tf2 here, so no ``laser`` frame is published; a laser mounted off-centre is
   described by the ``laser_*`` parameters, which the controller's scan parameters repeat.
@@ -133,7 +133,7 @@ class RangeSensorNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    """Console script ``range_sensor``; SIGINT/SIGTERM end it cleanly (CONVENTIONS §3.3)."""
+    """Console script ``range_sensor``; SIGINT/SIGTERM end it cleanly (controller.md §8.8)."""
     return run_node('range_sensor', RangeSensorNode, args)
 
 

@@ -9,7 +9,7 @@ subscription matches them (best effort if any publisher is best effort, so scans
 transient local if all are), and the offered profiles are written to the bag.
 
 :meth:`RecorderNode.close` finalises the bag; ``destroy_node`` calls it, and the console
-script turns SIGINT and SIGTERM into a clean close (CONVENTIONS §3.3), so an interrupted run
+script turns SIGINT and SIGTERM into a clean close (controller.md §8.8), so an interrupted run
 leaves a complete, readable bag.
 """
 
@@ -47,7 +47,7 @@ def to_bag_qos(profile: QoSProfile) -> Qos:
 
 
 def subscription_qos(offered: list[QoSProfile], depth: int) -> QoSProfile:
-    """A subscription profile that matches every offering publisher (CONVENTIONS §2.5)."""
+    """A subscription profile that matches every offering publisher (controller.md §8.5)."""
     best_effort = any(p.reliability == ReliabilityPolicy.BEST_EFFORT for p in offered)
     latched = bool(offered) and all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL
                                     for p in offered)

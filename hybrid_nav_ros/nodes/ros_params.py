@@ -2,7 +2,7 @@
 
 One :class:`DataclassParameters` per node declares every field of one or more frozen
 parameter dataclasses as ROS parameters and keeps a validated instance of each in step with
-them (CONVENTIONS §2.9):
+them (controller.md §8.7):
 
 * Declaration: each field gets a ``ParameterDescriptor`` whose description carries the unit
   and the interval text; a ``FloatingPointRange``/``IntegerRange`` when both bounds are finite
@@ -20,7 +20,7 @@ them (CONVENTIONS §2.9):
 Int vs double (decision): an integer is accepted for a double field and widened exactly
 (``k: 1`` in YAML, ``-p k:=1`` or ``ros2 param set ... k 1`` all give 1.0), because YAML
 authors routinely write ``1`` and ROS would otherwise crash the node at declare time
-(CONVENTIONS §2.9). The stored parameter is always a DOUBLE, so ``describe_parameters``
+(controller.md §8.7). The stored parameter is always a DOUBLE, so ``describe_parameters``
 keeps reporting the real type. Nothing else is converted: a bool or string for a number, or
 a double for an integer field, is rejected with a message naming the field and its type.
 """

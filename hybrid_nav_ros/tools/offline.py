@@ -22,9 +22,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     run.add_argument('world', help='world YAML path, or the name of a shipped world')
     add_parameter_options(run)
     run.add_argument('--controller', default='hybrid', choices=list(CONTROLLERS),
-                     help='the hybrid controller (default) or a SPEC §6 baseline')
+                     help='the hybrid controller (default) or a docs/controller.md §6 baseline')
     run.add_argument('--robot-model', choices=('holonomic', 'unicycle'), default=None,
-                     help='point mass, or differential drive (SPEC §7) with the hybrid law; '
+                     help='point mass, or differential drive (docs/controller.md §7) with the '
+                     'hybrid law; '
                      'default: the profile\'s (unicycle for turtlebot)')
     run.add_argument('--mapping', choices=MAPPINGS, default='lookahead',
                      help='unicycle: look-ahead point (default) or heading alignment')

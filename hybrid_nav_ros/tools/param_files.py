@@ -2,9 +2,9 @@
 
 ``python -m hybrid_nav_ros.tools.param_files config/`` writes ``controller_<profile>.yaml``
 for the shipped profiles (:data:`SHIPPED_PROFILES`), with the key ``/**/controller:`` (works
-in any namespace, CONVENTIONS §2.9) and one commented entry per parameter the node declares
+in any namespace, controller.md §8.7) and one commented entry per parameter the node declares
 (except the optional ``goal_x``/``goal_y``); the ``turtlebot`` file sets
-``robot_model: 'unicycle'`` and carries the ``unicycle.`` section (SPEC §7). Doubles are
+``robot_model: 'unicycle'`` and carries the ``unicycle.`` section (controller.md §7). Doubles are
 always written with a decimal point, so the files stay strictly typed for any ROS parameter
 parser. A test compares the committed files with
 :func:`render`, so they cannot drift from the dataclasses.
@@ -40,7 +40,9 @@ def render(profile_name: str) -> str:
              f'/**/{NODE_NAME}:', '  ros__parameters:',
              '    # base profile; the values below override it (read-only)',
              f'    profile: {yaml_scalar(profile_name)}',
-             '    # holonomic (point mass) or unicycle (differential drive, SPEC §7) (read-only)',
+             '    # holonomic (point mass) or unicycle (differential drive, docs/controller.md '
+             '§7) '
+             '(read-only)',
              f'    robot_model: {yaml_scalar(robot_model)}']
     for prefix, defaults in parameter_sets(profile_name, robot_model):
         indent = '    '

@@ -66,7 +66,7 @@ def draw_world(ax: plt.Axes, world: World) -> None:
 
 
 def draw_wedges(ax: plt.Axes, result: RunResult, world: World) -> None:
-    """Boundary of H_q (SPEC §3.3) for every (ℓ, q) the controller flowed with."""
+    """Boundary of H_q (controller.md §3.3) for every (ℓ, q) the controller flowed with."""
     traj = result.trajectory
     used = set()
     for k, mode in enumerate(traj.mode):

@@ -3,7 +3,7 @@
 Usage: ``python -m hybrid_nav_ros.tools.ros2run PACKAGE EXECUTABLE [ARGS ...]``, e.g.
 ``python -m hybrid_nav_ros.tools.ros2run hybrid_nav_ros controller --ros-args -r __ns:=/r1``.
 
-Lookup as ``ros2run`` does (ros2/ros2cli@jazzy, CONVENTIONS §1.2): the package prefix from
+Lookup as ``ros2run`` does (ros2/ros2cli@jazzy, controller.md §8.1): the package prefix from
 the ament index on ``AMENT_PREFIX_PATH`` (``ament_index_python.get_package_prefix``), then a
 walk of ``<prefix>/lib/<package>`` skipping dot-directories for an executable file with that
 exact name. The child gets every argument after the executable name, ``--ros-args``

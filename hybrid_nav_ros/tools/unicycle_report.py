@@ -1,4 +1,4 @@
-"""Unicycle results table (SPEC §7): both mappings on the TurtleBot-scale worlds.
+"""Unicycle results table (controller.md §7): both mappings on the TurtleBot-scale worlds.
 
 :func:`rows` runs :func:`~..core.unicycle.simulate_unicycle` for every world × mapping × seed
 and aggregates per (world, mapping): success rate (reached without body contact), the worst
@@ -8,7 +8,8 @@ mean time to goal and mean path length of the successful runs. :func:`markdown` 
 :func:`rows` directly). With ``noise = 0`` a run is deterministic, so one seed suffices.
 
 A world whose disks do not fit the robot (grown disks overlap, or the inflated b_o breaks
-SPEC §3.5) gives a row with ``runs = 0`` and the reason in ``note``, instead of aborting the
+controller.md §3.5) gives a row with ``runs = 0`` and the reason in ``note``, instead of aborting
+the
 whole table.
 """
 

@@ -1,4 +1,4 @@
-"""The hybrid automaton tick (SPEC §5.2): each jump rule, priorities, BLOCKED, J_MAX, flows."""
+"""The hybrid automaton tick (controller.md §5.2): jump rules, priority, BLOCKED, J_MAX, flows."""
 
 import math
 
@@ -51,7 +51,7 @@ def test_d1a_fires_for_a_different_single_obstacle_and_keeps_q():
     res = ctl.tick((-1.0, 0.0), one(oid=7))
     assert kinds(res)[0] == 'D1a'
     assert res.state.ell_id == 7 and res.state.q in (1, 2)
-    assert res.events[0].after.q == 2                     # G1a keeps q (SPEC §5.1)
+    assert res.events[0].after.q == 2                     # G1a keeps q (controller.md §5.1)
 
 
 def test_hold_band_keeps_the_stored_obstacle():
@@ -88,7 +88,7 @@ def test_blocked_when_two_remain_detected_at_c_min():
     x, obs = two_at(BO + 0.5 * P.c_min, BO + 0.5 * P.c_min)
     res = controller().tick(x, obs)
     assert res.mode == Mode.BLOCKED and res.u == (0.0, 0.0)
-    assert res.state.c == C0 and kinds(res) == []        # c unchanged (SPEC §5.2)
+    assert res.state.c == C0 and kinds(res) == []        # c unchanged (controller.md §5.2)
     assert set(res.detected) == {1, 2}
 
 

@@ -1,4 +1,4 @@
-"""Baselines of SPEC §6: the behaviour §6.5 predicts, and the exact 2-D QP solve."""
+"""Baselines of controller.md §6: the behaviour §6.5 predicts, and the exact 2-D QP solve."""
 
 import math
 
@@ -25,7 +25,7 @@ def run(world_name, controller, noise=0.0, seed=0, max_time_s=None):
 
 
 def apf_saddle_offset(d, r, k_att, k_rep, rho0):
-    """s solving k_att(D + s) = k_rep(1/(s − r) − 1/ρ0)/(s − r)² (SPEC §6.1), by bisection."""
+    """s solving k_att(D + s) = k_rep(1/(s − r) − 1/ρ0)/(s − r)² by bisection (APF saddle)."""
     lo, hi = r + 1e-9, r + rho0
 
     def f(s: float) -> float:

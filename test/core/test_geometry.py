@@ -1,4 +1,4 @@
-"""Wedge geometry (SPEC §3.3–3.4): exact signed distance d̃_q, its gradient, safety margin δ."""
+"""Wedge geometry (controller.md §3.3–3.4): signed distance d̃_q, its gradient, margin δ."""
 
 import math
 
@@ -72,7 +72,7 @@ def test_signed_distance_matches_brute_force(q, cone_samples):
 @settings(max_examples=300, deadline=None)
 @given(coord, coord, st.sampled_from([1, 2]))
 def test_allowed_set_keeps_delta_from_the_ball(y1, y2, q):
-    """Every point of W_q (d̃_q >= 0) is at least δ from the ball ℓ + b_o B (SPEC §3.3)."""
+    """Every point of W_q (d̃_q >= 0) is at least δ from the ball ℓ + b_o B (§3.3)."""
     d, g = wedge_distance_local((y1, y2), q, R_S)
     if d >= 0.0:
         assert math.hypot(y1, y2) - BO >= DELTA - 1e-12

@@ -1,4 +1,4 @@
-"""Parameter dataclass: profiles, ranges and the cross-field rules of SPEC §2/§3.5."""
+"""Parameter dataclass: profiles, ranges and the cross-field rules of controller.md §2/§3.5."""
 
 import math
 

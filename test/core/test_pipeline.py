@@ -276,7 +276,7 @@ def test_state_and_overlay_while_avoiding():
     assert overlay.u == cmd.u
 
 
-# -- differential drive (SPEC §7) -------------------------------------------------------------
+# -- differential drive (controller.md §7) --------------------------------------------------------
 TB_PRM = profile('turtlebot')
 TB = UnicycleParams()
 HEADING = dataclasses.replace(TB, mapping='heading')
@@ -293,7 +293,7 @@ def _unicycle_pipe(robot=TB, yaw=0.0, centres=()) -> ControlPipeline:
 
 
 def _point_velocity(cmd, yaw, lookahead):
-    """ṗ = R(θ)·diag(1, l)·(v, ω) (SPEC §7a), l = lookahead."""
+    """ṗ = R(θ)·diag(1, l)·(v, ω) (controller.md §7a), l = lookahead."""
     return np.array([math.cos(yaw) * cmd.vx - math.sin(yaw) * lookahead * cmd.wz,
                      math.sin(yaw) * cmd.vx + math.cos(yaw) * lookahead * cmd.wz])
 

@@ -140,7 +140,7 @@ def test_yaw_quaternion_round_trip(yaw: float) -> None:
     assert yaw_from_quaternion(0.0, 0.0, z, w) == pytest.approx(yaw)
 
 
-# -- differential-drive base (robot_model unicycle, SPEC §7) -----------------------------------
+# -- differential-drive base (robot_model unicycle, controller.md §7) -----------------------------
 TB = UnicycleParams()
 
 

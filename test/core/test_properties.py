@@ -1,4 +1,4 @@
-"""Property-based checks (hypothesis): guarantees under SPEC assumptions A1/A2; finite output."""
+"""Property-based checks (hypothesis): guarantees under A1/A2 (controller.md §2); finite output."""
 
 import math
 

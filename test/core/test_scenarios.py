@@ -1,4 +1,4 @@
-"""The paper's claims on the shipped scenarios (Figs. 5–9) and the hysteresis (SPEC §1.3)."""
+"""The paper's claims on the shipped scenarios (Figs. 5–9) and the hysteresis (§5.3)."""
 
 import math
 
@@ -78,7 +78,7 @@ def on_axis_run(h: float, sigma: float, seed: int | None):
 
 
 def test_hysteresis_stops_chattering_under_noise():
-    """h = 1.1: 0–1 q switches with 2 cm noise; h = 1.0 (no hysteresis): many (SPEC §1.3)."""
+    """h = 1.1: 0–1 q switches with 2 cm noise; h = 1.0 (no hysteresis): many (§5.3)."""
     with_h = [on_axis_run(1.1, 0.02, seed) for seed in range(5)]
     without = [on_axis_run(1.0, 0.02, seed) for seed in range(5)]
     assert all(r.q_switches <= 1 and r.reached for r in with_h)

@@ -1,4 +1,4 @@
-"""Unicycle mappings, model and closed loop (SPEC §7): exactness, limits, body clearance."""
+"""Unicycle mappings, model and closed loop (controller.md §7): exactness, limits, clearance."""
 
 import dataclasses
 import math
@@ -27,7 +27,7 @@ ROBOT_LOOKAHEAD = {'robot_1_single': 0.15, 'robot_2_two': 0.15, 'robot_3_four_do
 
 
 def point_velocity(v: float, omega: float, theta: float, lookahead: float) -> np.ndarray:
-    """ṗ = R(θ)·diag(1, l)·(v, ω) (SPEC §7a), l = lookahead."""
+    """ṗ = R(θ)·diag(1, l)·(v, ω) (controller.md §7a), l = lookahead."""
     c, s = math.cos(theta), math.sin(theta)
     return np.array([c * v - s * lookahead * omega, s * v + c * lookahead * omega])
 
@@ -42,7 +42,7 @@ def random_commands(n: int, speed: float, seed: int) -> list[tuple[np.ndarray, f
     return out
 
 
-# -- look-ahead mapping (SPEC §7a) ------------------------------------------------------------
+# -- look-ahead mapping (controller.md §7a) -------------------------------------------------------
 def test_lookahead_map_is_exact_when_unsaturated() -> None:
     # |u| <= 0.28 gives |v| <= 0.28 < 0.31 and |omega| <= 0.28/0.15 = 1.87 < 1.9: no scaling.
     h = 1e-6
@@ -121,7 +121,7 @@ def test_bad_input_raises_before_any_motion() -> None:
         UnicycleParams(lookahead_m=0.0)
 
 
-# -- heading alignment (SPEC §7b) -------------------------------------------------------------
+# -- heading alignment (controller.md §7b) --------------------------------------------------------
 def test_heading_law_turns_toward_u_and_drives_only_forward() -> None:
     left = heading_command((0.0, 0.2), 0.0, TB)
     right = heading_command((0.0, -0.2), 0.0, TB)
@@ -246,7 +246,7 @@ def test_lookahead_reaches_with_the_body_clear(name: str) -> None:
 
 @pytest.mark.parametrize('name', TURTLEBOT_WORLDS + tuple(ROBOT_LOOKAHEAD))
 def test_heading_mapping_reaches_without_contact(name: str) -> None:
-    """What the heading law achieves here (no guarantee transfers, SPEC §7b): it reaches the
+    """What the heading law achieves here (no guarantee transfers, §7b): it reaches the
     target without body contact on these worlds; its measured body clearance (0.11–0.27 m)
     is below the look-ahead's, so only > 0 is asserted."""
     run = simulate_unicycle(load_world(name), TB, 'heading')

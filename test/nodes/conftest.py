@@ -1,4 +1,4 @@
-"""Shared fixtures for in-process ROS node tests (CONVENTIONS §5).
+"""Shared fixtures for in-process ROS node tests (controller.md §8.10).
 
 * ``ros``: a :class:`RosHarness` with an isolated rclpy ``Context`` and a
   ``SingleThreadedExecutor`` per test; every node made through it is destroyed afterwards.

@@ -1,12 +1,15 @@
 """colcon build of the package, then ``ros2 run``-style start of the installed controller.
 
-Builds a copy of the package with the venv's colcon in a temporary workspace (build, install
-and log folders there; the source tree is not touched), checks that colcon took it as
-``ros.ament_python`` (CONVENTIONS §1.3 pitfall 2), sources ``install/setup.sh`` with
-``AMENT_PREFIX_PATH`` pre-set to the venv (§1.3 item 4), resolves ``controller`` exactly as
-ros2run does (§1.2, :mod:`hybrid_nav_ros.tools.ros2run`) and runs it with the installed
-params file in namespace ``/r1``. The test feeds odom, an empty obstacle list and a goal, sees
-a moving command on ``/r1/cmd_vel``, sends SIGTERM and receives the zero Twist (§3.3).
+Builds the package as the README's workspace recipe lays it out (the repository root as
+``src/hybrid_nav_ros``: here a copy of the git-tracked files, which is what ``git clone .``
+gives, but with their working-tree content) with the venv's colcon in a temporary workspace
+(build, install and log folders there; the source tree is not touched), checks that colcon
+took it as ``ros.ament_python`` (docs/controller.md §8.1) and installed the launch files and
+the RViz config, sources ``install/setup.sh`` with ``AMENT_PREFIX_PATH`` pre-set to the venv,
+resolves ``controller`` exactly as ros2run does (:mod:`hybrid_nav_ros.tools.ros2run`) and runs
+it with the installed params file in namespace ``/r1``. The test feeds odom, an empty obstacle
+list and a goal, sees a moving command on ``/r1/cmd_vel``, sends SIGTERM and receives the zero
+Twist (§8.8).
 """
 
 from __future__ import annotations
@@ -29,7 +32,6 @@ from test.nodes.conftest import RosHarness
 pytestmark = pytest.mark.multiprocess
 
 SOURCE = Path(__file__).resolve().parents[2]
-PACKAGE_FILES = ('package.xml', 'setup.py', 'setup.cfg', 'resource', 'hybrid_nav_ros', 'config')
 VENV = Path(sys.executable).parent.parent
 DOMAIN = 73
 WAIT_S = 60.0
@@ -40,13 +42,9 @@ def workspace(tmp_path_factory) -> Path:
     """A colcon workspace with the package built and installed (one build per module)."""
     ws = tmp_path_factory.mktemp('colcon_ws')
     pkg = ws / 'src' / 'hybrid_nav_ros'
-    pkg.mkdir(parents=True)
-    for name in PACKAGE_FILES:
-        src = SOURCE / name
-        if src.is_dir():
-            shutil.copytree(src, pkg / name, ignore=shutil.ignore_patterns('__pycache__'))
-        else:
-            shutil.copy2(src, pkg / name)
+    for name in tracked_files():
+        (pkg / name).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(SOURCE / name, pkg / name)
     env = dict(os.environ, PATH=f'{VENV / "bin"}:{os.environ["PATH"]}')
     build = subprocess.run(
         [str(VENV / 'bin' / 'colcon'), '--log-base', 'log', 'build', '--base-paths', 'src',
@@ -54,6 +52,13 @@ def workspace(tmp_path_factory) -> Path:
         cwd=ws, env=env, capture_output=True, text=True, timeout=600)
     assert build.returncode == 0, build.stdout[-3000:] + build.stderr[-3000:]
     return ws
+
+
+def tracked_files() -> list[str]:
+    """The repository's git-tracked files that exist in the working tree."""
+    out = subprocess.run(['git', 'ls-files', '-z'], cwd=SOURCE, capture_output=True,
+                         check=True, timeout=60).stdout.decode()
+    return [name for name in out.split('\0') if name and (SOURCE / name).is_file()]
 
 
 def sourced_env(ws: Path) -> dict[str, str]:
@@ -83,6 +88,10 @@ def test_colcon_builds_ament_python_type(workspace: Path) -> None:
     assert (install / 'share' / 'hybrid_nav_ros' / 'config' / 'controller_robot.yaml').is_file()
     assert (install / 'share' / 'hybrid_nav_ros' / 'config' / 'worlds' /
             'robot_2_two.yaml').is_file()
+    share = install / 'share' / 'hybrid_nav_ros'
+    for name in ('sim_loop', 'two_robots', 'turtlebot4'):
+        assert (share / 'launch' / f'{name}.launch.py').is_file(), name
+    assert (share / 'rviz' / 'hybrid_nav.rviz').is_file()
 
 
 def test_installed_controller_runs_namespaced_and_stops_with_zero(workspace: Path,

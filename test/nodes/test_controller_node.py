@@ -395,7 +395,7 @@ def test_param_file_keys_match_declared_parameters(ros, name):
                if node.get_parameter(k).type_ == Parameter.Type.DOUBLE)
 
 
-# -- unicycle robot model (SPEC §7) -----------------------------------------------------------
+# -- unicycle robot model (controller.md §7) ------------------------------------------------------
 def _only_v_and_omega(cmd: Twist) -> bool:
     return (cmd.linear.y, cmd.linear.z, cmd.angular.x, cmd.angular.y) == (0.0, 0.0, 0.0, 0.0)
 

@@ -1,4 +1,4 @@
-"""The three executables as separate processes over DDS close the loop (CONVENTIONS §5).
+"""The three executables as separate processes over DDS close the loop (controller.md §8.10).
 
 Each test uses its own ROS_DOMAIN_ID (50–69) and LOCALHOST discovery. An observer node in the
 test process sends the goal, watches ``controller/state`` and ``simulator/collisions``, and

@@ -1,4 +1,4 @@
-"""The differential-drive ROS loop (SPEC §7): unicycle simulator, true-yaw scans, closed loop.
+"""The differential-drive ROS loop (controller.md §7): unicycle simulator, true-yaw scans, loop.
 
 In-process, like test_closed_loop.py for the point mass: bringup's simulator + range_sensor
 + controller with ``robot_model: unicycle`` on the TurtleBot-scale worlds must reach the

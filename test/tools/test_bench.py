@@ -43,7 +43,7 @@ def test_quick_bench_writes_tables_with_numbers(tmp_path):
     header, rows = table_rows(sc, 'world')
     assert 'σ [m]' in header and 'min clearance [m]' in header
     apf = [r for r in rows if r[0] == 'paper_1_single' and r[1] == '`apf`' and r[2] == '0']
-    assert apf and apf[0][3] == '0/1'                            # the SPEC §6.1 saddle
+    assert apf and apf[0][3] == '0/1'                            # the controller.md §6.1 saddle
     hy = (tmp_path / 'hysteresis' / 'benchmarks.md').read_text()
     header, rows = table_rows(hy, 'h = μ − λ')
     no_hysteresis = [r for r in rows if r[0] == '1' and r[1] == '0'][0]

@@ -68,7 +68,7 @@ def test_plot_and_figures_write_pngs(tmp_path, capsys):
 
 
 def test_controller_option_selects_a_baseline(capsys):
-    """APF stops at the saddle behind the obstacle (SPEC §6.1); the hybrid passes it."""
+    """APF stops at the saddle behind the obstacle (controller.md §6.1); the hybrid passes it."""
     assert main(['run', 'paper_1_single', '--json', '--controller', 'apf',
                  '--max-time', '12']) == 0
     apf = json.loads(capsys.readouterr().out)
@@ -77,7 +77,7 @@ def test_controller_option_selects_a_baseline(capsys):
 
 
 def test_turtlebot_worlds_run_the_unicycle_offline(capsys):
-    """The turtlebot profile drives the differential-drive model by default (SPEC §7)."""
+    """The turtlebot profile drives the differential-drive model by default (controller.md §7)."""
     assert main(['run', 'turtlebot_1_single', '--json', '--mapping', 'heading']) == 0
     heading = json.loads(capsys.readouterr().out)
     assert heading['controller'] == 'hybrid-unicycle-heading' and heading['reached']
