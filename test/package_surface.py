@@ -44,11 +44,23 @@ def _range_sensor_sets() -> list[tuple[str, Any]]:
             ('', range_sensor_node.SensedWorldParams())]
 
 
+def _player_sets() -> list[tuple[str, Any]]:
+    from hybrid_nav_ros.nodes import player_node
+    return [('', player_node.PlayerParams())]
+
+
+def _recorder_sets() -> list[tuple[str, Any]]:
+    from hybrid_nav_ros.nodes import recorder_node
+    return [('', recorder_node.RecorderParams())]
+
+
 #: executable → (prefix, dataclass instance) of every DataclassParameters.declare call.
 PARAMETER_SETS: dict[str, Callable[[], list[tuple[str, Any]]]] = {
     'controller': _controller_sets,
     'simulator': _simulator_sets,
     'range_sensor': _range_sensor_sets,
+    'player': _player_sets,
+    'recorder': _recorder_sets,
 }
 #: Names declared with ``declare_parameter`` directly (the controller's goal is an f-string,
 #: ``goal_{axis}``; the literal names are also found by :func:`_literal_declarations`).

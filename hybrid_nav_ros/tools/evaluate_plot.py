@@ -17,7 +17,7 @@ import matplotlib.pyplot as plt  # noqa: E402  (backend must be chosen first)
 import numpy as np  # noqa: E402
 
 from ..bags.evaluate import Evaluation  # noqa: E402
-from .plotting import JUMP_MARKERS  # noqa: E402
+from .plotting import JUMP_MARKERS, save_figure  # noqa: E402
 
 
 def plot_evaluation(ev: Evaluation, path: str | os.PathLike) -> None:
@@ -34,9 +34,7 @@ def plot_evaluation(ev: Evaluation, path: str | os.PathLike) -> None:
                f'max |du| {diff["max"]:.3g} m/s, RMS {diff["rms"]:.3g} m/s')
     fig.suptitle(f'{os.path.basename(str(ev.bag).rstrip("/"))}: {len(ev.ticks)} ticks, '
                  f'{summary}')
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def _draw_map(ax: plt.Axes, ev: Evaluation) -> None:

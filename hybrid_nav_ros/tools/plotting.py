@@ -41,7 +41,13 @@ def plot_run(result: RunResult, world: World, path: str | os.PathLike,
     fig.suptitle(title or f'{world.name} [{result.controller}]: {outcome} in '
                  f'{result.time_s:.2f} s, path {result.path_length_m:.2f} m, min clearance '
                  f'{result.min_clearance_m:.3f} m')
+    save_figure(fig, path)
+
+
+def save_figure(fig: plt.Figure, path: str | os.PathLike) -> None:
+    """Lay out, write (creating missing parent folders, e.g. ``out/``) and close ``fig``."""
     fig.tight_layout()
+    os.makedirs(os.path.dirname(os.fspath(path)) or '.', exist_ok=True)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
