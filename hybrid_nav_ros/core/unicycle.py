@@ -1,9 +1,8 @@
 """Differential-drive (unicycle) robots under the point-mass hybrid controller (controller.md §7).
 
 Model: ``ẋ = v cosθ, ẏ = v sinθ, θ̇ = ω``. The hybrid controller of controller.md §3–§5 is
-unchanged;
-it steers a *controlled point* and its command ``u = (u1, u2)`` (world frame) is mapped to
-``(v, ω)`` by one of two mappings:
+unchanged; it steers a *controlled point* and its command ``u = (u1, u2)`` (world frame) is
+mapped to ``(v, ω)`` by one of two mappings:
 
 * ``lookahead`` (controller.md §7a, recommended): the near-identity diffeomorphism of Olfati-Saber.
   The controlled point is ``p = (x, y) + l(cosθ, sinθ)`` and
@@ -13,7 +12,7 @@ it steers a *controlled point* and its command ``u = (u1, u2)`` (world frame) is
   step never breaks the step guard of controller.md §5.2). With ``allow_reverse = false`` the robot
   turns on the spot while u points behind it; then ṗ ≠ u (weaker guarantee).
 * ``heading`` (controller.md §7b, [TBT4] form, for comparison): the controlled point is the axle
-  centre itself (as in [TBT4] and [A]); ``e = wrap(θ − atan2(u2, u1))``,
+  centre itself (as in [TBT4]); ``e = wrap(θ − atan2(u2, u1))``,
   ``v = min(v_max, k_v|u|(1 + cos e)/2)``, ``ω = sat_ω_max(−k_sin sin e − k_e e)``.
   No guarantee transfers: the body lags the heading of u.
 

@@ -8,9 +8,8 @@ Usage::
             [--ros-args ...]
 
 Robot model: the point mass (``holonomic``), or a differential-drive base (``unicycle``,
-controller.md §7) whose controller maps u to (v, ω) by ``--mapping``; the simulator then checks
-body
-contact and the robot starts facing the target. The default is the model of the world's
+controller.md §7) whose controller maps u to (v, ω) by ``--mapping``; the simulator then
+checks body contact and the robot starts facing the target. The default is the model of the world's
 profile (``unicycle`` for the ``turtlebot`` profile of the turtlebot_* worlds, else
 ``holonomic``), e.g. ``bringup turtlebot_2_two --mapping heading``.
 

@@ -1,9 +1,8 @@
 """``simulator`` node: the robot of :mod:`..core.pointmass` behind cmd_vel → odom + /clock.
 
 Robot (read-only ``robot_model``): ``holonomic``, the point mass (cmd_vel linear.x/y, the
-yaw stays ``start_yaw_rad``); or ``unicycle``, a differential-drive base (controller.md §7) that
-takes
-linear.x = v and angular.z = ω, with the limits of the ``unicycle.*`` parameters
+yaw stays ``start_yaw_rad``); or ``unicycle``, a differential-drive base (controller.md §7)
+that takes linear.x = v and angular.z = ω, with the limits of the ``unicycle.*`` parameters
 (UnicycleParams: v_max, omega_max, acceleration limits live; robot radius and margin fixed).
 
 Topics (relative names, so ``-r __ns:=/robot1`` namespaces everything but ``/clock``):

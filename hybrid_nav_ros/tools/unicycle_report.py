@@ -8,9 +8,8 @@ mean time to goal and mean path length of the successful runs. :func:`markdown` 
 :func:`rows` directly). With ``noise = 0`` a run is deterministic, so one seed suffices.
 
 A world whose disks do not fit the robot (grown disks overlap, or the inflated b_o breaks
-controller.md §3.5) gives a row with ``runs = 0`` and the reason in ``note``, instead of aborting
-the
-whole table.
+controller.md §3.5) gives a row with ``runs = 0`` and the reason in ``note``, instead of
+aborting the whole table.
 """
 
 from __future__ import annotations
