@@ -4,10 +4,16 @@
 
 The simulator owns simulated time and publishes ``/clock`` (it never follows it, so it gets
 no ``use_sim_time``); the sensor, the controller and RViz follow it when ``use_sim_time`` is
-true (controller.md §8.5). The controller starts with ``goal_x``/``goal_y`` (the default
-is the target of the default world ``robot_2_two``); a "2D Goal Pose" from RViz (fixed frame
-``odom``) replaces it. With ``robot_model:=unicycle`` pass a unicycle parameter file too,
-e.g. ``params_file:=.../controller_turtlebot.yaml world:=turtlebot_2_two``.
+true (docs/controller.md §8.6). A "2D Goal Pose" from RViz (fixed frame ``odom``) replaces the
+initial goal ``goal_x``/``goal_y``.
+
+Unlike ``bringup``, a launch file does not read the world file for the controller: give the
+world's ``target`` as ``goal_x``/``goal_y`` (the defaults are that of ``robot_2_two`` and
+``robot_1_single``) and the parameter file of the world's profile: ``robot_*`` worlds with
+``controller_robot.yaml`` (the default), ``paper_*``/``code_*`` with ``controller_paper.yaml``,
+``turtlebot_*`` with ``controller_turtlebot.yaml`` and ``robot_model:=unicycle``. A world's
+own ``obstacle_radius`` (e.g. 0.38 in one turtlebot world) is not applied: pass it with a
+params file of your own.
 """
 
 from launch import LaunchDescription

@@ -216,3 +216,15 @@ def test_rviz_config_parses_and_shows_what_the_nodes_publish() -> None:
     assert '/controller/markers' in topics and goal in topics
     assert [t for t in topics if t not in published | {goal}] == []
     assert surface.installed('rviz/hybrid_nav.rviz')
+
+
+@pytest.mark.parametrize('name, pairs', [
+    ('sim_loop.launch.py', [('world', 'goal_x', 'goal_y')]),
+    ('two_robots.launch.py', [('world1', 'goal1_x', 'goal1_y'), ('world2', 'goal2_x', 'goal2_y')]),
+])
+def test_default_goals_are_the_default_worlds_targets(name: str, pairs: list) -> None:
+    defaults = LaunchSource((surface.ROOT / 'launch' / name).read_text())._defaults
+    for world, gx, gy in pairs:
+        path = surface.ROOT / 'config' / 'worlds' / f'{defaults[world].value}.yaml'
+        target = yaml.safe_load(path.read_text())['target']
+        assert [float(defaults[gx].value), float(defaults[gy].value)] == target
