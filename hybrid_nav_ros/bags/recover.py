@@ -22,14 +22,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, BinaryIO
 
+import yaml
 from mcap.exceptions import McapError
 from mcap.records import Channel, Chunk, Footer, Message, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 from rosbags.rosbag2.metadata import parse_qos
 from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
-
-from ruamel.yaml import YAML
-from ruamel.yaml.error import YAMLError
+from yaml import YAMLError
 
 from .errors import BagEmptyError, BagReadError
 from .writer import BagWriter
@@ -248,7 +247,7 @@ def metadata_counts(bag: Path) -> dict[str, int] | None:
     if not meta.is_file():
         return None
     try:
-        info = YAML(typ='safe').load(meta.read_text())['rosbag2_bagfile_information']
+        info = yaml.safe_load(meta.read_text())['rosbag2_bagfile_information']
         return {t['topic_metadata']['name']: int(t['message_count'])
                 for t in info['topics_with_message_count']}
     except (OSError, YAMLError, KeyError, TypeError, ValueError):

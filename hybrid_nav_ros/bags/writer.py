@@ -1,6 +1,6 @@
 """Writing rosbag2 bags from serialized (CDR) bytes, as ``ros2 bag record`` on Jazzy does.
 
-:class:`BagWriter` wraps rosbags' ``Writer`` (CONVENTIONS §4.2): metadata version 9, MCAP by
+:class:`BagWriter` wraps rosbags' ``Writer`` (controller.md §8.9): metadata version 9, MCAP by
 default or sqlite3, each topic with the offered QoS of its publishers and its message
 definition and RIHS01 hash from the Jazzy typestore, so a reader needs no typestore. The
 bytes are written untouched. :meth:`BagWriter.close` always finalises the bag (index,
@@ -22,13 +22,13 @@ power loss (no fsync) could lose more. The file then lacks its footer and index:
 
 from __future__ import annotations
 
-import io
 import time
 from datetime import datetime
 from importlib.metadata import version as package_version
 from pathlib import Path
 from typing import Any, Sequence, cast
 
+import yaml
 from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
 from rosbags.interfaces import Connection, ConnectionExtRosbag2, MessageDefinitionFormat, Qos
@@ -36,7 +36,6 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.enums import CompressionMode
 from rosbags.rosbag2.metadata import dump_qos_v8, dump_qos_v9
 from rosbags.typesys import Stores, get_typestore
-from ruamel.yaml import YAML
 
 from .errors import BagTypeError, BagWriteError
 
@@ -237,12 +236,10 @@ class BagWriter:
             'files': [{'path': name, 'starting_time': {'nanoseconds_since_epoch': start},
                        'duration': {'nanoseconds': duration}, 'message_count': count}],
             'custom_data': None, 'ros_distro': 'rosbags'}
-        yaml = YAML(typ='safe')
-        yaml.default_flow_style = False
-        text = io.StringIO()
-        yaml.dump({'rosbag2_bagfile_information': info}, text)
+        text = yaml.safe_dump({'rosbag2_bagfile_information': info}, default_flow_style=False,
+                              sort_keys=False)
         tmp = w.metapath.with_suffix('.yaml.tmp')
-        tmp.write_text(text.getvalue(), 'utf8')
+        tmp.write_text(text, 'utf8')
         tmp.replace(w.metapath)
 
     def close(self) -> None:

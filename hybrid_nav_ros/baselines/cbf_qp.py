@@ -1,4 +1,4 @@
-"""CBF quadratic-program safety filter with an exact 2-D active-set solver (SPEC §6.3)."""
+"""CBF quadratic-program safety filter with an exact 2-D active-set solver (controller.md §6.3)."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ from ..control.params import ControllerParams
 
 
 class CbfQpController(PointBaseline):
-    """B3, CBF-QP safety filter on the saturated attraction (SPEC §6.3)::
+    """B3, CBF-QP safety filter on the saturated attraction (controller.md §6.3)::
 
         u = argmin |u − u_nom|²  s.t.  2(x − o_i)ᵀu ≥ −γ(|x − o_i|² − (r_i + δ)²)  ∀i
         u_nom = sat(−k(x − x_t))
@@ -48,7 +48,7 @@ def solve_qp_2d(nominal: np.ndarray, a: np.ndarray, b: np.ndarray,
                 tol: float = 1e-12) -> np.ndarray | None:
     """Exact minimiser of |u − nominal|² subject to a_i·u ≥ b_i in R² (None if infeasible).
 
-    Active-set enumeration (SPEC §6.3): in 2-D the optimum of this strictly convex QP has
+    Active-set enumeration (controller.md §6.3): in 2-D the optimum of this strictly convex QP has
     at most two active constraints, so it is one of the candidates {nominal} ∪ {projection
     on each line a_i·u = b_i} ∪ {intersection of each pair of lines}. The feasible candidate
     of least cost is therefore optimal. O(m²) candidates, each checked in O(m).

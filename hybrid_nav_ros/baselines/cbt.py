@@ -1,4 +1,4 @@
-"""Cheniouni–Berkane–Tayebi locally optimal hybrid avoidance (SPEC §6.4)."""
+"""Cheniouni–Berkane–Tayebi locally optimal hybrid avoidance (controller.md §6.4)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from ..control.params import ControllerParams
 
 
 class CbtHybridController(PointBaseline):
-    """B4, locally optimal avoidance in the style of Cheniouni–Berkane–Tayebi (SPEC §6.4).
+    """B4, locally optimal avoidance in the style of Cheniouni–Berkane–Tayebi (controller.md §6.4).
 
     Far from obstacles ``u_d = k_n(x_d − x)``. The active obstacle is the nearest one whose
     shadow cone seen from the target contains x and which lies ahead; within R_o of its

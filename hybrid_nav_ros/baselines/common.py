@@ -1,4 +1,4 @@
-"""What every baseline shares: the SPEC §6 bench constants, their rescaling to a profile's
+"""What every baseline shares: the controller.md §6 bench constants, their rescaling to a profile's
 length scale, the tick interface (:class:`PointBaseline`) and the surface geometry.
 """
 
@@ -17,7 +17,7 @@ from ..control.geometry import Obstacles, Vec
 from ..control.params import ControllerParams, check_fields, describe, param_field
 from ..errors import HybridNavError
 
-#: b_o of the paper profile, for which SPEC §6 states the bench constants.
+#: b_o of the paper profile, for which controller.md §6 states the bench constants.
 PAPER_LENGTH = 0.3
 
 #: Power of the length scale carried by each unit used in the constants below.
@@ -29,7 +29,7 @@ _RHO_FLOOR = 1e-9
 
 @dataclass(frozen=True)
 class ApfConstants:
-    """SPEC §6.1 bench values of the Khatib potential field."""
+    """controller.md §6.1 bench values of the Khatib potential field."""
 
     k_att: float = param_field(1.0, '1/s', 'k_att: attraction gain', low=0.0, low_open=True)
     k_rep: float = param_field(0.002, 'm^4/s', 'k_rep: repulsion gain', low=0.0,
@@ -40,14 +40,14 @@ class ApfConstants:
 
 @dataclass(frozen=True)
 class VortexConstants(ApfConstants):
-    """SPEC §6.2 bench values: the APF of §6.1 plus the vortex gain k_v."""
+    """controller.md §6.2 bench values: the APF of §6.1 plus the vortex gain k_v."""
 
     k_v: float = param_field(1.0, '1', 'k_v: vortex gain (tangential over radial)', low=0.0)
 
 
 @dataclass(frozen=True)
 class CbfConstants:
-    """SPEC §6.3 bench values of the CBF-QP safety filter."""
+    """controller.md §6.3 bench values of the CBF-QP safety filter."""
 
     gamma: float = param_field(1.0, '1/s', 'gamma: class-K gain of hdot >= -gamma h',
                                low=0.0, low_open=True)
@@ -56,7 +56,7 @@ class CbfConstants:
 
 @dataclass(frozen=True)
 class CbtConstants:
-    """SPEC §6.4 constants of the Cheniouni–Berkane–Tayebi controller ([TBT4] code)."""
+    """controller.md §6.4 constants of the Cheniouni–Berkane–Tayebi controller ([TBT4] code)."""
 
     k_n: float = param_field(1.5, '1/s', 'k_n: nominal gain of u_d = k_n (x_d - x)', low=0.0,
                              low_open=True)
@@ -155,5 +155,6 @@ def surface_geometry(x: np.ndarray, obstacles: Obstacles) -> tuple[np.ndarray, n
 
 
 def firas_weights(rho: np.ndarray, k_rep: float, rho0: float) -> np.ndarray:
-    """w_i = k_rep(1/ρ_i − 1/ρ0)/ρ_i² inside the influence range, 0 outside (SPEC §6.1)."""
+    """w_i = k_rep(1/ρ_i − 1/ρ0)/ρ_i² inside the influence range, 0 outside (controller.md
+    §6.1)."""
     return np.where(rho <= rho0, k_rep * (1.0 / rho - 1.0 / rho0) / rho ** 2, 0.0)

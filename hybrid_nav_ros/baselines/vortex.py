@@ -1,4 +1,4 @@
-"""Potential field plus a vortex, fixed sense or on the robot's side (SPEC §6.2)."""
+"""Potential field plus a vortex, fixed sense or on the robot's side (controller.md §6.2)."""
 
 from __future__ import annotations
 
@@ -13,14 +13,14 @@ from ..control.params import ControllerParams
 
 
 class VortexController(PointBaseline):
-    """B2, potential field plus a vortex (SPEC §6.2)::
+    """B2, potential field plus a vortex (controller.md §6.2)::
 
         u = −k_att(x − x_t) + Σ_{ρ_i ≤ ρ0} w_i·(n_i + k_v·σ_i·J n_i),   J = rot(+90°)
 
     ``cross=False``: σ_i = +1 for every obstacle (fixed sense; opposing circulations at a
     gap make a local minimum). ``cross=True``: σ_i = −sgn((x_t − o_i) × (x − o_i)),
     sgn(0) := +1, circulating on the robot's side: a discontinuous feedback on the
-    obstacle–target line (SPEC §1.3 item 2), whose sign flips are counted.
+    obstacle–target line (controller.md §1 item 2), whose sign flips are counted.
     """
 
     def __init__(self, params: ControllerParams, target: Sequence[float], cross: bool,
