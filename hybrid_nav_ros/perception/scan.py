@@ -101,7 +101,7 @@ class ScanParams(LaserMount):
         "lidar's range noise sigma (default: sigma <= 2 cm); 0 disables splitting", low=0.0)
     association_radius_m: float = param_field(
         0.0, 'm', 'a detection continues a track iff it lies within this distance of it; '
-        '0 = 0.5*b_o (controller.md §5.2)', low=0.0)
+        '0 = 0.5*b_o (docs/controller.md §5.2)', low=0.0)
     max_nan_fraction: float = param_field(
         0.5, '1', 'sensor failure when more than this fraction of the beams is NaN; '
         '1 disables the check', low=0.0, high=1.0)
@@ -110,7 +110,7 @@ class ScanParams(LaserMount):
         'until then it is still reported at its last position', low=0)
     track_gain: float = param_field(
         0.5, '1', 'low-pass gain of a track centre toward each new detection '
-        '(controller.md §5.2 allows re-estimating centres only after filtering); '
+        '(docs/controller.md §5.2 allows re-estimating centres only after filtering); '
         '1 = raw detections',
         low=0.0, high=1.0, low_open=True)
 
