@@ -414,7 +414,10 @@ class ControlPipeline:
         ``events`` lists every jump of the latest :meth:`step` in order (a tick can jump
         several times, e.g. D1b then D1a), each as ``{kind, t, before, after}`` with the
         discrete states as :meth:`HybridState.as_dict` (q, p, c, ell_id, ell); it is empty
-        when that step did not jump or ran no automaton tick. Publish one state per step, so a
+        when that step did not jump or ran no automaton tick. ``potential`` is V_q at the
+        controlled point after the tick's jumps (paper eq. 8; the value the flow descends),
+        None when no automaton tick ran or V_q is not finite (ESCAPE has V = ∞), so the
+        closed-loop figure of a ROS run can draw V_q(t). Publish one state per step, so a
         subscriber that sums the ``events`` of every message counts each jump once.
         ``last_event`` ({kind, t} of the latest jump of any tick so far) is kept for older
         consumers. ``input_stamps`` maps each input topic to the header stamp [ns] of its
@@ -434,6 +437,8 @@ class ControlPipeline:
             **{k: state.get(k) for k in ('q', 'p', 'c', 'ell_id', 'ell')},
             'mode': None if cmd is None else cmd.mode,
             'u': None if cmd is None else list(cmd.u),
+            'potential': _finite_or_none(None if cmd is None or cmd.tick is None
+                                         else cmd.tick.potential),
             'stop_reason': None if cmd is None else cmd.stop_reason,
             'events': [event_dict(e) for e in tick_events],
             'last_event': None if event is None else {'kind': event.kind, 't': event.t},
@@ -477,6 +482,11 @@ _STOP_TEXT = {
     Mode.REACHED: 'goal reached',
     Mode.JUMP_LIMIT: 'jump limit J_MAX reached without settling (SPEC §5.3)',
 }
+
+
+def _finite_or_none(value: float | None) -> float | None:
+    """``value`` as a float if it is finite, else None (JSON has no NaN or infinity)."""
+    return float(value) if value is not None and math.isfinite(value) else None
 
 
 def event_dict(event: JumpEvent) -> dict:

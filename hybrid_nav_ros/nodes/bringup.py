@@ -245,7 +245,8 @@ class RunMonitor(Node):
         traj.q.append(state['q'])
         traj.p.append(state['p'])
         traj.c.append(state['c'])
-        traj.potential.append(math.nan)        # not in ~/state; the figure shows the path
+        potential = state.get('potential')     # None: no automaton tick, or V_q = ∞
+        traj.potential.append(math.nan if potential is None else float(potential))
         traj.potential_next.append(math.nan)
         traj.mode.append(state['mode'])
         traj.u.append(tuple(state['u']))

@@ -278,6 +278,17 @@ def test_state_and_overlay_while_avoiding():
     assert overlay.u == cmd.u
 
 
+def test_state_reports_the_ticks_potential_and_none_without_a_tick():
+    pipe = _pose_array_pipe()
+    cmd = pipe.step(0.1)
+    state = json.loads(json.dumps(pipe.state_dict(0.1)))
+    # no obstacle: V_q = V_o = |x - x_t|^2 / 2 at the origin with the goal (3, 0)
+    assert state['potential'] == pytest.approx(cmd.tick.potential) == pytest.approx(4.5)
+    pipe.on_odom(0.2, math.nan, 0.0, 0.0)
+    assert pipe.step(5.0).tick is None                      # stale odometry: no tick
+    assert pipe.state_dict(5.0)['potential'] is None
+
+
 # -- differential drive (SPEC §7) -------------------------------------------------------------
 TB_PRM = profile('turtlebot')
 TB = UnicycleParams()

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 
+import matplotlib.pyplot as plt
 import pytest
 from geometry_msgs.msg import TwistStamped
 from std_msgs.msg import String
@@ -22,6 +23,7 @@ from hybrid_nav_ros.nodes import bringup
 from hybrid_nav_ros.nodes.bringup import RunMonitor, RunOptions, run
 from hybrid_nav_ros.sim.closed_loop import simulate
 from hybrid_nav_ros.sim.worlds import default_worlds_dir, load_world
+from hybrid_nav_ros.tools.plotting import draw_potential
 
 pytestmark = pytest.mark.ros
 
@@ -195,3 +197,25 @@ def test_cli_rejects_bad_arguments(capsys) -> None:
     assert bringup.main(['robot_1_single', '--real-time-factor', '0']) == 2
     assert bringup.main(['robot_1_single', '--set', 'k=-1']) == 2
     assert 'k' in capsys.readouterr().err
+
+
+def test_potential_panel_of_a_ros_run_has_data(ros) -> None:
+    """The V_q panel of ``bringup --plot`` draws the V_q of every automaton tick (~/state)."""
+    world = load_world('robot_1_single')
+    result = run(world, RunOptions(real_time_factor=AS_FAST_AS_POSSIBLE), ros.context)
+    offline = simulate(world)
+    assert result.reached, result.summary()
+    traj = result.trajectory
+    potential = [v for v, mode in zip(traj.potential, traj.mode)
+                 if mode in ('GO_TO_GOAL', 'AVOIDING')]
+    assert len(potential) > 10 and all(v > 0.0 for v in potential)
+    # the run starts at the world's start, as the offline run does: same V_q there
+    assert max(v for v in traj.potential if v == v) == pytest.approx(
+        max(offline.trajectory.potential), rel=0.05)
+    fig, ax = plt.subplots()
+    try:
+        draw_potential(ax, result)
+        (line,) = ax.get_lines()[:1]
+        assert len(line.get_xdata()) >= len(potential)
+    finally:
+        plt.close(fig)
