@@ -99,6 +99,16 @@
       v_accel_limit: 0.0
       # model: |domega/dt| limit of the simulated base; 0 = off [rad/s^2] [0, inf)
       omega_accel_limit: 0.0
+      # after the controlled point reached the goal, drive base_link onto it: goal reached = base_link within goal_tolerance (control.final_approach); false = the controlled point only, base_link stops up to l short
+      final_approach: true
+      # k_a of the final approach, v = k_a d cos e (d: base_link to goal) [1/s] (0, inf)
+      approach_speed_gain: 1.5
+      # k_w of the final approach and the yaw alignment, omega = sat(k_w e) [1/s] (0, inf)
+      approach_turn_gain: 2.0
+      # after the final approach, turn on the spot to the yaw of the goal pose (goal_pose orientation); false ignores the goal orientation
+      align_goal_yaw: false
+      # yaw alignment stops within this of the goal yaw [rad] (0, 3.14159]
+      yaw_tolerance_rad: 0.05
       # radius of the robot body disk around the axle centre [m] (0, inf) (read-only)
       robot_radius_m: 0.18
       # margin in b_o = r_obs + robot_radius + margin (localisation error) [m] [0, inf) (read-only)

@@ -29,7 +29,10 @@ point mass (command ``(vx, vy)`` in base_link). With them it is a differential-d
 mapped to ``(v, ω)`` (:func:`~.unicycle_mapping.unicycle_command`); the command is then ``vx =
 v``, ``vy = 0``, ``wz = ω``, checked against the body limits v_max and omega_max. Perception
 (disk fit, tracking, PoseArray radii) keeps the world's b_o: only the automaton sees the grown
-disks."""
+disks. Once the automaton reports REACHED for the controlled point, the
+:class:`~.final_approach.FinalApproach` (mode ``APPROACH``) drives base_link onto the goal
+and, if asked, turns it to the goal's yaw; REACHED then means base_link within
+``goal_tolerance``. The holonomic point mass keeps its yaw, so a goal orientation is ignored."""
 
 from __future__ import annotations
 
@@ -42,6 +45,7 @@ import numpy as np
 
 from .automaton import HybridController, JumpEvent, Mode, TickResult
 from ..errors import HybridNavError, ParameterError
+from .final_approach import APPROACH, ApproachCommand, FinalApproach
 from .geometry import ObstacleFrame, Obstacles, Vec, wedge_boundary
 from .params import ControllerParams, check_fields, param_field
 from ..perception.tracker import ObstacleTracker
@@ -175,6 +179,9 @@ class ControlPipeline:
         self.tracker = ObstacleTracker(self.scan_params)             # scan detections
         self.pose_array_tracker = ObstacleTracker(self.scan_params)  # PoseArray centres
         self.controller: HybridController | None = None
+        self.goal_yaw: float | None = None               # orientation of the goal pose
+        self.approach = (None if robot is None
+                         else FinalApproach(robot, params.goal_tolerance))
         self.pose: _Stamped | None = None            # (x, y, yaw)
         self.scan: _Stamped | None = None            # Obstacles from the tracker
         self.scan_failure = ''                       # reason the latest scan is unusable
@@ -192,10 +199,17 @@ class ControlPipeline:
         """The current target x_t, or None."""
         return None if self.controller is None else self.controller.target
 
-    def set_goal(self, x: float, y: float) -> str | None:
-        """New target (odom frame); the hybrid state resets. Returns a reason if rejected."""
+    def set_goal(self, x: float, y: float, yaw: float | None = None) -> str | None:
+        """New target (odom frame); the hybrid state resets. Returns a reason if rejected.
+
+        ``yaw``: the goal orientation, used only by a unicycle with ``align_goal_yaw``
+        (None or NaN: none).
+        """
         if not (math.isfinite(x) and math.isfinite(y)):
             return f'goal rejected: must be finite, got ({x}, {y})'
+        self.goal_yaw = yaw if yaw is not None and math.isfinite(yaw) else None
+        if self.approach is not None:
+            self.approach.reset()
         if self.controller is None:
             self.controller = HybridController(self.control_params, (x, y))
         else:
@@ -210,6 +224,8 @@ class ControlPipeline:
         """
         control_params = self._inflated(params)
         self.params, self.control_params = params, control_params
+        if self.approach is not None:
+            self.approach.tolerance = params.goal_tolerance
         if self.controller is not None:
             self.controller.set_params(control_params)
 
@@ -219,6 +235,7 @@ class ControlPipeline:
             raise ParameterError('robot', 'the robot model and its point offset are fixed '
                                  'for the life of the pipeline', robot)
         self.robot = robot
+        self.approach.params = robot
 
     def _inflated(self, params: ControllerParams) -> ControllerParams:
         """The automaton's parameters: b_o grown by the point offset l (SPEC §7a)."""
@@ -324,6 +341,11 @@ class ControlPipeline:
             return Command.stop(STOPPED, f'controller rejected its input: {err}')
         if tick.events:
             self.last_event = tick.events[-1]
+        if self.approach is not None:
+            approach = self.approach.command(self.pose.value, self.controller.target,
+                                             self.goal_yaw, tick.mode == Mode.REACHED)
+            if approach is not None:
+                return self._approach_command(approach, tick, yaw)
         if tick.mode in (Mode.BLOCKED, Mode.REACHED, Mode.JUMP_LIMIT):
             return Command.stop(tick.mode.value, _STOP_TEXT[tick.mode], tick)
         return self._checked(tick, yaw)
@@ -368,6 +390,14 @@ class ControlPipeline:
                                 f'(limits {robot.v_max:g} m/s, {robot.omega_max:g} rad/s); '
                                 'stopped', tick)
         return Command(v, 0.0, omega, (tick.u[0], tick.u[1]), tick.mode.value, tick, '')
+
+    @staticmethod
+    def _approach_command(approach: ApproachCommand, tick: TickResult, yaw: float) -> Command:
+        """The final approach's (v, ω) (already within the body limits), or REACHED."""
+        if approach.reached:
+            return Command.stop(Mode.REACHED.value, _STOP_TEXT[Mode.REACHED], tick)
+        u = (approach.v * math.cos(yaw), approach.v * math.sin(yaw))
+        return Command(approach.v, 0.0, approach.omega, u, APPROACH, tick, '')
 
     def _odom_problem(self, t: float) -> str:
         """Why the pose cannot be used at time t ('' if it can)."""

@@ -16,6 +16,11 @@ it steers a *controlled point* and its command ``u = (u1, u2)`` (world frame) is
   ``v = min(v_max, k_v|u|(1 + cos e)/2)``, ``ω = sat_ω_max(−k_sin sin e − k_e e)``.
   No guarantee transfers: the body lags the heading of u.
 
+Goal reached: the automaton's REACHED concerns the controlled point, l ahead of base_link;
+with ``final_approach`` (default) :mod:`.final_approach` then drives base_link itself onto
+the goal (and, with ``align_goal_yaw``, turns to the goal's yaw), so "reached" means base_link
+within ``goal_tolerance``. Otherwise the goal orientation is ignored.
+
 Obstacle radii (the rule used by every function here):
 
 * A world disk radius is the controller's ``b_o = r_obs + robot_radius + margin``
@@ -82,6 +87,22 @@ class UnicycleParams:
         0.0, 'm/s^2', 'model: |dv/dt| limit of the simulated base; 0 = off', low=0.0)
     omega_accel_limit: float = param_field(
         0.0, 'rad/s^2', 'model: |domega/dt| limit of the simulated base; 0 = off', low=0.0)
+    final_approach: bool = param_field(
+        True, '', 'after the controlled point reached the goal, drive base_link onto it: '
+        'goal reached = base_link within goal_tolerance (control.final_approach); false = '
+        'the controlled point only, base_link stops up to l short')
+    approach_speed_gain: float = param_field(
+        1.5, '1/s', 'k_a of the final approach, v = k_a d cos e (d: base_link to goal)',
+        low=0.0, low_open=True)
+    approach_turn_gain: float = param_field(
+        2.0, '1/s', 'k_w of the final approach and the yaw alignment, omega = sat(k_w e)',
+        low=0.0, low_open=True)
+    align_goal_yaw: bool = param_field(
+        False, '', 'after the final approach, turn on the spot to the yaw of the goal pose '
+        '(goal_pose orientation); false ignores the goal orientation')
+    yaw_tolerance_rad: float = param_field(
+        0.05, 'rad', 'yaw alignment stops within this of the goal yaw', low=0.0,
+        low_open=True, high=math.pi)
     robot_radius_m: float = param_field(
         0.18, 'm', 'radius of the robot body disk around the axle centre', low=0.0,
         low_open=True, dynamic=False)

@@ -196,8 +196,8 @@ class ControllerNode(Node):
                 f"goal rejected: frame '{msg.header.frame_id}' is not '{self._frame}' "
                 '(no tf2 here; set the RViz fixed frame to the odom frame)')
             return
-        p = msg.pose.position
-        reason = self.pipeline.set_goal(p.x, p.y)
+        p, q = msg.pose.position, msg.pose.orientation
+        reason = self.pipeline.set_goal(p.x, p.y, yaw_from_quaternion(q.x, q.y, q.z, q.w))
         if reason is None:
             self.get_logger().info(f'new goal ({p.x:.3f}, {p.y:.3f})')
         self._report(reason)

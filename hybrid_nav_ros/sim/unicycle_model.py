@@ -18,6 +18,7 @@ from .closed_loop import RunResult, Trajectory, segment_clearance
 from .pointmass import PointMassSim, StepResult
 from .worlds import World
 from ..control.automaton import JUMP_KINDS, HybridController, Mode, TickResult
+from ..control.final_approach import APPROACH, FinalApproach
 from ..control.geometry import Obstacles, Vec
 from ..control.unicycle_mapping import (Pose, UnicycleParams, check_inflated, control_point,
                                         finite_values, inflated_obstacles, inflated_params,
@@ -118,7 +119,10 @@ def simulate_unicycle(world: World, uparams: UnicycleParams, mapping: str | None
     initial heading (default: facing the target); ``noise_sigma`` [m] perturbs the measured
     axle position. ``min_clearance_m`` is the body clearance of the module docstring, a lower
     bound over each arc (chord clearance minus sagitta); ``collided`` means body contact.
-    REACHED means the controlled point is within goal_tolerance of the target.
+    REACHED means base_link (the axle centre) is within goal_tolerance of the target: after
+    the controlled point got there the :class:`~..control.final_approach.FinalApproach`
+    drives the axle onto it, as the controller node does (``final_approach`` false: the
+    controlled point only). The trajectory's mode is then ``APPROACH``.
     """
     up = uparams if mapping is None else dataclasses.replace(uparams, mapping=mapping)
     prm = inflated_params(world.params, up.point_offset)
@@ -126,6 +130,7 @@ def simulate_unicycle(world: World, uparams: UnicycleParams, mapping: str | None
     check_inflated(seen, prm)
     body = body_obstacles(world.obstacles, up)
     ctl = HybridController(prm, world.target)
+    approach = FinalApproach(up, prm.goal_tolerance)
     if theta0 is None:
         theta0 = math.atan2(world.target[1] - world.start[1], world.target[0] - world.start[0])
     model = UnicycleModel(up, (world.start[0], world.start[1], theta0))
@@ -151,13 +156,18 @@ def simulate_unicycle(world: World, uparams: UnicycleParams, mapping: str | None
         escapes += int(res.mode == Mode.ESCAPE and last_mode != Mode.ESCAPE)
         last_q, last_mode = res.state.q, res.mode
         v, omega = unicycle_command(res.u, theta, up)
-        stopped = res.mode in (Mode.REACHED, Mode.BLOCKED, Mode.JUMP_LIMIT)
+        mode = res.mode
+        final = approach.command((x, y, theta), world.target, None, mode == Mode.REACHED)
+        if final is not None:
+            v, omega = final.v, final.omega
+            mode = Mode.REACHED if final.reached else APPROACH
+        stopped = mode in (Mode.REACHED, Mode.BLOCKED, Mode.JUMP_LIMIT)
         nxt = model.pose if stopped else model.step(v, omega, dt)
         _record(traj, t, n_jumps, res, (x, y, theta), point,
                 (0.0, 0.0) if stopped else model.body_twist(),
-                ctl.flow_potential(control_point(nxt, up)))
+                ctl.flow_potential(control_point(nxt, up)), mode)
         if stopped:
-            outcome = res.mode
+            outcome = mode
             break
         clearance = min(clearance, segment_clearance((x, y), nxt[:2], body)
                         - arc_sagitta(model.v, model.omega, dt))
@@ -173,7 +183,8 @@ def simulate_unicycle(world: World, uparams: UnicycleParams, mapping: str | None
 
 
 def _record(traj: UnicycleTrajectory, t: float, n_jumps: int, res: TickResult, pose: Pose,
-            point: Vec, twist: tuple[float, float], potential_next: float) -> None:
+            point: Vec, twist: tuple[float, float], potential_next: float,
+            mode: Mode | str) -> None:
     """One row of the trajectory: the state at t and the command applied from t."""
     traj.t.append(t)
     traj.j.append(n_jumps)
@@ -185,7 +196,7 @@ def _record(traj: UnicycleTrajectory, t: float, n_jumps: int, res: TickResult, p
     traj.c.append(res.state.c)
     traj.potential.append(res.potential)
     traj.potential_next.append(potential_next)
-    traj.mode.append(res.mode.value)
+    traj.mode.append(mode.value if isinstance(mode, Mode) else mode)
     traj.u.append((float(res.u[0]), float(res.u[1])))
     traj.twist.append(twist)
 

@@ -112,6 +112,11 @@ def test_lookahead_unicycle_reaches_with_the_body_clear(ros, name: str) -> None:
     # the limit (the peak itself depends on that delay: 1.0 offline, up to 1.21 over ROS)
     assert 0.5 * turns <= steered <= TB.omega_max + 1e-9
     _assert_odometry_is_true_pose_and_body_twist(recorder.odom)
+    # REACHED means base_link on the goal (final approach), not the look-ahead point
+    world = load_world(name)
+    final = recorder.odom[-1].pose.pose.position
+    assert math.dist((final.x, final.y), world.target) <= world.params.goal_tolerance + 0.01
+    assert 'APPROACH' in result.trajectory.mode
 
 
 @pytest.mark.parametrize('name', ['turtlebot_2_two', 'turtlebot_3_four_down'])

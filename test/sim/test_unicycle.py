@@ -8,10 +8,11 @@ import pytest
 
 from hybrid_nav_ros.control.geometry import Obstacles
 from hybrid_nav_ros.control.params import profile
-from hybrid_nav_ros.control.unicycle_mapping import (UnicycleParams, check_inflated, control_point,
-                                                     feasibility_warnings, heading_command,
-                                                     inflated_obstacles, inflated_params,
-                                                     lookahead_command, lookahead_point)
+from hybrid_nav_ros.control.unicycle_mapping import (MAPPINGS, UnicycleParams, check_inflated,
+                                                     control_point, feasibility_warnings,
+                                                     heading_command, inflated_obstacles,
+                                                     inflated_params, lookahead_command,
+                                                     lookahead_point)
 from hybrid_nav_ros.errors import HybridNavError, ParameterError
 from hybrid_nav_ros.sim.unicycle_model import (UnicycleModel, arc_sagitta, arc_step,
                                                body_obstacles, simulate_unicycle)
@@ -242,8 +243,25 @@ def test_lookahead_reaches_with_the_body_clear(name: str) -> None:
     assert min(grown.clearance(p) for p in run.trajectory.point) > 0.0
     assert_run_within_limits(run, prm)
     assert_potential_never_increases_along_flows(run)
-    last = run.trajectory.point[-1]
-    assert math.dist(last, world.target) <= world.params.goal_tolerance
+    # goal reached = base_link (the axle centre) within tolerance, after the final approach
+    assert math.dist(run.trajectory.x[-1], world.target) <= world.params.goal_tolerance
+    assert run.trajectory.mode[-2] == 'APPROACH' and run.trajectory.mode[-1] == 'REACHED'
+
+
+@pytest.mark.parametrize('mapping', MAPPINGS)
+def test_offline_run_ends_with_base_link_on_the_goal_unless_disabled(mapping: str) -> None:
+    world = load_world('turtlebot_2_two')
+    tol = world.params.goal_tolerance
+    run = simulate_unicycle(world, TB, mapping)
+    assert run.reached and math.dist(run.trajectory.x[-1], world.target) <= tol
+    short = simulate_unicycle(world, dataclasses.replace(TB, final_approach=False), mapping)
+    # without it only the controlled point arrives: base_link stops up to l + tol short
+    gap = math.dist(short.trajectory.x[-1], world.target)
+    if mapping == 'lookahead':
+        assert TB.lookahead_m - tol <= gap <= TB.lookahead_m + tol
+        assert run.time_s > short.time_s
+    else:
+        assert gap <= tol and 'APPROACH' not in run.trajectory.mode      # l = 0: no approach
 
 
 @pytest.mark.parametrize('name', TURTLEBOT_WORLDS + tuple(ROBOT_LOOKAHEAD))
