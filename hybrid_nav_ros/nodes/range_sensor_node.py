@@ -4,9 +4,11 @@ Topics (relative names):
 
 * ``odom`` ← ``nav_msgs/Odometry`` (the simulator's true pose).
 * ``scan`` → ``sensor_msgs/LaserScan`` with ``qos_profile_sensor_data`` (CONVENTIONS §2.5),
-  ranges from :func:`..sim.raycast.cast_scan` (REP-117 special values). Frame: ``base_link``.
-  There is no tf2 here, so no ``laser`` frame is published; a laser mounted off-centre is
-  described by the ``laser_*`` parameters, which the controller's scan parameters repeat.
+  ranges from :func:`..sim.raycast.cast_scan` (REP-117 special values), cast from the laser
+  mount (the ``laser_*`` parameters, which the controller's ``scan.laser_*`` repeat). Frame:
+  ``laser``.
+* ``/tf_static`` → the static ``base_link → laser`` of that mount, once, latched
+  (:mod:`.tf_broadcast`; where tf2_msgs cannot be imported, one log line and no TF).
 * ``obstacles`` → ``geometry_msgs/PoseArray`` in ``odom``: the true centres whose surface is
   within ``range_max_m`` (optional Gaussian noise), for the controller's ``obstacles`` source.
   Published reliable, which both reliable and best-effort subscribers accept.
@@ -32,13 +34,14 @@ from sensor_msgs.msg import LaserScan
 
 from .node_main import run_node
 from .ros_params import DataclassParameters
+from .tf_broadcast import LASER_FRAME, TfBroadcaster, mount_transforms
 from ..control.params import check_fields, param_field
 from ..control.pipeline import yaw_from_quaternion
 from ..errors import HybridNavError
 from ..sim.raycast import RangeSensorParams, cast_scan, visible_centres
 from ..sim.worlds import World, load_world
 
-SCAN_FRAME = 'base_link'
+SCAN_FRAME = LASER_FRAME
 
 
 @dataclass(frozen=True)
@@ -72,6 +75,8 @@ class RangeSensorNode(Node):
         self._obstacles_pub = self.create_publisher(PoseArray, 'obstacles', 10)
         self.create_subscription(Odometry, 'odom', self._on_odom, 10)
         params = self._sensor.value
+        self._tf_static = TfBroadcaster(self, static=True)
+        self._tf_static.publish(mount_transforms(self.get_clock().now().to_msg(), params))
         self.create_timer(1.0 / params.scan_rate_hz, self._on_timer)
         self.get_logger().info(
             f'sensing world {self.world.name!r} ({len(self.world.obstacles)} disks): '

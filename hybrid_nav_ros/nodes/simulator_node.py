@@ -14,15 +14,24 @@ Topics (relative names, so ``-r __ns:=/robot1`` namespaces everything but ``/clo
   frame = the velocity applied over the step, (vx, vy, 0) or (v, 0, ω) (zero after
   ``cmd_timeout_s`` without a command, or after a rejected one).
 * ``/clock`` → ``rosgraph_msgs/Clock`` once per step, when ``publish_clock`` is true.
+* ``/tf`` → ``tf2_msgs/TFMessage`` once per step: ``odom → base_link`` from the true pose with
+  the odometry's stamp (:mod:`.tf_broadcast`; without tf2_msgs, one log line and no TF).
 * ``~/collisions`` → ``std_msgs/UInt32``, transient-local: the number of entries into a true
   obstacle disk so far (for the unicycle: body contact with a physical obstacle); each new
   one is also logged as a warning.
 
-Time: the simulator owns simulated time and never reads ROS time. A steady (wall) timer with
-period ``1/(sim_rate_hz * real_time_factor)`` advances the simulation by one step of
-``1/sim_rate_hz`` per callback, so ``real_time_factor`` > 1 runs faster than real time; nodes
-with ``use_sim_time:=true`` follow ``/clock``. If the machine cannot keep up, rcl skips the
-missed timer periods and the simulation just runs slower; the step stays the same.
+Time, with ``publish_clock`` true: the simulator owns simulated time and never reads ROS
+time. A steady (wall) timer with period ``1/(sim_rate_hz * real_time_factor)`` advances the
+simulation by one step of ``1/sim_rate_hz`` per callback, so ``real_time_factor`` > 1 runs
+faster than real time; nodes with ``use_sim_time:=true`` follow ``/clock``. If the machine
+cannot keep up, rcl skips the missed timer periods and the simulation just runs slower; the
+step stays the same.
+
+Time, with ``publish_clock`` false (a second robot in the same scene): the simulator follows
+``/clock`` instead (:class:`~..sim.clock_follower.ClockFollower`). It has no wall timer;
+each ``/clock`` message advances it by the whole steps that bring it up to that time, and
+its odometry and TF carry stamps of that shared time base (``real_time_factor`` then has no
+effect: the clock's source sets the pace). Nothing moves until the first ``/clock``.
 """
 
 from __future__ import annotations
@@ -34,20 +43,24 @@ from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import UInt32
 
 from .node_main import run_node
 from .ros_params import DataclassParameters
+from .tf_broadcast import TfBroadcaster, odom_transforms
 from ..control.unicycle_mapping import UnicycleParams
+from ..sim.clock_follower import FIRST_CLOCK, ClockFollower
 from ..sim.pointmass import PointMassSim, SimulatorParams, StepResult, yaw_to_quaternion
 from ..sim.unicycle_model import UnicycleSim
 from ..sim.worlds import World, load_world
 
 #: ``~/collisions`` keeps its last value for late subscribers (a supervisor, bringup).
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: A follower's /clock subscription: best effort matches reliable and best-effort sources.
+CLOCK_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
 
 
 class SimulatorNode(Node):
@@ -64,6 +77,7 @@ class SimulatorNode(Node):
         self.sim = self._make_sim(params)
         self._stamped = params.enable_stamped_cmd_vel
         self._odom_pub = self.create_publisher(Odometry, 'odom', 10)
+        self._tf = TfBroadcaster(self)
         self._clock_pub = (self.create_publisher(ClockMsg, '/clock', 10)
                            if params.publish_clock else None)
         self._collisions_pub = self.create_publisher(UInt32, '~/collisions', LATCHED)
@@ -71,16 +85,23 @@ class SimulatorNode(Node):
         self.create_subscription(TwistStamped if self._stamped else Twist, 'cmd_vel',
                                  self._on_cmd_vel, 10)
         self._wall_clock = Clock(clock_type=ClockType.STEADY_TIME)
-        self._timer = self._start_timer(params)
-        if self.get_parameter('use_sim_time').value:
-            self.get_logger().warning('use_sim_time is ignored: the simulator publishes its '
-                                      'own time on /clock and never follows it')
+        self.follower: ClockFollower | None = None
+        if params.publish_clock:
+            self._timer = self._start_timer(params)
+            if self.get_parameter('use_sim_time').value:
+                self.get_logger().warning('use_sim_time is ignored: the simulator publishes '
+                                          'its own time on /clock and never follows it')
+        else:
+            self._timer = None
+            self.follower = ClockFollower(params.step_s)
+            self.create_subscription(ClockMsg, '/clock', self._on_clock, CLOCK_QOS)
         self.get_logger().info(
             f'world {self.world.name!r} from {self.world.source}: {params.robot_model} robot '
             f'at {self.world.start}, yaw {params.start_yaw_rad:g}, '
             f'{len(self.world.obstacles)} obstacles, {params.sim_rate_hz:g} Hz x '
             f'{params.real_time_factor:g} real time, cmd_vel as '
-            f'{"TwistStamped" if self._stamped else "Twist"}')
+            f'{"TwistStamped" if self._stamped else "Twist"}, '
+            f'{"publishing /clock" if params.publish_clock else "following /clock"}')
 
     def _make_sim(self, params: SimulatorParams) -> PointMassSim:
         """The point mass, or the unicycle with the declared UnicycleParams."""
@@ -110,9 +131,27 @@ class SimulatorNode(Node):
         self._apply_parameter_update()
         result = self.sim.step()
         stamp = Time(nanoseconds=round(result.t * 1e9)).to_msg()
-        if self._clock_pub is not None:
-            self._clock_pub.publish(ClockMsg(clock=stamp))   # before odom: clocks lead stamps
+        self._clock_pub.publish(ClockMsg(clock=stamp))   # before odom: clocks lead stamps
+        self._publish_step(result, stamp)
+
+    def _on_clock(self, msg: ClockMsg) -> None:
+        """Follower: make the steps that bring the simulation up to the shared clock."""
+        self._apply_parameter_update()
+        due = self.follower.steps_due(Time.from_msg(msg.clock).nanoseconds, self.sim.steps)
+        if due.reanchored and due.reanchored != FIRST_CLOCK:
+            self.get_logger().warning(f'following /clock: {due.reanchored}; stamps re-anchored '
+                                      'to it without simulating the gap')
+        for _ in range(due.steps):
+            result = self.sim.step()
+            self._publish_step(result, self._follower_stamp())
+
+    def _follower_stamp(self):
+        return Time(nanoseconds=self.follower.stamp_ns(self.sim.steps)).to_msg()
+
+    def _publish_step(self, result: StepResult, stamp) -> None:
+        """Odometry and TF of one step, both with ``stamp``; a new collision is reported."""
         self._odom_pub.publish(self._odometry(result, stamp))
+        self._tf.publish(odom_transforms(stamp, (result.x[0], result.x[1], self.sim.yaw)))
         if result.new_collision:
             self._collisions_pub.publish(UInt32(data=self.sim.collisions))
             self.get_logger().warning(
@@ -130,7 +169,7 @@ class SimulatorNode(Node):
         if new is None:
             return
         self.sim.cmd_timeout_s = new.cmd_timeout_s
-        if new.wall_period_s != self._timer.timer_period_ns * 1e-9:
+        if self._timer is not None and new.wall_period_s != self._timer.timer_period_ns * 1e-9:
             self.destroy_timer(self._timer)
             self._timer = self._start_timer(new)
 

@@ -52,7 +52,8 @@ class SimulatorParams:
         low=0.0, low_open=True)
     publish_clock: bool = param_field(
         True, '', 'publish /clock from the simulated time; false for a second simulator '
-        'that shares the first one\'s clock', dynamic=False)
+        'that follows the first one\'s /clock (its steps and stamps; sim.clock_follower)',
+        dynamic=False)
     world: str = param_field(
         'robot_2_two', '', 'world file path or shipped world name; its start is the initial '
         'pose and its disks the true obstacles', dynamic=False)

@@ -61,13 +61,13 @@ def beam(scan: LaserScan, angle: float) -> float:
     return scan.ranges[index]
 
 
-def test_scan_ray_casts_the_true_disk_in_base_link(ros) -> None:
+def test_scan_ray_casts_the_true_disk_in_the_laser_frame(ros) -> None:
     rig = Rig(ros)
     rig.odom(0.0, 0.0)
     rig.tick()
     assert ros.spin_until(lambda: rig.scans and rig.arrays)
     scan = rig.scans[-1]
-    assert scan.header.frame_id == 'base_link'
+    assert scan.header.frame_id == 'laser'            # base_link → laser: /tf_static
     assert len(scan.ranges) == rig.sensor.params.beams
     assert beam(scan, 0.0) == pytest.approx(1.4 - 0.5, abs=1e-6)
     assert beam(scan, math.pi / 2) == math.inf                     # REP-117: no return
