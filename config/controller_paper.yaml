@@ -78,3 +78,11 @@
     frame_id: 'odom'
     # body frame of cmd_vel (read-only)
     base_frame_id: 'base_link'
+    # warn when cmd_vel has matched no subscriber for this long while commanding motion (a Twist/TwistStamped mismatch matches nothing); 0 disables [s] [0, inf)
+    no_subscriber_timeout_s: 1.0
+    # warn when odometry has not moved for this long while commanding motion; 0 disables [s] [0, inf)
+    stall_timeout_s: 2.0
+    # odometry that moved less than this (and turned less than stall_angle_rad) has not moved; the commands must ask for twice that [m] (0, inf)
+    stall_distance_m: 0.01
+    # odometry that turned less than this (and moved less than stall_distance_m) has not moved [rad] (0, 3.14159]
+    stall_angle_rad: 0.05

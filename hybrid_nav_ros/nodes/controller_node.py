@@ -14,9 +14,20 @@ Parameters: ``profile`` (read-only; base values of ControllerParams before overr
 ``unicycle``, SPEC §7, cmd_vel linear.x/angular.z only, with UnicycleParams under
 ``unicycle.``), every ControllerParams field, SafetyParams fields, ScanParams fields under
 ``scan.``, ``enable_stamped_cmd_vel``, ``frame_id``, ``base_frame_id`` (read-only) and
-``goal_x``/``goal_y`` (initial goal, NaN = none). ``control_rate_hz`` is read-only, so the
-timer never needs re-creating. Timers use ROS time, so ``use_sim_time`` works; with sim time and no
-``/clock`` after a few seconds of wall time the node warns.
+``goal_x``/``goal_y`` (initial goal, NaN = none), CommandWatchParams (``stall_*``,
+``no_subscriber_timeout_s``). ``control_rate_hz`` is read-only, so the timer never needs
+re-creating. Timers use ROS time, so ``use_sim_time`` works; with sim time and no ``/clock``
+after a few seconds of wall time the node warns.
+
+Nothing executing the commands is reported (:mod:`~..control.command_watch`, throttled
+warnings): ``cmd_vel`` matched by no subscriber while commanding motion (naming
+``enable_stamped_cmd_vel`` when the topic's subscribers take the other type), and odometry
+that does not move under non-zero commands.
+
+QoS: every subscription and publication accepts ``qos_overrides`` parameters (rclpy
+``QoSOverridingOptions.with_default_policies()``: history, depth, reliability; read-only,
+named by the resolved topic), e.g. ``-p qos_overrides./odom.subscription.reliability:=
+best_effort`` for a best-effort odometry source (in a namespace: ``/robot1/odom``).
 """
 
 from __future__ import annotations
@@ -37,6 +48,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
+from rclpy.qos_overriding_options import QoSOverridingOptions
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import ColorRGBA, String
 from visualization_msgs.msg import Marker, MarkerArray
@@ -44,6 +56,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from .node_main import run_node
 from .ros_params import DataclassParameters
 from ..control.automaton import Mode
+from ..control.command_watch import TWIST, TWIST_STAMPED, CommandWatch, CommandWatchParams
 from ..control.params import PROFILES, param_field, profile
 from ..control.pipeline import (ROBOT_MODELS, Command, ControlPipeline, SafetyParams,
                                 yaw_from_quaternion)
@@ -61,6 +74,8 @@ STOP_ACK_TIMEOUT_S = 1.0
 #: Modes whose zero command is an error worth an ERROR diagnostic.
 _ERROR_MODES = (Mode.BLOCKED.value, Mode.JUMP_LIMIT.value)
 _OK_MODES = ('IDLE', Mode.REACHED.value)
+#: Wall seconds between two repeats of one command-watch warning.
+WATCH_WARN_PERIOD_S = 5.0
 
 
 @dataclass(frozen=True)
@@ -85,7 +100,7 @@ def parameter_sets(profile_name: str, robot_model: str = 'holonomic'
     generated YAML files (tools.param_files).
     """
     sets = [('', profile(profile_name)), ('', SafetyParams()), ('scan.', ScanParams()),
-            ('', NodeSettings())]
+            ('', NodeSettings()), ('', CommandWatchParams())]
     if check_robot_model(robot_model) == 'unicycle':
         sets.append(('unicycle.', UnicycleParams()))
     return sets
@@ -109,15 +124,15 @@ class ControllerNode(Node):
             None if self._unicycle is None else self._unicycle.value)
         self._warn_feasibility()
         self._set_initial_goal()
-        self._cmd_pub = self.create_publisher(TwistStamped if self._stamped else Twist,
-                                              'cmd_vel', 10)
-        self._state_pub = self.create_publisher(String, '~/state', 10)
-        self._marker_pub = self.create_publisher(MarkerArray, '~/markers', 10)
-        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_subscription(Odometry, 'odom', self._on_odom, 10)
-        self.create_subscription(LaserScan, 'scan', self._on_scan, qos_profile_sensor_data)
-        self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, 5)
-        self.create_subscription(PoseArray, 'obstacles', self._on_obstacles, 10)
+        self._watch = CommandWatch(self._watch_params.value)
+        self._cmd_pub = self._publisher(TwistStamped if self._stamped else Twist, 'cmd_vel', 10)
+        self._state_pub = self._publisher(String, '~/state', 10)
+        self._marker_pub = self._publisher(MarkerArray, '~/markers', 10)
+        self._diag_pub = self._publisher(DiagnosticArray, '/diagnostics', 10)
+        self._subscription(Odometry, 'odom', self._on_odom, 10)
+        self._subscription(LaserScan, 'scan', self._on_scan, qos_profile_sensor_data)
+        self._subscription(PoseStamped, 'goal_pose', self._on_goal, 5)
+        self._subscription(PoseArray, 'obstacles', self._on_obstacles, 10)
         self._ticks_since_diag = 0
         self._last_diag_t: float | None = None
         self._last_reason = ''
@@ -126,6 +141,18 @@ class ControllerNode(Node):
         self._started_wall = time.monotonic()
         self._clock_watch = self.create_timer(
             1.0, self._check_clock, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def _publisher(self, msg_type, topic: str, qos):
+        """A publisher whose history, depth and reliability ``qos_overrides`` can change."""
+        return self.create_publisher(
+            msg_type, topic, qos,
+            qos_overriding_options=QoSOverridingOptions.with_default_policies())
+
+    def _subscription(self, msg_type, topic: str, callback, qos):
+        """A subscription whose history, depth and reliability ``qos_overrides`` can change."""
+        return self.create_subscription(
+            msg_type, topic, callback, qos,
+            qos_overriding_options=QoSOverridingOptions.with_default_policies())
 
     # -- parameters -----------------------------------------------------------------------
     def _declare_parameters(self) -> None:
@@ -141,8 +168,8 @@ class ControllerNode(Node):
         self._params = DataclassParameters(self)
         bindings = [self._params.declare(defaults, prefix)
                     for prefix, defaults in parameter_sets(name, robot_model)]
-        self._ctl, self._safety, self._scan_params, settings = bindings[:4]
-        self._unicycle = bindings[4] if robot_model == 'unicycle' else None
+        self._ctl, self._safety, self._scan_params, settings, self._watch_params = bindings[:5]
+        self._unicycle = bindings[5] if robot_model == 'unicycle' else None
         self._stamped = settings.value.enable_stamped_cmd_vel
         self._frame = settings.value.frame_id
         self._base_frame = settings.value.base_frame_id
@@ -165,7 +192,8 @@ class ControllerNode(Node):
         """Hand validated live updates to the pipeline at the start of a tick."""
         pairs = [(self._ctl, self.pipeline.set_params),
                  (self._scan_params, self.pipeline.set_scan_params),
-                 (self._safety, self.pipeline.set_safety)]
+                 (self._safety, self.pipeline.set_safety),
+                 (self._watch_params, lambda p: setattr(self._watch, 'params', p))]
         if self._unicycle is not None:
             pairs.append((self._unicycle, self.pipeline.set_robot))
         for binding, setter in pairs:
@@ -222,6 +250,7 @@ class ControllerNode(Node):
         t = self._now_s()
         command = self.pipeline.step(t)
         self._publish_command(command)
+        self._watch_commands(t, command)
         self._ticks_since_diag += 1
         if command.stop_reason != self._last_reason:
             if command.stop_reason:
@@ -241,6 +270,21 @@ class ControllerNode(Node):
             self._cmd_pub.publish(msg)
         else:
             self._cmd_pub.publish(twist)
+
+    def _watch_commands(self, t: float, command: Command) -> None:
+        """Warn (throttled) when nothing executes the commands (control.command_watch)."""
+        pose = None if self.pipeline.pose is None else self.pipeline.pose.value
+        moving = command.speed > 0.0 or command.wz != 0.0
+        infos = (self.get_subscriptions_info_by_topic(self._cmd_pub.topic_name)
+                 if moving and self._cmd_pub.get_subscription_count() == 0 else [])
+        unmatched = self._watch.unmatched(
+            t, moving, self._cmd_pub.get_subscription_count(),
+            TWIST_STAMPED if self._stamped else TWIST, [i.topic_type for i in infos])
+        if unmatched:
+            self.get_logger().warning(unmatched, throttle_duration_sec=WATCH_WARN_PERIOD_S)
+        stalled = self._watch.stalled(t, pose, command.speed, abs(command.wz))
+        if stalled:
+            self.get_logger().warning(stalled, throttle_duration_sec=WATCH_WARN_PERIOD_S)
 
     def publish_stop(self) -> bool:
         """Publish a zero command and wait until it is acknowledged (CONVENTIONS §3.3).

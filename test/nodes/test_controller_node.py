@@ -23,7 +23,7 @@ from geometry_msgs.msg import Pose, PoseArray, PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
-from rclpy.qos import qos_profile_sensor_data
+from rclpy.qos import ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
@@ -390,7 +390,8 @@ def test_param_file_keys_match_declared_parameters(ros, name):
             for k in data.pop(section, {})} | set(data)
     declared = set(node.list_parameters([], 0).names) - {
         'use_sim_time', 'start_type_description_service', 'goal_x', 'goal_y'}
-    assert keys == declared
+    # qos_overrides.<resolved topic>.* depend on the namespace: not in the files
+    assert keys == {n for n in declared if not n.startswith('qos_overrides.')}
     assert all(isinstance(v, float) for k, v in data.items()
                if node.get_parameter(k).type_ == Parameter.Type.DOUBLE)
 
@@ -503,3 +504,107 @@ def test_sigterm_publishes_a_final_zero_twist(monkeypatch):
             proc.kill()
             proc.wait()
         ros.close()
+
+
+# -- nothing executes the commands; QoS overrides (issue 13) ------------------------------------
+def _logged(capfd, needle: str) -> int:
+    """How often the node's log output (stderr, throttling applied) contained ``needle``."""
+    return capfd.readouterr().err.count(needle)
+
+
+#: Domain of the one controller test that needs discovery between two participants.
+MISMATCH_DOMAIN = 70
+
+
+@pytest.mark.multiprocess
+def test_twist_publisher_facing_a_twist_stamped_base_warns_naming_the_setting(
+        monkeypatch, capfd):
+    """A real mismatch: the base subscribes TwistStamped in another participant (one
+    participant cannot hold both types of one topic), discovered over localhost DDS."""
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    ros, base = RosHarness(MISMATCH_DOMAIN), RosHarness(MISMATCH_DOMAIN)
+    try:
+        rig = Rig(ros, overrides=[Parameter('no_subscriber_timeout_s', value=0.2)])
+        (twist_sub,) = [s for s in rig.probe.subscriptions if s.topic_name == '/cmd_vel']
+        rig.probe.destroy_subscription(twist_sub)
+        base.node('base').create_subscription(TwistStamped, 'cmd_vel', lambda m: None, 10)
+        assert ros.spin_until(lambda: [i.topic_type for i in rig.ctl.
+                                       get_subscriptions_info_by_topic('/cmd_vel')]
+                              == ['geometry_msgs/msg/TwistStamped'])
+        assert rig.ctl._cmd_pub.get_subscription_count() == 0            # DDS matched nothing
+        rig.start_moving()
+        for _ in range(8):                                       # 0.4 s of commanded motion
+            rig.odom(0.0, 0.0, 0.0)
+            rig.clock.advance(DT)
+        err = capfd.readouterr().err
+        assert err.count('matched no subscriber') == 1          # throttled: once per 5 s
+        (line,) = [w for w in err.splitlines() if 'matched no subscriber' in w]
+        assert 'geometry_msgs/msg/TwistStamped' in line and 'enable_stamped_cmd_vel:=true' in line
+    finally:
+        ros.close()
+        base.close()
+
+
+@pytest.mark.ros
+def test_matched_base_whose_odometry_never_moves_warns(ros, capfd):
+    rig = Rig(ros, overrides=[Parameter('stall_timeout_s', value=0.5)])
+    rig.start_moving()
+    for _ in range(round(0.4 / DT)):
+        rig.odom(0.0, 0.0, 0.0)                               # the base does not move
+        assert _speed(rig.tick()) > 0.0
+    assert _logged(capfd, 'odometry has not moved') == 0     # not yet 0.5 s
+    for _ in range(round(0.3 / DT)):
+        rig.odom(0.0, 0.0, 0.0)
+        rig.tick()
+    err = capfd.readouterr().err
+    assert err.count('odometry has not moved') == 1          # throttled: once per 5 s
+    assert err.count('matched no subscriber') == 0           # the probe takes the Twist
+
+
+@pytest.mark.ros
+def test_moving_robot_gives_no_watch_warning(ros, capfd):
+    rig = Rig(ros, overrides=[Parameter('stall_timeout_s', value=0.2)])
+    rig.start_moving()
+    x = 0.0
+    for _ in range(10):
+        x += _speed(rig.tick()) * DT
+        rig.odom(x, 0.0, 0.0)
+    err = capfd.readouterr().err
+    assert err.count('has not moved') == err.count('no subscriber') == 0
+
+
+def _best_effort_odometry(rig: Rig):
+    """A best-effort odometry publisher (Nav2's / a TurtleBot's odom can be) replaces the
+    probe's reliable one."""
+    rig.probe.destroy_publisher(rig.odom_pub)
+    rig.odom_pub = rig.probe.create_publisher(Odometry, 'odom', qos_profile_sensor_data)
+    return rig.odom_pub
+
+
+@pytest.mark.ros
+def test_qos_override_lets_a_best_effort_odometry_source_drive_the_controller(ros):
+    name = 'qos_overrides./odom.subscription.reliability'
+    rig = Rig(ros, overrides=[Parameter(name, value='best_effort')])
+    assert rig.ctl.get_parameter(name).value == 'best_effort'
+    assert rig.ctl.describe_parameters([name])[0].read_only
+    for topic, side in (('/cmd_vel', 'publisher'), ('/scan', 'subscription'),
+                        ('/obstacles', 'subscription'), ('/controller/state', 'publisher')):
+        for policy in ('history', 'depth', 'reliability'):
+            assert rig.ctl.has_parameter(f'qos_overrides.{topic}.{side}.{policy}')
+    pub = _best_effort_odometry(rig)
+    assert ros.spin_until(lambda: pub.get_subscription_count() == 1)
+    (info,) = [i for i in rig.probe.get_subscriptions_info_by_topic('/odom')
+               if i.node_name == 'controller']
+    assert info.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
+    rig.start_moving()
+    assert _speed(rig.tick()) == pytest.approx(V_MAX)
+
+
+@pytest.mark.ros
+def test_without_the_override_a_best_effort_odometry_source_is_not_heard(ros):
+    rig = Rig(ros)
+    assert rig.ctl.get_parameter('qos_overrides./odom.subscription.reliability').value == \
+        'reliable'
+    pub = _best_effort_odometry(rig)
+    ros.spin_for(0.3)
+    assert pub.get_subscription_count() == 0                  # reliable reader: no match

@@ -6,8 +6,8 @@ prints the measured control rate and odom→cmd_vel latency (figures, not assert
 
 Two robots: one simulator per robot, each in its own namespace. ``/clock`` is global, so only
 the first simulator publishes it (``publish_clock:=false`` on the second); both robots'
-controllers and sensors follow that one clock, and the second simulator keeps its own time
-for its odom stamps (the controller ages inputs by receive time, so an offset is harmless).
+controllers and sensors follow that one clock, and so does the second simulator: it steps
+and stamps its odometry by ``/clock`` (sim.clock_follower), so both robots share one time.
 Every process stays up until both robots are done, since the second robot needs the clock.
 """
 

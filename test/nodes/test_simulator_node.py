@@ -8,12 +8,14 @@ import pytest
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, QoSProfile
+from rclpy.qos import DurabilityPolicy, QoSProfile, qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import LaserScan
 from std_msgs.msg import UInt32
 
 from hybrid_nav_ros.control.pipeline import yaw_from_quaternion
 from hybrid_nav_ros.errors import ParameterError, WorldError
+from hybrid_nav_ros.nodes.range_sensor_node import RangeSensorNode
 from hybrid_nav_ros.nodes.simulator_node import SimulatorNode
 
 pytestmark = pytest.mark.ros
@@ -167,3 +169,41 @@ def test_bad_parameters_and_world_fail_construction(ros) -> None:
     with pytest.raises(WorldError, match='no_such_world'):
         SimulatorNode(context=ros.context, parameter_overrides=[
             Parameter('world', value='no_such_world')])
+
+
+def test_second_simulator_and_its_sensor_follow_the_shared_clock(ros) -> None:
+    """Robot 2 (``publish_clock:=false``, namespace robot2) stamps odom and scans by /clock."""
+    leader = make_sim(ros, world='robot_2_two')
+    # the follower starts later: its own step count lags the shared clock (the 47 s of issue 13)
+    probe = Probe(ros)
+    assert ros.spin_until(lambda: len(probe.clock) >= 50)
+    follower = ros.add(SimulatorNode(
+        context=ros.context, namespace='robot2', parameter_overrides=[
+            Parameter('world', value='robot_1_single'), FAST,
+            Parameter('publish_clock', value=False)]))
+    sensor = ros.add(RangeSensorNode(
+        context=ros.context, namespace='robot2', parameter_overrides=[
+            Parameter('use_sim_time', value=True), Parameter('world', value='robot_1_single')]))
+    odom2: list[Odometry] = []
+    scans2: list[LaserScan] = []
+    probe.node.create_subscription(Odometry, '/robot2/odom', odom2.append, 50)
+    probe.node.create_subscription(LaserScan, '/robot2/scan', scans2.append,
+                                   qos_profile_sensor_data)
+    assert ros.spin_until(lambda: len(odom2) >= 30 and len(scans2) >= 3)
+    assert follower._timer is None and leader._timer is not None
+    clocks = set(round(t * 1e9) for t in probe.clock)
+    stamps = [round(probe.stamp(m) * 1e9) for m in odom2]
+    assert stamps[0] >= 0.5e9                         # the shared time, not its own t from 0
+    assert set(stamps) <= clocks                      # every stamp is a tick of /clock
+    assert all(b - a == 10_000_000 for a, b in zip(stamps, stamps[1:]))   # one step each
+    assert follower.sim.t < stamps[-1] * 1e-9         # while its own time started at zero
+    scan_stamps = {round(probe.stamp(s) * 1e9) for s in scans2}
+    assert scan_stamps <= set(stamps)                 # the sensor stamps with those poses
+    assert sensor.get_clock().now().nanoseconds > 0
+
+
+def test_follower_waits_for_the_first_clock(ros) -> None:
+    follower = make_sim(ros, Parameter('publish_clock', value=False))
+    probe = Probe(ros)
+    ros.spin_for(0.3)
+    assert probe.odom == [] and follower.sim.steps == 0
