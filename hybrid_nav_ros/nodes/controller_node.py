@@ -5,7 +5,8 @@ this node only converts messages and parameters (CONVENTIONS §2.1, §3.2):
 
 Subscriptions (relative names): ``odom`` (nav_msgs/Odometry, reliable 10), ``scan``
 (sensor_msgs/LaserScan, sensor-data QoS), ``goal_pose`` (PoseStamped, depth 5, frame must be
-``frame_id``), ``obstacles`` (PoseArray of centres in ``frame_id``).
+``frame_id``; its orientation only matters to a unicycle with ``unicycle.align_goal_yaw``),
+``obstacles`` (PoseArray of centres in ``frame_id``).
 Publications: ``cmd_vel`` (Twist, or TwistStamped in ``base_frame_id`` when
 ``enable_stamped_cmd_vel``), ``~/state`` (std_msgs/String JSON each tick), ``~/markers``
 (MarkerArray in ``frame_id``, only while subscribed), ``/diagnostics`` (about 1 Hz).
