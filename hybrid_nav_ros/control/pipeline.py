@@ -30,7 +30,10 @@ point mass (command ``(vx, vy)`` in base_link). With them it is a differential-d
 mapped to ``(v, ω)`` (:func:`~.unicycle_mapping.unicycle_command`); the command is then ``vx =
 v``, ``vy = 0``, ``wz = ω``, checked against the body limits v_max and omega_max. Perception
 (disk fit, tracking, PoseArray radii) keeps the world's b_o: only the automaton sees the grown
-disks."""
+disks. Once the automaton reports REACHED for the controlled point, the
+:class:`~.final_approach.FinalApproach` (mode ``APPROACH``) drives base_link onto the goal
+and, if asked, turns it to the goal's yaw; REACHED then means base_link within
+``goal_tolerance``. The holonomic point mass keeps its yaw, so a goal orientation is ignored."""
 
 from __future__ import annotations
 
@@ -43,6 +46,7 @@ import numpy as np
 
 from .automaton import HybridController, JumpEvent, Mode, TickResult
 from ..errors import HybridNavError, ParameterError
+from .final_approach import APPROACH, ApproachCommand, FinalApproach
 from .geometry import ObstacleFrame, Obstacles, Vec, wedge_boundary
 from .params import ControllerParams, check_fields, param_field
 from ..perception.tracker import ObstacleTracker
@@ -176,6 +180,9 @@ class ControlPipeline:
         self.tracker = ObstacleTracker(self.scan_params)             # scan detections
         self.pose_array_tracker = ObstacleTracker(self.scan_params)  # PoseArray centres
         self.controller: HybridController | None = None
+        self.goal_yaw: float | None = None               # orientation of the goal pose
+        self.approach = (None if robot is None
+                         else FinalApproach(robot, params.goal_tolerance))
         self.pose: _Stamped | None = None            # (x, y, yaw)
         self.scan: _Stamped | None = None            # Obstacles from the tracker
         self.scan_failure = ''                       # reason the latest scan is unusable
@@ -193,10 +200,17 @@ class ControlPipeline:
         """The current target x_t, or None."""
         return None if self.controller is None else self.controller.target
 
-    def set_goal(self, x: float, y: float) -> str | None:
-        """New target (odom frame); the hybrid state resets. Returns a reason if rejected."""
+    def set_goal(self, x: float, y: float, yaw: float | None = None) -> str | None:
+        """New target (odom frame); the hybrid state resets. Returns a reason if rejected.
+
+        ``yaw``: the goal orientation, used only by a unicycle with ``align_goal_yaw``
+        (None or NaN: none).
+        """
         if not (math.isfinite(x) and math.isfinite(y)):
             return f'goal rejected: must be finite, got ({x}, {y})'
+        self.goal_yaw = yaw if yaw is not None and math.isfinite(yaw) else None
+        if self.approach is not None:
+            self.approach.reset()
         if self.controller is None:
             self.controller = HybridController(self.control_params, (x, y))
         else:
@@ -211,6 +225,8 @@ class ControlPipeline:
         """
         control_params = self._inflated(params)
         self.params, self.control_params = params, control_params
+        if self.approach is not None:
+            self.approach.tolerance = params.goal_tolerance
         if self.controller is not None:
             self.controller.set_params(control_params)
 
@@ -220,6 +236,7 @@ class ControlPipeline:
             raise ParameterError('robot', 'the robot model and its point offset are fixed '
                                  'for the life of the pipeline', robot)
         self.robot = robot
+        self.approach.params = robot
 
     def _inflated(self, params: ControllerParams) -> ControllerParams:
         """The automaton's parameters: b_o grown by the point offset l (controller.md §7a)."""
@@ -325,6 +342,11 @@ class ControlPipeline:
             return Command.stop(STOPPED, f'controller rejected its input: {err}')
         if tick.events:
             self.last_event = tick.events[-1]
+        if self.approach is not None:
+            approach = self.approach.command(self.pose.value, self.controller.target,
+                                             self.goal_yaw, tick.mode == Mode.REACHED)
+            if approach is not None:
+                return self._approach_command(approach, tick, yaw)
         if tick.mode in (Mode.BLOCKED, Mode.REACHED, Mode.JUMP_LIMIT):
             return Command.stop(tick.mode.value, _STOP_TEXT[tick.mode], tick)
         return self._checked(tick, yaw)
@@ -369,6 +391,14 @@ class ControlPipeline:
                                 f'(limits {robot.v_max:g} m/s, {robot.omega_max:g} rad/s); '
                                 'stopped', tick)
         return Command(v, 0.0, omega, (tick.u[0], tick.u[1]), tick.mode.value, tick, '')
+
+    @staticmethod
+    def _approach_command(approach: ApproachCommand, tick: TickResult, yaw: float) -> Command:
+        """The final approach's (v, ω) (already within the body limits), or REACHED."""
+        if approach.reached:
+            return Command.stop(Mode.REACHED.value, _STOP_TEXT[Mode.REACHED], tick)
+        u = (approach.v * math.cos(yaw), approach.v * math.sin(yaw))
+        return Command(approach.v, 0.0, approach.omega, u, APPROACH, tick, '')
 
     def _odom_problem(self, t: float) -> str:
         """Why the pose cannot be used at time t ('' if it can)."""
@@ -415,7 +445,10 @@ class ControlPipeline:
         ``events`` lists every jump of the latest :meth:`step` in order (a tick can jump
         several times, e.g. D1b then D1a), each as ``{kind, t, before, after}`` with the
         discrete states as :meth:`HybridState.as_dict` (q, p, c, ell_id, ell); it is empty
-        when that step did not jump or ran no automaton tick. Publish one state per step, so a
+        when that step did not jump or ran no automaton tick. ``potential`` is V_q at the
+        controlled point after the tick's jumps (paper eq. 8; the value the flow descends),
+        None when no automaton tick ran or V_q is not finite (ESCAPE has V = ∞), so the
+        closed-loop figure of a ROS run can draw V_q(t). Publish one state per step, so a
         subscriber that sums the ``events`` of every message counts each jump once.
         ``last_event`` ({kind, t} of the latest jump of any tick so far) is kept for older
         consumers. ``input_stamps`` maps each input topic to the header stamp [ns] of its
@@ -435,6 +468,8 @@ class ControlPipeline:
             **{k: state.get(k) for k in ('q', 'p', 'c', 'ell_id', 'ell')},
             'mode': None if cmd is None else cmd.mode,
             'u': None if cmd is None else list(cmd.u),
+            'potential': _finite_or_none(None if cmd is None or cmd.tick is None
+                                         else cmd.tick.potential),
             'stop_reason': None if cmd is None else cmd.stop_reason,
             'events': [event_dict(e) for e in tick_events],
             'last_event': None if event is None else {'kind': event.kind, 't': event.t},
@@ -478,6 +513,11 @@ _STOP_TEXT = {
     Mode.REACHED: 'goal reached',
     Mode.JUMP_LIMIT: 'jump limit J_MAX reached without settling (controller.md §5.3)',
 }
+
+
+def _finite_or_none(value: float | None) -> float | None:
+    """``value`` as a float if it is finite, else None (JSON has no NaN or infinity)."""
+    return float(value) if value is not None and math.isfinite(value) else None
 
 
 def event_dict(event: JumpEvent) -> dict:
