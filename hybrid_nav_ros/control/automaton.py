@@ -11,6 +11,13 @@ Jump sets and maps (SPEC §5.1):
     D1a  |P_c| = 1, p = 0 or ℓ_id ≠ i*       G1a  ℓ⁺ = o_i*, p⁺ = 1 (q kept)
     D2   |P_c| = 1, p ≥ 1, V_q ≥ h V_(3−q)   G2   q⁺ = 3 − q
     D3   |P_c| = 0, |P_(c0+ε)| = 0, p ≥ 1 or c ≠ c0    G3  p⁺ = 0, c⁺ = c0, ℓ⁺ = none
+
+Obstacles are capsules Ō_i = S_i ⊕ ρ_i·B̄ (REAL_WORLD R2; a disk when S_i = {o_i}): detection,
+the hold band and the reset measure dist(x, Ō_i) against the per-capsule margin c_i (c0_i at
+c = c0), the stored ℓ is the capsule (S, ρ_i) with the frame of :class:`CapsuleWedge`, the
+barrier scale is L_b,i = min(L_b0, D_t,i) at the weight k_B = κ_B·L_b0, a target inside H_q
+is reported as INFEASIBLE, and ESCAPE follows the capsule rule. Disks (every half axis zero)
+take the unchanged code of SPEC §3–5, which these rules reduce to.
 """
 
 from __future__ import annotations
@@ -22,7 +29,8 @@ from dataclasses import dataclass, field
 from typing import Sequence
 
 from ..errors import HybridNavError
-from .geometry import ObstacleFrame, Obstacles, Vec, wedge_distance
+from .geometry import (CapsuleWedge, Obstacles, Vec, capsule_extra_margin, capsule_frame,
+                       nearest_on_segment, segment_distances, wedge_distance)
 from .params import ControllerParams
 from .potentials import attraction, attraction_gradient, barrier_slope, barrier_term
 
@@ -36,6 +44,7 @@ class Mode(str, enum.Enum):
     BLOCKED = 'BLOCKED'            # ≥ 2 obstacles detected even at c_min: stop
     REACHED = 'REACHED'            # |x − x_t| ≤ tol_goal: stop
     JUMP_LIMIT = 'JUMP_LIMIT'      # J_MAX jumps without settling: stop (never expected)
+    INFEASIBLE = 'INFEASIBLE'      # the target lies in H_q of the stored ℓ (D_t ≤ 0): flow kept
 
 
 JUMP_KINDS = ('D1a', 'D1b', 'D2', 'D3')
@@ -43,7 +52,8 @@ JUMP_KINDS = ('D1a', 'D1b', 'D2', 'D3')
 
 @dataclass(frozen=True)
 class HybridState:
-    """Discrete part of χ: q, p, c and the stored obstacle ℓ (id, centre, radius)."""
+    """Discrete part of χ: q, p, c and the stored obstacle ℓ = (S, ρ_i) (id, centre of S,
+    radius ρ_i and the half axis of S, zero for a disk)."""
 
     q: int = 1
     p: int = 0
@@ -51,11 +61,13 @@ class HybridState:
     ell_id: int | None = None
     ell: Vec | None = None
     ell_radius: float = 0.0
+    ell_half_axis: Vec = (0.0, 0.0)
 
     def as_dict(self) -> dict:
         """JSON-friendly view for logs and ``~/state``."""
         return {'q': self.q, 'p': self.p, 'c': self.c, 'ell_id': self.ell_id,
-                'ell': None if self.ell is None else list(self.ell)}
+                'ell': None if self.ell is None else list(self.ell),
+                'ell_radius': self.ell_radius, 'ell_half_axis': list(self.ell_half_axis)}
 
 
 @dataclass(frozen=True)
@@ -80,6 +92,7 @@ class TickResult:
     potential: float = math.nan    # V_q(x) after the jumps (+inf in ESCAPE)
     detected: tuple[int, ...] = ()
     inside_ball: bool = False
+    reason: str = ''               # why the mode was chosen, when it is INFEASIBLE
 
 
 class HybridController:
@@ -89,8 +102,9 @@ class HybridController:
         self.params = params
         self.target: Vec = finite_point(target, 'target')
         self.state = HybridState(c=params.c0)
-        self._flow_obstacle: tuple[ObstacleFrame, float, float] | None = None
-        self._frame: ObstacleFrame | None = None      # the frame at ℓ, kept while ℓ, x_t stay
+        self._flow_obstacle: _Stored | None = None
+        self._stored: _Stored | None = None           # ℓ's wedge, kept while ℓ and x_t stay
+        self._extra_margins: dict[tuple, float] = {}  # c0_i − c0 of the capsules seen
         self._max_jumps = params.max_jumps_per_tick
 
     # -- configuration ------------------------------------------------------------------
@@ -98,7 +112,8 @@ class HybridController:
         """Initial data of SPEC §2: q = 1, p = 0, c = c0, no stored obstacle."""
         self.state = HybridState(c=self.params.c0)
         self._flow_obstacle = None
-        self._frame = None
+        self._stored = None
+        self._extra_margins = {}
 
     def set_target(self, target: Sequence[float]) -> None:
         """New target. The obstacle frame depends on it (SPEC §3.2), so the state resets."""
@@ -109,6 +124,8 @@ class HybridController:
         """Apply validated parameters from the next tick; c is clamped into [c_min, c0]."""
         self.params = params
         self._max_jumps = params.max_jumps_per_tick
+        self._stored = None
+        self._extra_margins = {}
         c = min(max(self.state.c, params.c_min), params.c0)
         self.state = dataclasses.replace(self.state, c=c)
 
@@ -123,7 +140,8 @@ class HybridController:
         if math.hypot(x[0] - self.target[0], x[1] - self.target[1]) <= prm.goal_tolerance:
             return TickResult((0.0, 0.0), Mode.REACHED, self.state,
                               potential=attraction(x, self.target, prm.attraction_cap))
-        scene = _Scene(x, obstacles, prm, attraction(x, self.target, prm.attraction_cap))
+        scene = _Scene(x, obstacles, prm, attraction(x, self.target, prm.attraction_cap),
+                       self._capsule_extras(obstacles) if obstacles.has_segments() else None)
         events: list[JumpEvent] = []
         settled = False
         for _ in range(self._max_jumps):
@@ -157,13 +175,13 @@ class HybridController:
         if len(detected) == 1:
             (i_star,) = detected
             if st.p == 0 or st.ell_id != i_star:                       # D1a
-                centre, radius = scene.obstacle(i_star)
+                centre, radius, half_axis = scene.obstacle(i_star)
                 after = dataclasses.replace(st, ell_id=i_star, ell=centre, ell_radius=radius,
-                                            p=1)
+                                            ell_half_axis=half_axis, p=1)
                 return JumpEvent('D1a', t, st, after)
-            frame = self._frame_at(st.ell)                             # D2
-            v_q = self._potential(scene, frame, st.q, st.ell_radius)
-            v_r = self._potential(scene, frame, 3 - st.q, st.ell_radius)
+            stored = self._stored_at(st)                               # D2
+            v_q = self._potential(scene, stored, st.q)
+            v_r = self._potential(scene, stored, 3 - st.q)
             if not (math.isinf(v_q) and math.isinf(v_r)) and v_q >= prm.hysteresis * v_r:
                 return JumpEvent('D2', t, st, dataclasses.replace(st, q=3 - st.q))
             return None
@@ -181,46 +199,98 @@ class HybridController:
             u = (-prm.k * g[0], -prm.k * g[1])
             return TickResult(saturate(u, prm.v_max), Mode.GO_TO_GOAL, st, events,
                               scene.attraction, ())
-        frame = self._frame_at(st.ell)
-        r_s = prm.safety_radius(st.ell_radius)
-        d, g = scene.wedge(frame, st.q, r_s)
-        radial = (x[0] - st.ell[0], x[1] - st.ell[1])
+        stored = self._stored_at(st)
+        r_s = stored.r_s
+        d, g = scene.wedge(stored, st.q)
+        if stored.disk:
+            radial = (x[0] - st.ell[0], x[1] - st.ell[1])
+        else:
+            near = nearest_on_segment(x, stored.start, stored.end)
+            radial = (x[0] - near[0], x[1] - near[1])
         n = math.hypot(*radial)
         if n < st.ell_radius:                                          # inside the ball: radial
-            u = (prm.v_max * radial[0] / n, prm.v_max * radial[1] / n) if n else (prm.v_max, 0.0)
+            if n:
+                u = (prm.v_max * radial[0] / n, prm.v_max * radial[1] / n)
+            else:
+                u = (prm.v_max, 0.0) if stored.disk else stored.normal(prm.v_max)
             return TickResult(u, Mode.ESCAPE, st, events, math.inf, detected, inside_ball=True)
         if d <= 0.0:                                                   # ESCAPE: x ∈ H_1 ∩ H_2
-            if d < -r_s:                                               # inside C0_q: other side
-                st = dataclasses.replace(st, q=3 - st.q)
-                self.state = st
-                d, g = scene.wedge(frame, st.q, r_s)
+            if d < -r_s:                                               # inside S ⊕ C0_q
+                d_r, g_r = scene.wedge(stored, 3 - st.q)
+                if d_r >= -r_s:                                        # the other side's normal
+                    st = dataclasses.replace(st, q=3 - st.q)
+                    self.state = st
+                    g = g_r
+                else:                                                  # capsule: in both sweeps
+                    g = stored.along(radial, n, near, st.q)
             u = (prm.v_max * g[0], prm.v_max * g[1])
-            return TickResult(u, Mode.ESCAPE, st, events, math.inf, detected)
-        length = prm.barrier_scale(st.ell_radius)
+            if stored.feasible:
+                return TickResult(u, Mode.ESCAPE, st, events, math.inf, detected)
+            return self._infeasible(u, st, events, math.inf, detected, stored)
+        length = stored.length
         ga = attraction_gradient(x, self.target, prm.attraction_cap)
-        s = barrier_slope(d, length, prm.kappa_b)                      # eq. (13)
+        s = barrier_slope(d, length, stored.weight)                    # eq. (13)
         u = (-prm.k * (ga[0] + s * g[0]), -prm.k * (ga[1] + s * g[1]))  # eq. (12)
         speed = math.hypot(*u)
         if not math.isfinite(speed):          # d/L_b so small that the barrier term overflows:
             u, speed = g, 1.0                 # it dominates, so keep its direction, +∇d̃
         if speed * prm.dt > prm.beta * d:                              # step guard
             u = (u[0] * prm.beta * d / (speed * prm.dt), u[1] * prm.beta * d / (speed * prm.dt))
-        v = scene.attraction + barrier_term(d, length, prm.kappa_b)    # eq. (8)
-        self._flow_obstacle = (frame, r_s, length)
-        return TickResult(saturate(u, prm.v_max), Mode.AVOIDING, st, events, v, detected)
+        v = scene.attraction + barrier_term(d, length, stored.weight)  # eq. (8)
+        self._flow_obstacle = stored
+        if stored.feasible:
+            return TickResult(saturate(u, prm.v_max), Mode.AVOIDING, st, events, v, detected)
+        return self._infeasible(saturate(u, prm.v_max), st, events, v, detected, stored)
 
-    def _frame_at(self, ell: Vec) -> ObstacleFrame:
-        """The obstacle frame at ℓ toward x_t (SPEC §3.2), rebuilt only when ℓ changes."""
-        frame = self._frame
-        if frame is None or frame.origin != ell:
-            frame = self._frame = ObstacleFrame.toward(ell, self.target)
-        return frame
+    @staticmethod
+    def _infeasible(u: Vec, st: HybridState, events: list[JumpEvent], v: float,
+                    detected: tuple[int, ...], stored: '_Stored') -> TickResult:
+        """The C2/ESCAPE command, reported as INFEASIBLE: x_t lies in H_q (D_t,i ≤ 0, R2)."""
+        wedge = stored.wedge
+        reason = (f'target inside the forbidden set of obstacle {st.ell_id}: it subtends '
+                  f'{math.degrees(wedge.width):.1f} deg >= 90 deg at the target '
+                  f'(clearance D_t = {wedge.target_clearance:.3f} m); coming to rest on its '
+                  'wedge boundary')
+        return TickResult(u, Mode.INFEASIBLE, st, events, v, detected, reason=reason)
 
-    def _potential(self, scene: '_Scene', frame: ObstacleFrame, q: int, radius: float) -> float:
+    def _stored_at(self, st: HybridState) -> '_Stored':
+        """ℓ's wedge toward x_t (R2, SPEC §3.2), rebuilt only when ℓ changes."""
+        stored = self._stored
+        if stored is not None and (stored.state is st or (
+                stored.ell == st.ell and stored.half_axis == st.ell_half_axis
+                and stored.radius == st.ell_radius)):
+            stored.state = st
+            return stored
+        stored = self._stored = _Stored(st, self.params, self.target)
+        return stored
+
+    def _potential(self, scene: '_Scene', stored: '_Stored', q: int) -> float:
         """V_q(x, ℓ) of eq. (8) for |P(x, c)| = 1 (+inf where d̃_q ≤ 0)."""
-        prm = self.params
-        d, _ = scene.wedge(frame, q, prm.safety_radius(radius))
-        return scene.attraction + barrier_term(d, prm.barrier_scale(radius), prm.kappa_b)
+        d, _ = scene.wedge(stored, q)
+        return scene.attraction + barrier_term(d, stored.length, stored.weight)
+
+    def _capsule_extras(self, obstacles: Obstacles) -> list[float]:
+        """c0_i − c0 for every obstacle (R2), memoised per capsule and target."""
+        cache = self._extra_margins
+        if len(cache) > 512:
+            cache.clear()
+        extras = []
+        radii = obstacles.radii.tolist()
+        for centre, h, rho in zip(obstacles.centres.tolist(), obstacles.half_axes.tolist(),
+                                  radii):
+            if h[0] == 0.0 and h[1] == 0.0:
+                extras.append(0.0)
+                continue
+            key = (centre[0], centre[1], h[0], h[1], rho)
+            extra = cache.get(key)
+            if extra is None:
+                frame, _ = capsule_frame(centre, h, self.params.safety_radius(rho),
+                                         self.target)
+                c, s = frame.e1
+                extra = cache[key] = capsule_extra_margin((c * h[0] + s * h[1],
+                                                           -s * h[0] + c * h[1]))
+            extras.append(extra)
+        return extras
 
     def flow_potential(self, x: Sequence[float]) -> float:
         """V_q at x with the data of the last flow (barrier kept if it was active).
@@ -231,9 +301,72 @@ class HybridController:
         v = attraction(x, self.target, prm.attraction_cap)
         if self._flow_obstacle is None:
             return v
-        frame, r_s, length = self._flow_obstacle
-        d, _ = wedge_distance(x, frame, self.state.q, r_s)
-        return v + barrier_term(d, length, prm.kappa_b)
+        stored = self._flow_obstacle
+        d, _ = stored.distance(x, self.state.q)
+        return v + barrier_term(d, stored.length, stored.weight)
+
+
+class _Stored:
+    """The stored capsule ℓ = (S, ρ_i) with its frozen wedge and barrier data (R2).
+
+    ``length`` is L_b,i = min(L_b0, D_t,i) (L_b0 when the target is infeasible, D_t ≤ 0)
+    and ``weight`` κ_B·L_b0/L_b,i, so that the barrier's weight stays k_B = κ_B·L_b0 while
+    its scale shrinks: k_B·B(d̃/L_b,i) = weight·L_b,i·B(·) and its slope is
+    (k_B/L_b,i)·B′ = weight·B′ (the arguments of :func:`barrier_term`, :func:`barrier_slope`).
+    """
+
+    __slots__ = ('state', 'ell', 'half_axis', 'radius', 'disk', 'r_s', 'wedge', 'feasible',
+                 'length', 'weight', 'extra', 'start', 'end')
+
+    def __init__(self, st: HybridState, params: ControllerParams, target: Vec) -> None:
+        self.state = st
+        self.ell, self.half_axis, self.radius = st.ell, st.ell_half_axis, st.ell_radius
+        hx, hy = self.half_axis
+        self.disk = hx == 0.0 and hy == 0.0
+        self.r_s = params.safety_radius(self.radius)
+        self.wedge = CapsuleWedge.build(self.ell, self.half_axis, self.r_s, target)
+        self.feasible = self.wedge.feasible
+        base = params.barrier_scale(self.radius)                    # L_b0
+        clearance = self.wedge.target_clearance                     # D_t,i
+        self.length = min(base, clearance) if self.feasible else base
+        self.weight = params.kappa_b * (base / self.length)
+        self.extra = capsule_extra_margin(self.wedge.half_axis)     # c0_i − c0
+        self.start = (self.ell[0] - hx, self.ell[1] - hy)
+        self.end = (self.ell[0] + hx, self.ell[1] + hy)
+
+    def distance(self, x: Vec, q: int) -> tuple[float, Vec]:
+        """d̃_q(x, ℓ) and its gradient: SPEC §3.4 for a disk, R2 for a capsule."""
+        if self.disk:
+            return wedge_distance(x, self.wedge.frame, q, self.r_s)
+        return self.wedge.distance(x, q)
+
+    def along(self, radial: Vec, n: float, near: Vec, q: int) -> Vec:
+        """ESCAPE inside S ⊕ C0_1 and S ⊕ C0_2: (r̂ + t⊥)/|r̂ + t⊥| (R2).
+
+        r̂ = radial/n points from the nearest point of S to x, t from that point to the end
+        of S passed in mode q, t⊥ = t − (t·r̂)r̂. Neither term decreases dist(x, S).
+        """
+        rx, ry = radial[0] / n, radial[1] / n
+        end = self.wedge.end_passed(q)
+        tx, ty = end[0] - near[0], end[1] - near[1]
+        tn = math.hypot(tx, ty)
+        if tn == 0.0:
+            return (rx, ry)
+        tx, ty = tx / tn, ty / tn
+        dot = tx * rx + ty * ry
+        vx, vy = rx + tx - dot * rx, ry + ty - dot * ry
+        vn = math.hypot(vx, vy)
+        return (vx / vn, vy / vn)
+
+    def normal(self, speed: float) -> Vec:
+        """A command of length ``speed`` normal to S, away from the target's side (x on S)."""
+        hx, hy = self.half_axis
+        n = math.hypot(hx, hy)
+        nx, ny = -hy / n, hx / n
+        e1 = self.wedge.frame.e1
+        if nx * e1[0] + ny * e1[1] > 0.0:
+            nx, ny = -nx, -ny
+        return (speed * nx, speed * ny)
 
 
 class _Scene:
@@ -241,7 +374,7 @@ class _Scene:
     every obstacle, V_o(x), and (memoised) the detections P(x, c) and the wedge distances."""
 
     def __init__(self, x: Vec, obstacles: Obstacles, params: ControllerParams,
-                 attraction_value: float) -> None:
+                 attraction_value: float, extras: list[float] | None = None) -> None:
         self.x = x
         self.params = params
         self.attraction = attraction_value                 # V_o(x), eq. (6)
@@ -250,38 +383,62 @@ class _Scene:
         self._obstacles = obstacles
         self._ids = obstacles.ids
         self._radii = obstacles.radii.tolist()
+        self._extras = extras                              # c0_i − c0; None: all disks
         x0, x1 = x
-        self._dist = [math.hypot(x0 - a, x1 - b) for a, b in obstacles.centres.tolist()]
+        if extras is None:
+            self._dist = [math.hypot(x0 - a, x1 - b) for a, b in obstacles.centres.tolist()]
+        else:                                              # dist(x, S_i)
+            self._dist = segment_distances(x, obstacles.segment_starts,
+                                           obstacles.segment_ends).tolist()
 
-    def obstacle(self, obstacle_id: int) -> tuple[Vec, float]:
-        """Centre and radius of an obstacle by id (a handful of ids: a tuple search)."""
+    def obstacle(self, obstacle_id: int) -> tuple[Vec, float, Vec]:
+        """Centre, radius and half axis of an obstacle by id (a handful of ids: a search)."""
         k = self._ids.index(obstacle_id)
         c = self._obstacles.centres[k]
-        return (float(c[0]), float(c[1])), self._radii[k]
+        if self._extras is None:
+            return (float(c[0]), float(c[1])), self._radii[k], (0.0, 0.0)
+        h = self._obstacles.half_axes[k]
+        return (float(c[0]), float(c[1])), self._radii[k], (float(h[0]), float(h[1]))
 
     def detect(self, st: HybridState, cc: float) -> tuple[int, ...]:
         """P(x, cc) (eq. 5) plus the hold rule for the stored ℓ (SPEC §3.1)."""
         holds = st.p >= 1 and st.ell_id is not None
-        key = (cc, st.ell_id, st.ell, st.ell_radius) if holds else (cc,)
+        key = (cc, st.ell_id, st.ell, st.ell_radius, st.ell_half_axis) if holds else (cc,)
         found = self._detections.get(key)
         if found is None:
             found = self._detections[key] = self._detect(st, cc, holds)
         return found
 
     def _detect(self, st: HybridState, cc: float, holds: bool) -> tuple[int, ...]:
-        found = [i for i, d, r in zip(self._ids, self._dist, self._radii) if d <= r + cc]
+        extras = self._extras
+        if extras is None:
+            found = [i for i, d, r in zip(self._ids, self._dist, self._radii) if d <= r + cc]
+        else:                                              # c_i = c + (c0_i − c0)·min(1, c/c0)
+            f = min(1.0, cc / self.params.c0)
+            found = [i for i, d, r, e in zip(self._ids, self._dist, self._radii, extras)
+                     if d <= r + cc + e * f]
         if holds and st.ell_id not in found and st.ell_id in self._ids:
-            d = math.hypot(self.x[0] - st.ell[0], self.x[1] - st.ell[1])
-            if d <= st.ell_radius + cc + self.params.epsilon_hold:
+            hx, hy = st.ell_half_axis
+            if hx == 0.0 and hy == 0.0:
+                d = math.hypot(self.x[0] - st.ell[0], self.x[1] - st.ell[1])
+                margin = cc
+            else:
+                near = nearest_on_segment(self.x, (st.ell[0] - hx, st.ell[1] - hy),
+                                          (st.ell[0] + hx, st.ell[1] + hy))
+                d = math.hypot(self.x[0] - near[0], self.x[1] - near[1])
+                k = self._ids.index(st.ell_id)
+                extra = extras[k] if extras is not None else 0.0
+                margin = cc + extra * min(1.0, cc / self.params.c0)
+            if d <= st.ell_radius + margin + self.params.epsilon_hold:
                 found.append(st.ell_id)
         return tuple(found)
 
-    def wedge(self, frame: ObstacleFrame, q: int, r_s: float) -> tuple[float, Vec]:
-        """d̃_q(x, ℓ) and its gradient (SPEC §3.4) for the frame at ℓ."""
-        key = (frame.origin, q, r_s)
+    def wedge(self, stored: '_Stored', q: int) -> tuple[float, Vec]:
+        """d̃_q(x, ℓ) and its gradient (SPEC §3.4, R2) for the stored ℓ."""
+        key = (stored, q)
         value = self._wedges.get(key)
         if value is None:
-            value = self._wedges[key] = wedge_distance(self.x, frame, q, r_s)
+            value = self._wedges[key] = stored.distance(self.x, q)
         return value
 
 

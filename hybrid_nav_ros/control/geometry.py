@@ -113,8 +113,15 @@ class Obstacles:
         return self._finite
 
     def has_segments(self) -> bool:
-        """True when some obstacle is a capsule of positive length (not a disk)."""
-        return bool(len(self) and np.any(self.half_axes))
+        """True when some obstacle is a capsule of positive length (not a disk).
+
+        Computed once and kept: the controller asks every tick to choose its disk fast path.
+        """
+        segments = self.__dict__.get('_segments')
+        if segments is None:
+            segments = bool(len(self) and np.any(self.half_axes))
+            object.__setattr__(self, '_segments', segments)
+        return segments
 
     def distances(self, x: Sequence[float]) -> np.ndarray:
         """dist(x, Ō_i) for every obstacle: distance to S_i minus ρ_i, negative inside (R2)."""
@@ -232,3 +239,205 @@ def wedge_boundary(frame: ObstacleFrame, q: int, r_s: float, arm_length: float,
     right = (right_tip[0] + far, right_tip[1] + far)
     pts_z = [left] + arc + [right]
     return np.array([frame.to_world_point((z1, s * z2)) for z1, z2 in pts_z])
+
+
+# -- capsules (REAL_WORLD R2): H_q = S ⊕ C0_q ⊕ r_s·B̄ for a segment S ---------------------
+
+def capsule_wedge_distance_local(y: Sequence[float], h: Sequence[float], q: int,
+                                 r_s: float) -> tuple[float, Vec]:
+    """d̃_q = dist(y, S ⊕ C0_q) − r_s and its unit gradient, S = [−h, h] in the obstacle frame.
+
+    In z = (y1, s·y2) the cone C0 is z2 ≥ |z1|; in the coordinates rotated by 45°,
+    u = (z1 + z2)/√2, v = (z2 − z1)/√2, it is the quadrant Q = {u ≥ 0, v ≥ 0}, and S ⊕ Q is
+    {w : w ≥ p componentwise for some p ∈ S}. With the end points ±(h_u, h_v):
+
+    * |h2| ≥ |h1| (S within 45° of e2): one end dominates the other, S ⊕ C0_q = p ⊕ C0_q with
+      p the end of least z2, and the disk formula of :func:`wedge_distance_local` applies at
+      p (for h = 0 exactly that function, p = 0).
+    * |h1| > |h2|: with a = |h_u|, b = |h_v| the set is bounded by the ray from P = (−a, b)
+      along +v, the segment P–R, R = (a, −b), and the ray from R along +u: the region above
+      the half-planes u ≥ −a, v ≥ −b, b·u + a·v ≥ 0. Outside it the nearest point lies on one
+      ray, on the segment or at a vertex; inside, the signed distance is the largest of the
+      three half-plane distances (a convex polygon). One branch gives value and gradient.
+    """
+    s = cone_side(q)
+    h1, h2 = h[0], h[1]
+    if abs(h2) >= abs(h1):
+        sign = 1.0 if s * h2 <= 0.0 else -1.0          # the end of least z2 = s·y2
+        return wedge_distance_local((y[0] - sign * h1, y[1] - sign * h2), q, r_s)
+    z1, z2 = y[0], s * y[1]
+    hz2 = s * h2
+    wu, wv = INV_SQRT2 * (z1 + z2), INV_SQRT2 * (z2 - z1)
+    a, b = abs(INV_SQRT2 * (h1 + hz2)), abs(INV_SQRT2 * (hz2 - h1))
+    norm = math.hypot(a, b)
+    sd, gu, gv = _quadrant_sweep_distance(wu, wv, a, b, norm)
+    return sd - r_s, (INV_SQRT2 * (gu - gv), s * INV_SQRT2 * (gu + gv))
+
+
+def _quadrant_sweep_distance(wu: float, wv: float, a: float, b: float,
+                             norm: float) -> tuple[float, float, float]:
+    """Signed distance from w to [P, R] ⊕ Q, P = (−a, b), R = (a, −b), a, b > 0; gradient."""
+    f_left, f_low = -a - wu, -b - wv                    # outward distances to u = −a, v = −b
+    f_seg = -(b * wu + a * wv) / norm                   # ... and to the line through P, R
+    if f_left <= 0.0 and f_low <= 0.0 and f_seg <= 0.0:  # inside: the nearest face
+        if f_seg >= f_left and f_seg >= f_low:
+            return f_seg, -b / norm, -a / norm
+        if f_low >= f_left:
+            return f_low, 0.0, -1.0
+        return f_left, -1.0, 0.0
+    if f_left > 0.0 and wv >= b:                        # beside the ray from P along +v
+        return f_left, -1.0, 0.0
+    if f_low > 0.0 and wu >= a:                         # below the ray from R along +u
+        return f_low, 0.0, -1.0
+    t = ((wu + a) * a - (wv - b) * b) / (2.0 * norm * norm)   # projection on P→R
+    if t <= 0.0:
+        return _from_vertex(wu + a, wv - b)
+    if t >= 1.0:
+        return _from_vertex(wu - a, wv + b)
+    return f_seg, -b / norm, -a / norm
+
+
+def _from_vertex(du: float, dv: float) -> tuple[float, float, float]:
+    """|d| and d/|d| for the offset d from a vertex (scaled, as in the disk's apex branch)."""
+    m = max(abs(du), abs(dv))
+    n = math.hypot(du / m, dv / m)
+    return m * n, du / m / n, dv / m / n
+
+
+@dataclass(frozen=True)
+class CapsuleWedge:
+    """The stored obstacle ℓ = (S, ρ_i) of R2 with its frozen frame and target figures.
+
+    ``frame`` has its origin at the centre of S and e1 along the bisector of the angular
+    interval that S ⊕ r_s·B̄ subtends at the target, pointing from the obstacle to the target
+    (for a disk: :meth:`ObstacleFrame.toward`). ``half_axis`` is h in that frame (S = [−h, h]),
+    ``width`` the interval's angle [rad] (π when the target lies in S ⊕ r_s·B̄), and
+    ``target_clearance`` D_t = min_q d̃_q(x_t): the target lies outside H_1 and H_2 iff
+    D_t > 0, iff width < 90°.
+    """
+
+    frame: ObstacleFrame
+    half_axis: Vec
+    r_s: float
+    width: float
+    target_clearance: float
+
+    @classmethod
+    def build(cls, centre: Sequence[float], half_axis: Sequence[float], r_s: float,
+              target: Sequence[float]) -> 'CapsuleWedge':
+        """The wedge data of capsule (centre ± half_axis) ⊕ (r_s − δ)·B̄ for this target."""
+        frame, width = capsule_frame(centre, half_axis, r_s, target)
+        c, s = frame.e1
+        hx, hy = float(half_axis[0]), float(half_axis[1])
+        h_local = (c * hx + s * hy, -s * hx + c * hy) if hx or hy else (0.0, 0.0)
+        y_t = frame.to_local(target)
+        clearance = min(capsule_wedge_distance_local(y_t, h_local, q, r_s)[0] for q in (1, 2))
+        return cls(frame, h_local, r_s, width, clearance)
+
+    @property
+    def is_disk(self) -> bool:
+        """S = {ℓ}: the disk formulas of SPEC §3 apply unchanged."""
+        return self.half_axis == (0.0, 0.0)
+
+    @property
+    def feasible(self) -> bool:
+        """The target lies outside both forbidden sets H_q (D_t > 0)."""
+        return self.target_clearance > 0.0
+
+    def distance(self, x: Sequence[float], q: int) -> tuple[float, Vec]:
+        """d̃_q(x, ℓ) and ∇_x d̃_q in world coordinates."""
+        d, g = capsule_wedge_distance_local(self.frame.to_local(x), self.half_axis, q, self.r_s)
+        return d, self.frame.to_world_vector(g)
+
+    def end_passed(self, q: int) -> Vec:
+        """The end of S the robot passes in mode q (least s·y2; ties: nearer the target)."""
+        s = cone_side(q)
+        h1, h2 = self.half_axis
+        sign = (1.0 if s * h2 < 0.0 else -1.0) if h2 != 0.0 else (1.0 if h1 >= 0.0 else -1.0)
+        return self.frame.to_world_point((sign * h1, sign * h2))
+
+    def boundary(self, q: int, arm_length: float, n_arc: int = 24) -> np.ndarray:
+        """Boundary polyline of H_q in the world frame, for plots and markers."""
+        s = cone_side(q)
+        h1, h2 = self.half_axis
+        ends = [(-h1, -h2), (h1, h2)]
+        ends.sort(key=lambda e: e[0])                   # the end of least y1 first
+        if abs(h2) >= abs(h1):                          # one end dominates: the disk shape
+            low = min(ends, key=lambda e: s * e[1])
+            ends = [low, low]
+        left, right = ends
+        pts_z = _rounded_arc((left[0], s * left[1]), (right[0], s * right[1]),
+                             self.r_s, arm_length, n_arc)
+        return np.array([self.frame.to_world_point((z1, s * z2)) for z1, z2 in pts_z])
+
+
+def _rounded_arc(left: Vec, right: Vec, r_s: float, arm_length: float,
+                 n_arc: int) -> list[Vec]:
+    """∂(S ⊕ C0 ⊕ r_s·B̄) in z-coordinates: left arm, arc at the left end, the offset segment,
+    arc at the right end, right arm (the arcs span the normals between the faces)."""
+    angle_seg = math.atan2(right[1] - left[1], right[0] - left[0]) - 0.5 * math.pi \
+        if left != right else -0.5 * math.pi
+    arc_left = np.linspace(-0.75 * math.pi, angle_seg, n_arc)
+    arc_right = np.linspace(angle_seg, -0.25 * math.pi, n_arc)
+    pts = [(left[0] + r_s * math.cos(a), left[1] + r_s * math.sin(a)) for a in arc_left]
+    pts += [(right[0] + r_s * math.cos(a), right[1] + r_s * math.sin(a)) for a in arc_right]
+    far = arm_length * INV_SQRT2
+    return ([(pts[0][0] - far, pts[0][1] + far)] + pts
+            + [(pts[-1][0] + far, pts[-1][1] + far)])
+
+
+def capsule_frame(centre: Sequence[float], half_axis: Sequence[float], r_s: float,
+                  target: Sequence[float]) -> tuple[ObstacleFrame, float]:
+    """Frame of R2 at the capsule centre and the angle its dilation S ⊕ r_s·B̄ subtends at x_t.
+
+    Seen from x_t each end disk p ⊕ r_s·B̄ covers the directions φ_p ± asin(r_s/|p − x_t|)
+    (angles measured from the direction x_t → centre); the capsule, their convex hull, covers
+    the hull of the two intervals. e1 points opposite to the interval's bisector. A disk
+    (h = 0) gets :meth:`ObstacleFrame.toward` exactly. When x_t lies in S ⊕ r_s·B̄ the interval
+    is undefined: e1 then points from the nearest point of S to x_t and the width is π.
+    """
+    if half_axis[0] == 0.0 and half_axis[1] == 0.0:
+        frame = ObstacleFrame.toward(centre, target)
+        dist = math.hypot(target[0] - centre[0], target[1] - centre[1])
+        return frame, (2.0 * math.asin(r_s / dist) if dist > r_s else math.pi)
+    cx, cy = float(centre[0]), float(centre[1])
+    hx, hy = float(half_axis[0]), float(half_axis[1])
+    tx, ty = float(target[0]), float(target[1])
+    nearest = nearest_on_segment(target, (cx - hx, cy - hy), (cx + hx, cy + hy))
+    if math.hypot(tx - nearest[0], ty - nearest[1]) <= r_s:
+        frame = ObstacleFrame.toward(nearest, target)
+        return ObstacleFrame((cx, cy), frame.e1), math.pi
+    dcx, dcy = cx - tx, cy - ty
+    dcn = math.hypot(dcx, dcy)
+    ux, uy = dcx / dcn, dcy / dcn
+    lo, hi = math.inf, -math.inf
+    for px, py in ((cx - hx, cy - hy), (cx + hx, cy + hy)):
+        vx, vy = px - tx, py - ty
+        phi = math.atan2(ux * vy - uy * vx, ux * vx + uy * vy)
+        alpha = math.asin(min(1.0, r_s / math.hypot(vx, vy)))
+        lo, hi = min(lo, phi - alpha), max(hi, phi + alpha)
+    mid = 0.5 * (lo + hi)
+    cm, sm = math.cos(mid), math.sin(mid)
+    e1 = (-(cm * ux - sm * uy), -(sm * ux + cm * uy))
+    return ObstacleFrame((cx, cy), e1), hi - lo
+
+
+def nearest_on_segment(x: Sequence[float], a: Sequence[float], b: Sequence[float]) -> Vec:
+    """The point of the segment [a, b] nearest to x (a when a = b)."""
+    abx, aby = b[0] - a[0], b[1] - a[1]
+    length2 = abx * abx + aby * aby
+    if length2 <= 0.0:
+        return (float(a[0]), float(a[1]))
+    t = min(1.0, max(0.0, ((x[0] - a[0]) * abx + (x[1] - a[1]) * aby) / length2))
+    return (a[0] + t * abx, a[1] + t * aby)
+
+
+def capsule_extra_margin(half_axis: Vec) -> float:
+    """c0_i − c0 = L_i·max(0, cos 2φ_i) of R2 [m], h the half axis in the obstacle frame.
+
+    L_i = |h| and φ_i is the angle between S_i and e2, so L_i·cos 2φ_i = (h2² − h1²)/|h|:
+    L for a wall across the line to the target, 0 for |φ_i| ≥ 45° and for disks.
+    """
+    h1, h2 = half_axis
+    length = math.hypot(h1, h2)
+    return max(0.0, (h2 * h2 - h1 * h1) / length) if length > 0.0 else 0.0

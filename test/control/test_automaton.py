@@ -103,9 +103,10 @@ def test_reduction_never_goes_below_c_min():
 # -- D2 ----------------------------------------------------------------------------------
 def potentials_at(x, q=1):
     ctl = controller(stored(q=q))
-    frame = ObstacleFrame.toward((0.0, 0.0), TARGET)
+    ell = ctl._stored_at(ctl.state)
+    assert ell.wedge.frame == ObstacleFrame.toward((0.0, 0.0), TARGET)
     scene = _Scene(x, Obstacles(), P, attraction(x, TARGET))
-    return (ctl._potential(scene, frame, 1, BO), ctl._potential(scene, frame, 2, BO))
+    return (ctl._potential(scene, ell, 1), ctl._potential(scene, ell, 2))
 
 
 def test_d2_switches_when_ratio_reaches_h_and_not_inside_the_band():
