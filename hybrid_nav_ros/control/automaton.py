@@ -226,7 +226,7 @@ class HybridController:
             u = (prm.v_max * g[0], prm.v_max * g[1])
             if stored.feasible:
                 return TickResult(u, Mode.ESCAPE, st, events, math.inf, detected)
-            return self._infeasible(u, st, events, math.inf, detected, stored)
+            return self._infeasible(u, st, events, math.inf, detected)
         length = stored.length
         ga = attraction_gradient(x, self.target, prm.attraction_cap)
         s = barrier_slope(d, length, stored.weight)                    # eq. (13)
@@ -240,13 +240,30 @@ class HybridController:
         self._flow_obstacle = stored
         if stored.feasible:
             return TickResult(saturate(u, prm.v_max), Mode.AVOIDING, st, events, v, detected)
-        return self._infeasible(saturate(u, prm.v_max), st, events, v, detected, stored)
+        u = self._descending(x, saturate(u, prm.v_max), v, stored, st.q)
+        return self._infeasible(u, st, events, v, detected)
 
-    @staticmethod
-    def _infeasible(u: Vec, st: HybridState, events: list[JumpEvent], v: float,
-                    detected: tuple[int, ...], stored: '_Stored') -> TickResult:
+    def _descending(self, x: Vec, u: Vec, v: float, stored: '_Stored', q: int) -> Vec:
+        """u halved until the step x + Δt·u does not increase V_q (zero after 30 halvings).
+
+        With the target inside H_q the flow's rest point is where −∇V_o meets the barrier
+        head-on; there the barrier's curvature exceeds 2/(kΔt), and the plain discrete step
+        would cycle around it with period 2. A monotone V_q makes the flow come to rest.
+        """
+        prm, dt = self.params, self.params.dt
+        for _ in range(30):
+            nxt = (x[0] + dt * u[0], x[1] + dt * u[1])
+            d, _ = stored.distance(nxt, q)
+            if attraction(nxt, self.target, prm.attraction_cap) \
+                    + barrier_term(d, stored.length, stored.weight) <= v:
+                return u
+            u = (0.5 * u[0], 0.5 * u[1])
+        return (0.0, 0.0)
+
+    def _infeasible(self, u: Vec, st: HybridState, events: list[JumpEvent], v: float,
+                    detected: tuple[int, ...]) -> TickResult:
         """The C2/ESCAPE command, reported as INFEASIBLE: x_t lies in H_q (D_t,i ≤ 0, R2)."""
-        wedge = stored.wedge
+        wedge = self._stored.wedge
         reason = (f'target inside the forbidden set of obstacle {st.ell_id}: it subtends '
                   f'{math.degrees(wedge.width):.1f} deg >= 90 deg at the target '
                   f'(clearance D_t = {wedge.target_clearance:.3f} m); coming to rest on its '

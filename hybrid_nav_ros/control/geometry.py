@@ -262,13 +262,13 @@ def capsule_wedge_distance_local(y: Sequence[float], h: Sequence[float], q: int,
     """
     s = cone_side(q)
     h1, h2 = h[0], h[1]
-    if abs(h2) >= abs(h1):
-        sign = 1.0 if s * h2 <= 0.0 else -1.0          # the end of least z2 = s·y2
+    hz2 = s * h2
+    a, b = abs(INV_SQRT2 * (h1 + hz2)), abs(INV_SQRT2 * (hz2 - h1))
+    if abs(h2) >= abs(h1) or a == 0.0 or b == 0.0:      # (a or b is 0 only by underflow)
+        sign = 1.0 if hz2 <= 0.0 else -1.0              # the end of least z2 = s·y2
         return wedge_distance_local((y[0] - sign * h1, y[1] - sign * h2), q, r_s)
     z1, z2 = y[0], s * y[1]
-    hz2 = s * h2
     wu, wv = INV_SQRT2 * (z1 + z2), INV_SQRT2 * (z2 - z1)
-    a, b = abs(INV_SQRT2 * (h1 + hz2)), abs(INV_SQRT2 * (hz2 - h1))
     norm = math.hypot(a, b)
     sd, gu, gv = _quadrant_sweep_distance(wu, wv, a, b, norm)
     return sd - r_s, (INV_SQRT2 * (gu - gv), s * INV_SQRT2 * (gu + gv))
@@ -289,7 +289,7 @@ def _quadrant_sweep_distance(wu: float, wv: float, a: float, b: float,
         return f_left, -1.0, 0.0
     if f_low > 0.0 and wu >= a:                         # below the ray from R along +u
         return f_low, 0.0, -1.0
-    t = ((wu + a) * a - (wv - b) * b) / (2.0 * norm * norm)   # projection on P→R
+    t = ((wu + a) * a - (wv - b) * b) / (2.0 * norm) / norm   # projection on P→R
     if t <= 0.0:
         return _from_vertex(wu + a, wv - b)
     if t >= 1.0:
