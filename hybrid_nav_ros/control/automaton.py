@@ -105,6 +105,7 @@ class HybridController:
         self._flow_obstacle: _Stored | None = None
         self._stored: _Stored | None = None           # ℓ's wedge, kept while ℓ and x_t stay
         self._extra_margins: dict[tuple, float] = {}  # c0_i − c0 of the capsules seen
+        self._seen: _Seen | None = None               # the last obstacles, as lists
         self._max_jumps = params.max_jumps_per_tick
 
     # -- configuration ------------------------------------------------------------------
@@ -114,6 +115,7 @@ class HybridController:
         self._flow_obstacle = None
         self._stored = None
         self._extra_margins = {}
+        self._seen = None
 
     def set_target(self, target: Sequence[float]) -> None:
         """New target. The obstacle frame depends on it (SPEC §3.2), so the state resets."""
@@ -126,6 +128,7 @@ class HybridController:
         self._max_jumps = params.max_jumps_per_tick
         self._stored = None
         self._extra_margins = {}
+        self._seen = None
         c = min(max(self.state.c, params.c_min), params.c0)
         self.state = dataclasses.replace(self.state, c=c)
 
@@ -140,8 +143,11 @@ class HybridController:
         if math.hypot(x[0] - self.target[0], x[1] - self.target[1]) <= prm.goal_tolerance:
             return TickResult((0.0, 0.0), Mode.REACHED, self.state,
                               potential=attraction(x, self.target, prm.attraction_cap))
-        scene = _Scene(x, obstacles, prm, attraction(x, self.target, prm.attraction_cap),
-                       self._capsule_extras(obstacles) if obstacles.has_segments() else None)
+        seen = self._seen
+        if seen is None or seen.obstacles is not obstacles:
+            seen = self._seen = _Seen(obstacles, self._capsule_extras(obstacles)
+                                      if obstacles.has_segments() else None)
+        scene = _Scene(x, seen, prm, attraction(x, self.target, prm.attraction_cap))
         events: list[JumpEvent] = []
         settled = False
         for _ in range(self._max_jumps):
@@ -332,8 +338,8 @@ class _Stored:
     (k_B/L_b,i)·B′ = weight·B′ (the arguments of :func:`barrier_term`, :func:`barrier_slope`).
     """
 
-    __slots__ = ('state', 'ell', 'half_axis', 'radius', 'disk', 'r_s', 'wedge', 'feasible',
-                 'length', 'weight', 'extra', 'start', 'end')
+    __slots__ = ('state', 'ell', 'half_axis', 'radius', 'disk', 'r_s', 'wedge', 'frame',
+                 'feasible', 'length', 'weight', 'extra', 'start', 'end')
 
     def __init__(self, st: HybridState, params: ControllerParams, target: Vec) -> None:
         self.state = st
@@ -342,6 +348,7 @@ class _Stored:
         self.disk = hx == 0.0 and hy == 0.0
         self.r_s = params.safety_radius(self.radius)
         self.wedge = CapsuleWedge.build(self.ell, self.half_axis, self.r_s, target)
+        self.frame = self.wedge.frame
         self.feasible = self.wedge.feasible
         base = params.barrier_scale(self.radius)                    # L_b0
         clearance = self.wedge.target_clearance                     # D_t,i
@@ -354,7 +361,7 @@ class _Stored:
     def distance(self, x: Vec, q: int) -> tuple[float, Vec]:
         """d̃_q(x, ℓ) and its gradient: SPEC §3.4 for a disk, R2 for a capsule."""
         if self.disk:
-            return wedge_distance(x, self.wedge.frame, q, self.r_s)
+            return wedge_distance(x, self.frame, q, self.r_s)
         return self.wedge.distance(x, q)
 
     def along(self, radial: Vec, n: float, near: Vec, q: int) -> Vec:
@@ -386,24 +393,38 @@ class _Stored:
         return (speed * nx, speed * ny)
 
 
+class _Seen:
+    """An :class:`Obstacles` as the per-tick code reads it, kept while the same object comes
+    in (a static world; one scan over several ticks): centres and radii as lists, and the
+    extra margins c0_i − c0 (None when all are disks: the disk code of SPEC §3–5)."""
+
+    __slots__ = ('obstacles', 'centres', 'radii', 'extras')
+
+    def __init__(self, obstacles: Obstacles, extras: list[float] | None) -> None:
+        self.obstacles = obstacles
+        self.centres = obstacles.centres.tolist()
+        self.radii = obstacles.radii.tolist()
+        self.extras = extras
+
+
 class _Scene:
     """What the jumps and the flow of one tick share at the measured x: the distances to
     every obstacle, V_o(x), and (memoised) the detections P(x, c) and the wedge distances."""
 
-    def __init__(self, x: Vec, obstacles: Obstacles, params: ControllerParams,
-                 attraction_value: float, extras: list[float] | None = None) -> None:
+    def __init__(self, x: Vec, seen: _Seen, params: ControllerParams,
+                 attraction_value: float) -> None:
         self.x = x
         self.params = params
         self.attraction = attraction_value                 # V_o(x), eq. (6)
         self._detections: dict[tuple, tuple[int, ...]] = {}
         self._wedges: dict[tuple, tuple[float, Vec]] = {}
-        self._obstacles = obstacles
+        obstacles = self._obstacles = seen.obstacles
         self._ids = obstacles.ids
-        self._radii = obstacles.radii.tolist()
-        self._extras = extras                              # c0_i − c0; None: all disks
+        self._radii = seen.radii
+        self._extras = extras = seen.extras                # c0_i − c0; None: all disks
         x0, x1 = x
         if extras is None:
-            self._dist = [math.hypot(x0 - a, x1 - b) for a, b in obstacles.centres.tolist()]
+            self._dist = [math.hypot(x0 - a, x1 - b) for a, b in seen.centres]
         else:                                              # dist(x, S_i)
             self._dist = segment_distances(x, obstacles.segment_starts,
                                            obstacles.segment_ends).tolist()
@@ -455,7 +476,9 @@ class _Scene:
         key = (stored, q)
         value = self._wedges.get(key)
         if value is None:
-            value = self._wedges[key] = stored.distance(self.x, q)
+            value = self._wedges[key] = (
+                wedge_distance(self.x, stored.frame, q, stored.r_s) if stored.disk
+                else stored.wedge.distance(self.x, q))
         return value
 
 

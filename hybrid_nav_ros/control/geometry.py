@@ -33,6 +33,8 @@ class Obstacles:
     paper's safety radius b_o,i. ``radii`` holds ρ_i: the physical radius (0 for a wall) grown
     by the robot radius and the margin. Ids identify an obstacle across ticks (perception track
     ids, or world indices), so the stored ℓ can be recognised (SPEC §5.2 "Obstacle identity").
+    Immutable, arrays included: the controller keeps lists of an object's values while the
+    same object comes in, so build a new one rather than writing into its arrays.
     """
 
     centres: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
@@ -119,7 +121,7 @@ class Obstacles:
         """
         segments = self.__dict__.get('_segments')
         if segments is None:
-            segments = bool(len(self) and np.any(self.half_axes))
+            segments = bool(len(self) and self.half_axes.any())
             object.__setattr__(self, '_segments', segments)
         return segments
 

@@ -192,12 +192,14 @@ def inflated_params(params: ControllerParams, lookahead: float) -> ControllerPar
 
 
 def inflated_obstacles(obstacles: Obstacles, lookahead: float) -> Obstacles:
-    """The disks the controller of p must avoid: every b_o,i grown by l (SPEC §7a).
+    """The obstacles the controller of p must avoid: every b_o,i (capsule radius ρ_i) grown
+    by l (SPEC §7a); capsules keep their segments.
 
     No checks, so a node can grow perceived disks every tick; :func:`check_inflated`
     validates a world's disks once.
     """
-    return Obstacles(obstacles.centres, obstacles.radii + lookahead, obstacles.ids)
+    return Obstacles(obstacles.centres, obstacles.radii + lookahead, obstacles.ids,
+                     obstacles.half_axes)
 
 
 def check_inflated(grown: Obstacles, params: ControllerParams) -> None:

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from hybrid_nav_ros.control.automaton import HybridController, HybridState, Mode, _Scene
+from hybrid_nav_ros.control.automaton import HybridController, HybridState, Mode, _Scene, _Seen
 from hybrid_nav_ros.control.geometry import ObstacleFrame, Obstacles, wedge_distance
 from hybrid_nav_ros.control.params import ControllerParams
 from hybrid_nav_ros.control.potentials import attraction
@@ -105,7 +105,7 @@ def potentials_at(x, q=1):
     ctl = controller(stored(q=q))
     ell = ctl._stored_at(ctl.state)
     assert ell.wedge.frame == ObstacleFrame.toward((0.0, 0.0), TARGET)
-    scene = _Scene(x, Obstacles(), P, attraction(x, TARGET))
+    scene = _Scene(x, _Seen(Obstacles(), None), P, attraction(x, TARGET))
     return (ctl._potential(scene, ell, 1), ctl._potential(scene, ell, 2))
 
 
