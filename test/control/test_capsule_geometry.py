@@ -239,3 +239,25 @@ def test_end_passed_is_on_the_side_q_leaves_free():
     wedge = CapsuleWedge.build((0.0, 0.0), (0.0, 1.0), R_S, (3.0, 0.0))   # e1 = +x
     assert wedge.end_passed(1) == pytest.approx((0.0, -1.0))   # q = 1: cone up, pass below
     assert wedge.end_passed(2) == pytest.approx((0.0, 1.0))
+
+
+@pytest.mark.parametrize('half_length', [0.5, 1.0, 2.0])
+@pytest.mark.parametrize('phi', [0.0, 20.0, 45.0, 70.0, 90.0])
+def test_the_barrier_is_zero_at_every_entry_point_with_the_capsule_margin(half_length, phi):
+    """On dist(x, Ō) = c0_i the better wedge has d̃_q ≥ L_b0 = (ρ + c0)/√2 − r_s (R2)."""
+    rho, c0 = R_S - 0.05, 0.45
+    base = (rho + c0) / math.sqrt(2.0) - R_S
+    a = math.radians(phi)
+    h = (-half_length * math.sin(a), half_length * math.cos(a))       # φ from e2
+    wedge = CapsuleWedge.build((0.0, 0.0), h, R_S, (20.0, 0.0))
+    radius = rho + c0 + capsule_extra_margin(wedge.half_axis)
+    ends = np.array([[-h[0], -h[1]], [h[0], h[1]]])
+    worst = math.inf
+    for t in np.linspace(0.0, 1.0, 41):
+        p = ends[0] + t * (ends[1] - ends[0])
+        for ang in np.linspace(0.0, 2.0 * math.pi, 120, endpoint=False):
+            x = p + radius * np.array([math.cos(ang), math.sin(ang)])
+            s = np.clip((x - ends[0]) @ (ends[1] - ends[0]) / (4 * half_length ** 2), 0, 1)
+            if abs(np.hypot(*(x - ends[0] - s * (ends[1] - ends[0]))) - radius) < 1e-9:
+                worst = min(worst, max(wedge.distance(x, q)[0] for q in (1, 2)))
+    assert worst >= base - 1e-9
