@@ -246,23 +246,32 @@ class HybridController:
         self._flow_obstacle = stored
         if stored.feasible:
             return TickResult(saturate(u, prm.v_max), Mode.AVOIDING, st, events, v, detected)
-        u = self._descending(x, saturate(u, prm.v_max), v, stored, st.q)
-        return self._infeasible(u, st, events, v, detected)
+        return self._infeasible(self._settled(x, saturate(u, prm.v_max), v, stored, st.q),
+                                st, events, v, detected)
 
-    def _descending(self, x: Vec, u: Vec, v: float, stored: '_Stored', q: int) -> Vec:
-        """u halved until the step x + Δt·u does not increase V_q (zero after 30 halvings).
+    def _settled(self, x: Vec, u: Vec, v: float, stored: '_Stored', q: int) -> Vec:
+        """The INFEASIBLE flow: V_q never increases over a step, and at rest the robot stays.
 
         With the target inside H_q the flow's rest point is where −∇V_o meets the barrier
         head-on; there the barrier's curvature exceeds 2/(kΔt), and the plain discrete step
-        would cycle around it with period 2. A monotone V_q makes the flow come to rest.
+        would cycle around it with period 2. So u is halved until x + Δt·u does not increase
+        V_q (zero after 30 halvings). The first halving marks the rest point: the command is
+        then zero while x stays within ε_ℓ + v_max·Δt of it, so measurement noise does not
+        make the robot follow it at the barrier's stiffness.
         """
         prm, dt = self.params, self.params.dt
+        rest = stored.rest
+        if rest is not None and math.hypot(x[0] - rest[0], x[1] - rest[1]) \
+                <= prm.epsilon_hold + prm.v_max * dt:
+            return (0.0, 0.0)
+        stored.rest = None
         for _ in range(30):
             nxt = (x[0] + dt * u[0], x[1] + dt * u[1])
             d, _ = stored.distance(nxt, q)
             if attraction(nxt, self.target, prm.attraction_cap) \
                     + barrier_term(d, stored.length, stored.weight) <= v:
                 return u
+            stored.rest = x
             u = (0.5 * u[0], 0.5 * u[1])
         return (0.0, 0.0)
 
@@ -339,7 +348,7 @@ class _Stored:
     """
 
     __slots__ = ('state', 'ell', 'half_axis', 'radius', 'disk', 'r_s', 'wedge', 'frame',
-                 'feasible', 'length', 'weight', 'extra', 'start', 'end')
+                 'feasible', 'length', 'weight', 'extra', 'start', 'end', 'rest')
 
     def __init__(self, st: HybridState, params: ControllerParams, target: Vec) -> None:
         self.state = st
@@ -357,6 +366,7 @@ class _Stored:
         self.extra = capsule_extra_margin(self.wedge.half_axis)     # c0_i − c0
         self.start = (self.ell[0] - hx, self.ell[1] - hy)
         self.end = (self.ell[0] + hx, self.ell[1] + hy)
+        self.rest: Vec | None = None          # where the INFEASIBLE flow came to rest
 
     def distance(self, x: Vec, q: int) -> tuple[float, Vec]:
         """d̃_q(x, ℓ) and its gradient: SPEC §3.4 for a disk, R2 for a capsule."""

@@ -30,7 +30,7 @@ def test_wall_is_passed_on_the_side_q_selects_or_reported_infeasible(length, ang
         assert run.escape_ticks <= (0 if sigma == 0.0 else 8)
     else:                                  # a wall just in front of the target
         assert run.final_mode == Mode.INFEASIBLE and not run.reached
-        assert run.final_spread < (1e-6 if sigma == 0.0 else 0.03)   # at rest, no cycle
+        assert run.final_spread < (1e-6 if sigma == 0.0 else 0.01)   # at rest, no cycle
         if sigma == 0.0:
             assert run.final_speed < 1e-3
 
@@ -180,3 +180,19 @@ def test_a_disk_stored_as_a_capsule_of_zero_length_is_the_disk():
                                                       Obstacles.from_points([(0, 0)], 0.5, [1]))
     assert dataclasses.astuple(res.state) == dataclasses.astuple(plain.state)
     assert res.u == plain.u
+
+
+def test_infeasible_rest_holds_against_noise_and_releases_beyond_the_band():
+    obs = wall(2.0)
+    ctl = HybridController(PARAMS, (1.0, 0.0))        # 1 m behind a 2 m wall: infeasible
+    x = np.array((-3.0, 0.0))
+    for _ in range(600):
+        res = ctl.tick(tuple(x), obs)
+        x = x + PARAMS.dt * np.asarray(res.u)
+    rest = ctl._stored.rest
+    assert res.mode == Mode.INFEASIBLE and res.u == (0.0, 0.0) and rest is not None
+    band = PARAMS.epsilon_hold + PARAMS.v_max * PARAMS.dt
+    for dx, dy in ((0.02, 0.0), (0.0, -0.03), (-0.02, 0.02)):
+        assert ctl.tick((rest[0] + dx, rest[1] + dy), obs).u == (0.0, 0.0)
+    away = ctl.tick((rest[0] - 1.5 * band, rest[1] - 1.5 * band), obs)
+    assert away.mode == Mode.INFEASIBLE and math.hypot(*away.u) > 0.0
