@@ -1,4 +1,4 @@
-"""The hybrid automaton of the paper as a discrete-time tick (SPEC §5.2).
+"""The hybrid automaton of the paper as a discrete-time tick (controller.md §5.2).
 
 State χ = (x, ℓ, p, c, q) (paper §IV-C); x is an input. Each :meth:`HybridController.tick`
 first applies jumps to the measured state in the priority D1b > D1a > D2 > D3 (the paper's
@@ -6,7 +6,7 @@ jump map (10) with HyEQ rule 1), at most J_MAX of them, then evaluates the flow 
 κ = −k∇V_q (eq. 11–12) on the post-jump data, with the ESCAPE fallback, the discrete-time
 step guard and saturation. Every jump is returned as a :class:`JumpEvent`.
 
-Jump sets and maps (SPEC §5.1):
+Jump sets and maps (controller.md §5.1):
     D1b  |P_c| ≥ 2                          G1b  c⁺ = η^m c (least m with |P| ≤ 1, c⁺ ≥ c_min)
     D1a  |P_c| = 1, p = 0 or ℓ_id ≠ i*       G1a  ℓ⁺ = o_i*, p⁺ = 1 (q kept)
     D2   |P_c| = 1, p ≥ 1, V_q ≥ h V_(3−q)   G2   q⁺ = 3 − q
@@ -17,7 +17,7 @@ the hold band and the reset measure dist(x, Ō_i) against the per-capsule margin
 c = c0), the stored ℓ is the capsule (S, ρ_i) with the frame of :class:`CapsuleWedge`, the
 barrier scale is L_b,i = min(L_b0, D_t,i) at the weight k_B = κ_B·L_b0, a target inside H_q
 is reported as INFEASIBLE, and ESCAPE follows the capsule rule. Disks (every half axis zero)
-take the unchanged code of SPEC §3–5, which these rules reduce to.
+take the unchanged code of controller.md §3–5, which these rules reduce to.
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ class Mode(str, enum.Enum):
 
     GO_TO_GOAL = 'GO_TO_GOAL'      # C1/C3: u = −k∇V_o
     AVOIDING = 'AVOIDING'          # C2: u = −k∇V_q with the wedge barrier
-    ESCAPE = 'ESCAPE'              # x ∈ H_1 ∩ H_2 or inside a ball: move out (SPEC §5.4)
+    ESCAPE = 'ESCAPE'              # x ∈ H_1 ∩ H_2 or inside a ball: move out (controller.md §5.4)
     BLOCKED = 'BLOCKED'            # ≥ 2 obstacles detected even at c_min: stop
     REACHED = 'REACHED'            # |x − x_t| ≤ tol_goal: stop
     JUMP_LIMIT = 'JUMP_LIMIT'      # J_MAX jumps without settling: stop (never expected)
@@ -96,7 +96,7 @@ class TickResult:
 
 
 class HybridController:
-    """The paper's hybrid feedback for a point mass ẋ = u (eq. 1), SPEC §5.2."""
+    """The paper's hybrid feedback for a point mass ẋ = u (eq. 1), controller.md §5.2."""
 
     def __init__(self, params: ControllerParams, target: Sequence[float]) -> None:
         self.params = params
@@ -110,7 +110,7 @@ class HybridController:
 
     # -- configuration ------------------------------------------------------------------
     def reset(self) -> None:
-        """Initial data of SPEC §2: q = 1, p = 0, c = c0, no stored obstacle."""
+        """Initial data of controller.md §2: q = 1, p = 0, c = c0, no stored obstacle."""
         self.state = HybridState(c=self.params.c0)
         self._flow_obstacle = None
         self._stored = None
@@ -118,7 +118,7 @@ class HybridController:
         self._seen = None
 
     def set_target(self, target: Sequence[float]) -> None:
-        """New target. The obstacle frame depends on it (SPEC §3.2), so the state resets."""
+        """New target. The obstacle frame depends on it (controller.md §3.2): the state resets."""
         self.target = finite_point(target, 'target')
         self.reset()
 
@@ -197,7 +197,7 @@ class HybridController:
         return None
 
     def _flow(self, scene: '_Scene', events: list[JumpEvent]) -> TickResult:
-        """Flow map on the post-jump data: C1/C3, C2, or the ESCAPE fallback (SPEC §5.2)."""
+        """Flow map on the post-jump data: C1/C3, C2 or the ESCAPE fallback (§5.2)."""
         st, prm, x = self.state, self.params, scene.x
         detected = scene.detect(st, st.c)
         if not detected:                                               # C1 / C3, eq. (7)
@@ -286,7 +286,7 @@ class HybridController:
         return TickResult(u, Mode.INFEASIBLE, st, events, v, detected, reason=reason)
 
     def _stored_at(self, st: HybridState) -> '_Stored':
-        """ℓ's wedge toward x_t (R2, SPEC §3.2), rebuilt only when ℓ changes."""
+        """ℓ's wedge toward x_t (R2, controller.md §3.2), rebuilt only when ℓ changes."""
         stored = self._stored
         if stored is not None and (stored.state is st or (
                 stored.ell == st.ell and stored.half_axis == st.ell_half_axis
@@ -369,7 +369,7 @@ class _Stored:
         self.rest: Vec | None = None          # where the INFEASIBLE flow came to rest
 
     def distance(self, x: Vec, q: int) -> tuple[float, Vec]:
-        """d̃_q(x, ℓ) and its gradient: SPEC §3.4 for a disk, R2 for a capsule."""
+        """d̃_q(x, ℓ) and its gradient: controller.md §3.4 for a disk, R2 for a capsule."""
         if self.disk:
             return wedge_distance(x, self.frame, q, self.r_s)
         return self.wedge.distance(x, q)
@@ -406,7 +406,7 @@ class _Stored:
 class _Seen:
     """An :class:`Obstacles` as the per-tick code reads it, kept while the same object comes
     in (a static world; one scan over several ticks): centres and radii as lists, and the
-    extra margins c0_i − c0 (None when all are disks: the disk code of SPEC §3–5)."""
+    extra margins c0_i − c0 (None when all are disks: the disk code of controller.md §3–5)."""
 
     __slots__ = ('obstacles', 'centres', 'radii', 'extras')
 
@@ -449,7 +449,7 @@ class _Scene:
         return (float(c[0]), float(c[1])), self._radii[k], (float(h[0]), float(h[1]))
 
     def detect(self, st: HybridState, cc: float) -> tuple[int, ...]:
-        """P(x, cc) (eq. 5) plus the hold rule for the stored ℓ (SPEC §3.1)."""
+        """P(x, cc) (eq. 5) plus the hold rule for the stored ℓ (controller.md §3.1)."""
         holds = st.p >= 1 and st.ell_id is not None
         key = (cc, st.ell_id, st.ell, st.ell_radius, st.ell_half_axis) if holds else (cc,)
         found = self._detections.get(key)
@@ -482,7 +482,7 @@ class _Scene:
         return tuple(found)
 
     def wedge(self, stored: '_Stored', q: int) -> tuple[float, Vec]:
-        """d̃_q(x, ℓ) and its gradient (SPEC §3.4, R2) for the stored ℓ."""
+        """d̃_q(x, ℓ) and its gradient (controller.md §3.4, R2) for the stored ℓ."""
         key = (stored, q)
         value = self._wedges.get(key)
         if value is None:

@@ -1,4 +1,4 @@
-"""The simulated differential-drive base (SPEC §7): exact arcs, limits, body contact, and
+"""The simulated differential-drive base (controller.md §7): exact arcs, limits, body contact, and
 the offline unicycle closed loop.
 
 The mapping from the hybrid command u to (v, ω) lives in

@@ -1,6 +1,6 @@
 """Capsule wedge geometry (REAL_WORLD R2): H_q = S ⊕ C0_q ⊕ r_s·B̄, its exact signed distance
 d̃_q and unit gradient, the bisector frame and the target's feasibility, checked against
-brute force and against the disk formulas of SPEC §3.4."""
+brute force and against the disk formulas of controller.md §3.4."""
 
 import math
 
