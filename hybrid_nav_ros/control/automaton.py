@@ -324,6 +324,15 @@ class HybridController:
             extras.append(extra)
         return extras
 
+    @property
+    def stored_wedge(self) -> CapsuleWedge | None:
+        """The wedge data of the stored ℓ (frame, S in it, D_t; boundary polylines for
+        markers via :meth:`CapsuleWedge.boundary`), None while no obstacle is stored."""
+        st = self.state
+        if st.p < 1 or st.ell is None:
+            return None
+        return self._stored_at(st).wedge
+
     def flow_potential(self, x: Sequence[float]) -> float:
         """V_q at x with the data of the last flow (barrier kept if it was active).
 

@@ -1,13 +1,16 @@
 """Geometry of controller.md §3: obstacles, detection, the obstacle frame and the wedge distance
-d̃_q.
+d̃_q, for disks and for capsules (REAL_WORLD R2).
 
 The forbidden set for mode q is the rounded 45° cone ``H_q = C0_q ⊕ r_s·B̄`` with apex at the
 stored obstacle centre ℓ and axis along ±e2 of the obstacle frame, whose e1 points from ℓ to
-the target (controller.md §3.2–3.3). The allowed (wedge) set of the paper is ``W_q = R² ∖ int
-H_q``.
-:func:`wedge_distance` is the exact signed distance to H_q and its gradient (controller.md §3.4):
-the
-paper's ``d̃_q(x, ℓ)``, positive inside W_q.
+the target (controller.md §3.2–3.3). The allowed (wedge) set of the paper is
+``W_q = R² ∖ int H_q``. :func:`wedge_distance` is the exact signed distance to H_q and its
+gradient (controller.md §3.4): the paper's ``d̃_q(x, ℓ)``, positive inside W_q.
+
+For a capsule ``S ⊕ ρ·B̄`` the apex point becomes the segment S: ``H_q = S ⊕ C0_q ⊕ r_s·B̄``
+(:func:`capsule_wedge_distance_local`), in the frame of :func:`capsule_frame` (e1 bisects the
+angle the capsule subtends at the target); :class:`CapsuleWedge` bundles them for a stored ℓ.
+For S = {ℓ} they are the disk functions above (docs/design.md, "Capsule obstacles").
 
 Scalar code on Python floats: the controller evaluates a handful of points per tick, where
 numpy's per-call overhead would dominate.

@@ -196,3 +196,12 @@ def test_infeasible_rest_holds_against_noise_and_releases_beyond_the_band():
         assert ctl.tick((rest[0] + dx, rest[1] + dy), obs).u == (0.0, 0.0)
     away = ctl.tick((rest[0] - 1.5 * band, rest[1] - 1.5 * band), obs)
     assert away.mode == Mode.INFEASIBLE and math.hypot(*away.u) > 0.0
+
+
+def test_stored_wedge_gives_the_boundary_of_the_capsule_wedge():
+    ctl, obs = stored_wall(q=1)
+    assert HybridController(PARAMS, (2.5, 0.0)).stored_wedge is None
+    wedge = ctl.stored_wedge
+    assert wedge.half_axis == pytest.approx((0.0, 1.0))
+    for p in wedge.boundary(1, arm_length=2.0):
+        assert wedge.distance(p, 1)[0] == pytest.approx(0.0, abs=1e-9)
