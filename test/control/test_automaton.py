@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from hybrid_nav_ros.control.automaton import HybridController, HybridState, Mode, _Scene
+from hybrid_nav_ros.control.automaton import HybridController, HybridState, Mode, _Scene, _Seen
 from hybrid_nav_ros.control.geometry import ObstacleFrame, Obstacles, wedge_distance
 from hybrid_nav_ros.control.params import ControllerParams
 from hybrid_nav_ros.control.potentials import attraction
@@ -103,9 +103,10 @@ def test_reduction_never_goes_below_c_min():
 # -- D2 ----------------------------------------------------------------------------------
 def potentials_at(x, q=1):
     ctl = controller(stored(q=q))
-    frame = ObstacleFrame.toward((0.0, 0.0), TARGET)
-    scene = _Scene(x, Obstacles(), P, attraction(x, TARGET))
-    return (ctl._potential(scene, frame, 1, BO), ctl._potential(scene, frame, 2, BO))
+    ell = ctl._stored_at(ctl.state)
+    assert ell.wedge.frame == ObstacleFrame.toward((0.0, 0.0), TARGET)
+    scene = _Scene(x, _Seen(Obstacles(), None), P, attraction(x, TARGET))
+    return (ctl._potential(scene, ell, 1), ctl._potential(scene, ell, 2))
 
 
 def test_d2_switches_when_ratio_reaches_h_and_not_inside_the_band():
