@@ -119,6 +119,12 @@ def node_module_path(executable: str) -> Path:
     return ROOT / (module.replace('.', '/') + '.py')
 
 
+#: Calls that create a publisher / subscription: rclpy's, and the nodes' own wrappers of them
+#: (same (msg_type, topic, ...) arguments, e.g. the controller's QoS-overridable helpers).
+PUBLISHERS = ('create_publisher', '_publisher')
+SUBSCRIPTIONS = ('create_subscription', '_subscription')
+
+
 def _calls(tree: ast.AST, method: str) -> list[ast.Call]:
     return [n for n in ast.walk(tree) if isinstance(n, ast.Call)
             and isinstance(n.func, ast.Attribute) and n.func.attr == method]
@@ -129,7 +135,7 @@ def node_topics(executable: str) -> frozenset[str]:
     """Topic names (as written: relative, ``~/x`` or absolute) a node publishes or takes."""
     tree = ast.parse(node_module_path(executable).read_text())
     topics = set()
-    for method in ('create_publisher', 'create_subscription'):
+    for method in PUBLISHERS + SUBSCRIPTIONS:
         for call in _calls(tree, method):
             if len(call.args) > 1 and isinstance(call.args[1], ast.Constant):
                 topics.add(call.args[1].value)
@@ -141,7 +147,7 @@ def node_published_topics(executable: str, node_name: str) -> frozenset[str]:
     """Absolute names (no namespace) of what a node named ``node_name`` publishes."""
     tree = ast.parse(node_module_path(executable).read_text())
     return frozenset(_absolute(call.args[1].value, node_name)
-                     for call in _calls(tree, 'create_publisher')
+                     for method in PUBLISHERS for call in _calls(tree, method)
                      if len(call.args) > 1 and isinstance(call.args[1], ast.Constant))
 
 
