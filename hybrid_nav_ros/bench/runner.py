@@ -17,6 +17,7 @@ horizon; the hybrid never triggers it unless it really stands still.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import multiprocessing
 import os
@@ -138,9 +139,7 @@ def build_world(spec: RunSpec) -> World:
     values = {**world.params.to_dict(), **dict(spec.overrides)}
     params = ControllerParams.unchecked(**values) if spec.unchecked \
         else world.params.replace(**dict(spec.overrides))
-    return World(world.name, world.start, world.target, world.obstacles, params,
-                 world.profile, world.overrides, world.description, world.max_time_s,
-                 world.source)
+    return dataclasses.replace(world, params=params)
 
 
 @lru_cache(maxsize=64)

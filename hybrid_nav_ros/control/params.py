@@ -61,10 +61,18 @@ class ControllerParams:
     """
 
     obstacle_radius: float = param_field(
-        0.5, 'm', 'b_o: safety radius = obstacle radius + robot radius (+ localisation '
-        'error; a unicycle adds its look-ahead l itself); obstacle i is detected iff '
-        '|x-o_i| <= b_o + c',
+        0.5, 'm', 'b_o: safety radius = physical obstacle radius + rho (rho = robot_radius '
+        '+ safety_margin; a unicycle adds its look-ahead l itself), the common radius of '
+        'disk worlds; obstacle i is detected iff |x-o_i| <= b_o + c',
         low=0.0, low_open=True, dynamic=False)
+    robot_radius: float = param_field(
+        0.18, 'm', 'r_robot: radius of the robot body disk; with the margin it makes the '
+        'inflation rho = r_robot + m of every physical shape (circle r -> b_o = r + rho, '
+        'wall -> capsule of radius rho); 0 = a point robot', low=0.0, dynamic=False)
+    safety_margin: float = param_field(
+        0.05, 'm', 'm: clearance kept between the robot body and a physical surface '
+        '(localisation error, braking); part of the inflation rho = r_robot + m',
+        low=0.0, dynamic=False)
     delta: float = param_field(
         0.1, 'm', 'delta: margin between the wedge boundary and the ball; r_s = b_o + delta',
         low=0.0, low_open=True, dynamic=False)
@@ -121,6 +129,11 @@ class ControllerParams:
     def dt(self) -> float:
         """Control period Δt [s]."""
         return 1.0 / self.control_rate_hz
+
+    @property
+    def inflation(self) -> float:
+        """ρ = robot_radius + safety_margin: growth of a physical shape into Ō = O ⊕ ρ·B̄ (R1)."""
+        return self.robot_radius + self.safety_margin
 
     @property
     def hysteresis(self) -> float:
@@ -198,12 +211,15 @@ class ControllerParams:
         return obj
 
 
-#: SPEC §2 profiles. ``robot`` is the package default; ``paper`` reproduces the paper's
-#: scenario coordinates with the safe geometry of SPEC §3.
+#: SPEC §2 profiles. ``robot`` is the package default (a TurtleBot-class body: robot_radius
+#: 0.18 m, safety_margin 0.05 m, so its b_o = 0.5 m worlds hold physical disks of 0.27 m);
+#: ``paper`` reproduces the paper's scenario coordinates with the safe geometry of SPEC §3.
 PROFILES: dict[str, dict[str, float]] = {
     'robot': {},
+    # The paper's robot is a point (rho = 0): b_o is the physical obstacle radius itself.
     'paper': {
-        'obstacle_radius': 0.3, 'delta': 0.03, 'c0': 0.3, 'c_min': 0.01, 'eta': 0.9,
+        'obstacle_radius': 0.3, 'robot_radius': 0.0, 'safety_margin': 0.0,
+        'delta': 0.03, 'c0': 0.3, 'c_min': 0.01, 'eta': 0.9,
         'epsilon': 0.05, 'epsilon_hold': 0.02, 'mu': 1.2, 'lam': 0.1, 'k': 1.0,
         'kappa_b': 1.0, 'v_max': 0.5, 'control_rate_hz': 100.0, 'beta': 0.5,
         'goal_tolerance': 0.02,
@@ -212,7 +228,8 @@ PROFILES: dict[str, dict[str, float]] = {
     # inflation by l = 0.15 (b_o + l + c0 > sqrt(2)(b_o + l + delta) holds for b_o + l < 0.91);
     # v_max 0.28 keeps v_max/l <= omega_max = 1.9, so the look-ahead map never saturates.
     'turtlebot': {
-        'obstacle_radius': 0.43, 'delta': 0.05, 'c0': 0.45, 'c_min': 0.02, 'eta': 0.9,
+        'obstacle_radius': 0.43, 'robot_radius': 0.18, 'safety_margin': 0.05,
+        'delta': 0.05, 'c0': 0.45, 'c_min': 0.02, 'eta': 0.9,
         'epsilon': 0.1, 'epsilon_hold': 0.03, 'mu': 1.2, 'lam': 0.1, 'k': 1.0,
         'kappa_b': 1.0, 'v_max': 0.28, 'control_rate_hz': 20.0, 'beta': 0.5,
         'goal_tolerance': 0.05,
