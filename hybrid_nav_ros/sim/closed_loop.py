@@ -2,8 +2,10 @@
 
 Fixed step Δt with the command held over the step (zero-order hold, as a real control loop
 does), so x_{k+1} = x_k + Δt·u_k is exact for the point mass. Each step records the hybrid
-time (t, j), the true x, q, p, c, V_q, the mode and the jumps. Collisions are checked against
-the true obstacle disks along every straight segment, so no contact between samples is missed.
+time (t, j), the true x, q, p, c, V_q, the mode and the jumps. Contact is the point against the
+world's physical shapes inflated by ρ = robot_radius + safety_margin (REAL_WORLD R1), checked
+exactly along every straight step (moving shapes over the step's time interval), so no
+contact between samples is missed. The controller sees ``World.obstacles_at(t)``.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import numpy as np
 
 from ..control.automaton import HybridController, JUMP_KINDS, JumpEvent, Mode, TickResult
 from ..control.geometry import Obstacles
+from .shapes import segment_segment_distances
 from .worlds import World
 
 
@@ -78,7 +81,11 @@ class RunResult:
 
 
 def segment_clearance(a: Sequence[float], b: Sequence[float], obstacles: Obstacles) -> float:
-    """Least distance from the segment [a, b] to any disk boundary (negative if it enters)."""
+    """Least distance from the segment [a, b] to any obstacle boundary (negative if it enters).
+
+    Disks: distance of each centre to the segment minus ρ_i; capsules: segment–segment
+    distance to S_i minus ρ_i (exact for both).
+    """
     if not len(obstacles):
         return math.inf
     a_ = np.asarray(a, dtype=float)
@@ -87,7 +94,13 @@ def segment_clearance(a: Sequence[float], b: Sequence[float], obstacles: Obstacl
     denom = float(ab @ ab)
     s = np.clip(rel @ ab / denom, 0.0, 1.0) if denom > 0.0 else np.zeros(len(rel))
     closest = a_ + s[:, None] * ab
-    return float((np.hypot(*(obstacles.centres - closest).T) - obstacles.radii).min())
+    out = np.hypot(*(obstacles.centres - closest).T) - obstacles.radii
+    if obstacles.has_segments():
+        caps = np.any(obstacles.half_axes, axis=1)
+        out[caps] = segment_segment_distances(
+            a_, a_ + ab, obstacles.segment_starts[caps],
+            obstacles.segment_ends[caps]) - obstacles.radii[caps]
+    return float(out.min())
 
 
 def simulate(world: World, controller: Controller | None = None, *, noise_sigma: float = 0.0,
@@ -97,8 +110,10 @@ def simulate(world: World, controller: Controller | None = None, *, noise_sigma:
     """Run ``controller`` (default: the hybrid one) on ``world`` until an outcome.
 
     ``noise_sigma`` [m] adds Gaussian noise to the measured position each tick. ``perceive``
-    maps the true position to the obstacles the controller sees (default: all true disks,
-    i.e. ideal perception; the controller's detection radius decides what it reacts to).
+    maps the true position to the obstacles the controller sees (default: all true inflated
+    obstacles at the tick's time, ``world.obstacles_at(t)``, i.e. ideal perception; the
+    controller's detection radius decides what it reacts to). ``min_clearance_m`` is the
+    point's clearance from the inflated shapes (point vs O ⊕ ρ·B̄); negative is contact.
     """
     prm = world.params
     ctl = controller if controller is not None else HybridController(prm, world.target)
@@ -110,14 +125,15 @@ def simulate(world: World, controller: Controller | None = None, *, noise_sigma:
     jumps = {k: 0 for k in JUMP_KINDS}
     escapes = q_switches = n_jumps = 0
     path = 0.0
-    clearance = world.obstacles.clearance(x)
+    scene, rho = world.scene, world.inflation
+    clearance = scene.sweep_clearance(x, x, 0.0, 0.0, rho)
     last_mode, last_q = None, None
     outcome = None
     steps = int(math.ceil(horizon / dt))
     for k in range(steps + 1):
         t = k * dt
         measured = x + rng.normal(0.0, noise_sigma, 2) if noise_sigma > 0.0 else x
-        seen = perceive(x) if perceive is not None else world.obstacles
+        seen = perceive(x) if perceive is not None else world.obstacles_at(t)
         res = ctl.tick(measured, seen, t)
         for ev in res.events:
             jumps[ev.kind] = jumps.get(ev.kind, 0) + 1
@@ -143,7 +159,7 @@ def simulate(world: World, controller: Controller | None = None, *, noise_sigma:
         if res.mode in (Mode.REACHED, Mode.BLOCKED, Mode.JUMP_LIMIT):
             outcome = res.mode
             break
-        clearance = min(clearance, segment_clearance(x, x_next, world.obstacles))
+        clearance = min(clearance, scene.sweep_clearance(x, x_next, t, t + dt, rho))
         path += float(np.hypot(*(x_next - x)))
         x = x_next
         if clearance < 0.0:

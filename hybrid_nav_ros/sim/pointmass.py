@@ -12,15 +12,20 @@ and :meth:`PointMassSim.step` results into ``/clock`` and ``odom``.
   downstream watchdog of CONVENTIONS §3.2/§3.3, as Nav2's loopback simulator does).
 * Bad input: a command with any non-finite field is rejected; the applied command becomes
   zero (never motion from NaN/Inf) and the rejection is counted.
-* Contact: each step's straight segment is checked against the true disks with
-  :func:`~hybrid_nav_ros.sim.closed_loop.segment_clearance`, exactly as the offline
-  simulator does, so a contact between samples is not missed. A collision is counted when
-  the robot goes from free space into a disk; the robot is never moved out (no teleport),
-  so a controller error stays visible in the trajectory. The least clearance is kept.
+* Contact: each step's straight segment is checked exactly, as the offline simulator does,
+  so a contact between samples is not missed: against a world's physical shapes grown by
+  ``inflation`` (a :class:`~.shapes.Scene`, moving shapes over the step's time interval; the
+  point vs O ⊕ ρ·B̄ of REAL_WORLD R1), or against given inflated
+  :class:`~..control.geometry.Obstacles` with
+  :func:`~hybrid_nav_ros.sim.closed_loop.segment_clearance`. A collision is counted when
+  the robot goes from free space into an obstacle; the robot is never moved out (no
+  teleport), so a controller error stays visible in the trajectory. The least clearance is
+  kept.
 
 :class:`UnicycleSim` has the same interface for ``robot_model: unicycle``: it takes linear.x
 = v and angular.z = ω, moves by the exact arcs of :class:`~.unicycle_model.UnicycleModel` (body
-limits, optional acceleration limits), turns its yaw, and checks *body* contact.
+limits, optional acceleration limits), turns its yaw, and checks *body* contact (the body
+disk against the physical shapes).
 """
 
 from __future__ import annotations
@@ -34,6 +39,7 @@ from ..control.geometry import Obstacles, Vec
 from ..control.params import check_fields, param_field
 from ..control.pipeline import ROBOT_MODELS, world_to_body
 from .closed_loop import segment_clearance
+from .shapes import Scene
 
 
 @dataclass(frozen=True)
@@ -116,11 +122,14 @@ def yaw_to_quaternion(yaw: float) -> tuple[float, float]:
 class PointMassSim:
     """True state of the simulated point mass; advanced one fixed step at a time."""
 
-    def __init__(self, start: Sequence[float], obstacles: Obstacles, step_s: float,
-                 cmd_timeout_s: float, yaw: float = 0.0) -> None:
+    def __init__(self, start: Sequence[float], obstacles: Obstacles | Scene, step_s: float,
+                 cmd_timeout_s: float, yaw: float = 0.0, inflation: float = 0.0) -> None:
+        """``obstacles``: inflated obstacles, or a world's physical :class:`~.shapes.Scene`
+        whose shapes contact grows by ``inflation`` (ρ; unused with Obstacles)."""
         if not (step_s > 0.0 and math.isfinite(step_s)):
             raise ValueError(f'step_s must be a finite number > 0, got {step_s!r}')
         self.obstacles = obstacles
+        self.inflation = float(inflation)
         self.step_s = float(step_s)
         self.cmd_timeout_s = float(cmd_timeout_s)
         self.yaw = float(yaw)
@@ -129,7 +138,7 @@ class PointMassSim:
         self.collisions = 0
         self.rejected_commands = 0
         self.path_length_m = 0.0
-        self.min_clearance_m = obstacles.clearance(self.x)
+        self.min_clearance_m = self._clearance(self.x, self.x, 0.0, 0.0)
         self._in_contact = self.min_clearance_m < 0.0
         self._command: Vec = (0.0, 0.0)
         self._command_time: float | None = None
@@ -165,9 +174,15 @@ class PointMassSim:
         vx, vy = body_to_world(u_body, self.yaw)
         x0 = self.x
         x1 = (x0[0] + self.step_s * vx, x0[1] + self.step_s * vy)
-        clearance = segment_clearance(x0, x1, self.obstacles)
+        clearance = self._clearance(x0, x1, self.t, self.t + self.step_s)
         new_collision = self._advance(x1, clearance)
         return StepResult(self.t, x1, u_body, clearance, new_collision)
+
+    def _clearance(self, x0: Vec, x1: Vec, t0: float, t1: float) -> float:
+        """Least clearance of the step x0 → x1 over [t0, t1] (exact, see module doc)."""
+        if isinstance(self.obstacles, Scene):
+            return self.obstacles.sweep_clearance(x0, x1, t0, t1, self.inflation)
+        return segment_clearance(x0, x1, self.obstacles)
 
     def _advance(self, x1: Vec, clearance: float) -> bool:
         """Move to ``x1`` after a step of least clearance ``clearance``: contact, path, time.

@@ -1,9 +1,12 @@
-"""Fake range sensor: exact ray casting against obstacle disks (REP-117 special values).
+"""Fake range sensor: exact ray casting against the PHYSICAL shapes (REP-117 special values).
 
 Used by the range-sensor node to publish a ``sensor_msgs/LaserScan`` (and the ground-truth
 obstacle centres in range) from the simulated robot pose, so that the controller's real
-perception path (:mod:`.scan`) runs in simulation. Disks are solid: a sensor inside a disk
-reads 0 on every beam, i.e. "too close" (−inf).
+perception path (:mod:`..perception.scan`) runs in simulation. The beams hit the physical
+surfaces a real lidar sees (circles of their own radius, walls, boxes; moving circles where
+they are at the scan time), never the obstacles grown by the robot radius and margin
+(REAL_WORLD R1). Solid shapes are solid: a sensor inside a circle or a polygon reads 0 on
+every beam, i.e. "too close" (−inf).
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ from ..errors import HybridNavError, ParameterError
 from ..control.geometry import Obstacles
 from ..perception.laser import LaserMount
 from ..control.params import check_fields, param_field
+from .shapes import Circle, ShapeSet
 
 FULL_TURN = 2.0 * math.pi
 #: REP-117 values a dropped beam may read: NaN = invalid reading, +inf = no return.
@@ -101,18 +105,22 @@ class SimulatedScan(NamedTuple):
         return self.angle_min + (len(self.ranges) - 1) * self.angle_increment
 
 
-def cast_scan(pose: Sequence[float], obstacles: Obstacles, params: RangeSensorParams,
+def cast_scan(pose: Sequence[float], shapes: ShapeSet | Obstacles, params: RangeSensorParams,
               rng: np.random.Generator) -> SimulatedScan:
-    """Ranges (float32) from the laser at robot ``pose`` (x, y, yaw in odom) to the disks.
+    """Ranges (float32) from the laser at robot ``pose`` (x, y, yaw in odom) to the shapes.
 
-    Exact first intersection of every beam with every disk; then Gaussian range noise on the
+    ``shapes`` are the physical shapes (e.g. ``World.shapes_at(t)``); plain
+    :class:`~..control.geometry.Obstacles` disks are cast as physical circles of their radii.
+    Exact first intersection of every beam with every shape; then Gaussian range noise on the
     hits; then REP-117 encoding: below ``range_min_m`` → −inf, beyond ``range_max_m`` or no hit
     → +inf; then each beam is independently lost with ``dropout_probability`` and reads
     ``dropout_value``. Raises :class:`HybridNavError` for a non-finite pose or obstacles.
     """
-    origin, heading = _sensor_pose(pose, obstacles, params)
-    angles = params.angle_min + params.angle_increment * np.arange(params.beams)
-    dist = _first_hits(origin, np.exp(1j * (heading + angles)), obstacles)
+    physical = as_shape_set(shapes)
+    origin, heading = _sensor_pose(pose, params)
+    angles = heading + params.angle_min + params.angle_increment * np.arange(params.beams)
+    directions = np.column_stack([np.cos(angles), np.sin(angles)])
+    dist = physical.ray_ranges((origin.real, origin.imag), directions)
     hit = np.isfinite(dist)
     if params.range_noise_sigma_m > 0.0:
         dist[hit] += rng.normal(0.0, params.range_noise_sigma_m, np.count_nonzero(hit))
@@ -124,16 +132,37 @@ def cast_scan(pose: Sequence[float], obstacles: Obstacles, params: RangeSensorPa
     return SimulatedScan(params.angle_min, params.angle_increment, ranges.astype(np.float32))
 
 
+def as_shape_set(shapes: ShapeSet | Obstacles) -> ShapeSet:
+    """``shapes`` itself, or obstacle disks as physical circles (capsules are refused)."""
+    if isinstance(shapes, ShapeSet):
+        return shapes
+    if not shapes.is_finite():
+        raise HybridNavError('range sensor: obstacle centres and radii must be finite')
+    if shapes.has_segments():
+        raise HybridNavError('range sensor: capsules have no physical shape; cast the '
+                             "world's physical shapes (World.shapes_at)")
+    try:
+        return ShapeSet([Circle((float(c[0]), float(c[1])), float(r))
+                         for c, r in zip(shapes.centres, shapes.radii)])
+    except HybridNavError as exc:
+        raise HybridNavError(f'range sensor: {exc}') from None
+
+
 def visible_centres(pose: Sequence[float], obstacles: Obstacles, params: RangeSensorParams,
                     rng: np.random.Generator) -> Obstacles:
-    """Ground-truth obstacles whose surface is within ``range_max_m`` of the laser.
+    """Ground-truth (inflated) disks whose surface is within ``range_max_m`` of the laser.
 
-    Occlusion is ignored (the list stands for an ideal obstacle detector). Ids and radii are
-    kept; centres get Gaussian noise of ``obstacle_noise_sigma_m`` per axis.
+    Capsules of positive length (walls, box sides) are left out: a ``PoseArray`` of centres
+    cannot describe them. Occlusion is ignored (the list stands for an ideal obstacle
+    detector). Ids and radii are kept; centres get Gaussian noise of
+    ``obstacle_noise_sigma_m`` per axis.
     """
-    origin, _ = _sensor_pose(pose, obstacles, params)
+    if not obstacles.is_finite():
+        raise HybridNavError('range sensor: obstacle centres and radii must be finite')
+    origin, _ = _sensor_pose(pose, params)
     gap = np.hypot(obstacles.centres[:, 0] - origin.real, obstacles.centres[:, 1] - origin.imag)
-    near = gap - obstacles.radii <= params.range_max_m
+    disks = ~np.any(obstacles.half_axes, axis=1)
+    near = (gap - obstacles.radii <= params.range_max_m) & disks
     centres = obstacles.centres[near]
     if params.obstacle_noise_sigma_m > 0.0:
         centres = centres + rng.normal(0.0, params.obstacle_noise_sigma_m, centres.shape)
@@ -141,29 +170,8 @@ def visible_centres(pose: Sequence[float], obstacles: Obstacles, params: RangeSe
     return Obstacles(centres, obstacles.radii[near], tuple(ids))
 
 
-def _sensor_pose(pose: Sequence[float], obstacles: Obstacles,
-                 params: RangeSensorParams) -> tuple[complex, float]:
-    """Laser position (x + iy) and heading in odom; rejects non-finite input."""
+def _sensor_pose(pose: Sequence[float], params: RangeSensorParams) -> tuple[complex, float]:
+    """Laser position (x + iy) and heading in odom; rejects a non-finite pose."""
     if len(pose) != 3 or not all(math.isfinite(v) for v in pose):
         raise HybridNavError(f'range sensor: pose must be three finite numbers, got {pose!r}')
-    if not obstacles.is_finite():
-        raise HybridNavError('range sensor: obstacle centres and radii must be finite')
     return params.laser_in_odom(pose)
-
-
-def _first_hits(origin: complex, directions: np.ndarray, obstacles: Obstacles) -> np.ndarray:
-    """Distance along each unit direction to the nearest disk surface (+inf if none).
-
-    For the ray s + t·d and a disk (o, ρ), with w = o − s: t = b − √(b² − (|w|² − ρ²)) where
-    b = d·w; the ray hits iff the discriminant is ≥ 0 and b > 0. Inside a disk t = 0.
-    """
-    if not len(obstacles):
-        return np.full(len(directions), math.inf)
-    w = (obstacles.centres[:, 0] + 1j * obstacles.centres[:, 1]) - origin
-    excess = np.abs(w) ** 2 - obstacles.radii ** 2
-    b = (directions.conj()[:, None] * w[None, :]).real
-    disc = b * b - excess
-    hits = (disc >= 0.0) & (b > 0.0)
-    t = np.where(hits, b - np.sqrt(np.where(hits, disc, 0.0)), math.inf)
-    t[:, excess <= 0.0] = 0.0
-    return t.min(axis=1)

@@ -218,6 +218,10 @@ class ShapeSet:
         """Distance from x to the nearest physical surface, negative inside (inf if none)."""
         return self.sweep_clearance(x, x)
 
+    def inflated_clearance(self, x: Sequence[float], rho: float) -> float:
+        """Distance from x to the nearest inflated shape O ⊕ ρ·B̄ (negative inside)."""
+        return self.sweep_clearance(x, x, rho)
+
     def ray_ranges(self, origin: Sequence[float], directions: np.ndarray) -> np.ndarray:
         """Distance along each unit direction (k, 2) to the first physical surface (inf if none).
 
@@ -239,25 +243,28 @@ class ShapeSet:
             best = np.minimum(best, _ray_segments(o, d, a, b).min(axis=1))
         return best
 
-    def sweep_clearance(self, p0: Sequence[float], p1: Sequence[float]) -> float:
-        """Least signed distance from the step segment [p0, p1] to any physical shape.
+    def sweep_clearance(self, p0: Sequence[float], p1: Sequence[float],
+                        grow: float = 0.0) -> float:
+        """Least signed distance from the step segment [p0, p1] to any shape grown by ``grow``.
 
+        ``grow`` = 0 gives the physical distance; ρ gives the point's distance to the inflated
+        shapes (point-mass contact); a body radius gives the body's (unicycle contact).
         Exact over the whole segment (not only its end points): for circles the distance of
-        each centre to the segment minus r; for walls the segment–segment distance (0 when
-        they cross); for a polygon the segment–polygon distance, and when the segment enters
-        the polygon the most negative signed distance along it (see :func:`_polygon_sweep`).
+        each centre to the segment minus (r + grow); for walls the segment–segment distance
+        (0 when they cross); for a polygon the segment–polygon distance, and when the segment
+        enters the polygon the most negative signed distance along it (:func:`_polygon_sweep`).
         """
         a = np.asarray(p0, dtype=float)[:2]
         b = np.asarray(p1, dtype=float)[:2]
         out = math.inf
         if len(self.circle_radii):
             out = min(out, float((_point_segment_distance(self.circle_centres, a, b)
-                                  - self.circle_radii).min()))
+                                  - (self.circle_radii + grow)).min()))
         if len(self.segment_a):
             out = min(out, float(segment_segment_distances(a, b, self.segment_a,
-                                                           self.segment_b).min()))
+                                                           self.segment_b).min()) - grow)
         for arrays in self._polygon_arrays:
-            out = min(out, _polygon_sweep(a, b, *arrays))
+            out = min(out, _polygon_sweep(a, b, *arrays) - grow)
         return out
 
     # -- inflated view ------------------------------------------------------------------
@@ -294,20 +301,22 @@ class Scene:
         return ShapeSet([s.at(t) if isinstance(s, MovingCircle) else s for s in self.shapes])
 
     def sweep_clearance(self, p0: Sequence[float], p1: Sequence[float], t0: float,
-                        t1: float) -> float:
-        """Least signed distance between a point moving p0 → p1 over [t0, t1] and the shapes.
+                        t1: float, grow: float = 0.0) -> float:
+        """Least signed distance between a point moving p0 → p1 over [t0, t1] and the shapes
+        grown by ``grow`` (see :meth:`ShapeSet.sweep_clearance`).
 
-        Static shapes: :meth:`ShapeSet.sweep_clearance`. A moving circle is taken to move on
-        the straight line between its centres at t0 and t1 (exact at constant velocity; for
-        a waypoint turn inside the step the error is at most speed·(t1 − t0)); the relative
-        motion p − c is then a segment, and its distance to 0 minus r is exact.
+        A moving circle is taken to move on the straight line between its centres at t0 and
+        t1 (exact at constant velocity; for a waypoint turn inside the step the error is at
+        most speed·(t1 − t0)); the relative motion p − c is then a segment, and its distance
+        to 0 minus (r + grow) is exact.
         """
-        out = self._static.sweep_clearance(p0, p1)
+        out = self._static.sweep_clearance(p0, p1, grow)
         for m in self.moving:
             c0, c1 = m.centre_at(t0), m.centre_at(t1)
             rel0 = np.array([[p0[0] - c0[0], p0[1] - c0[1]]])
             rel1 = np.array([[p1[0] - c1[0], p1[1] - c1[1]]])
-            out = min(out, float(segment_distances((0.0, 0.0), rel0, rel1)[0]) - m.radius)
+            out = min(out, float(segment_distances((0.0, 0.0), rel0, rel1)[0])
+                      - (m.radius + grow))
         return out
 
     def inflated_obstacles_at(self, t: float, rho: float, first_id: int = 0) -> Obstacles:

@@ -14,8 +14,9 @@ from typing import Sequence
 
 import numpy as np
 
-from .closed_loop import RunResult, Trajectory, segment_clearance
+from .closed_loop import RunResult, Trajectory
 from .pointmass import PointMassSim, StepResult
+from .shapes import Scene
 from .worlds import World
 from ..control.automaton import JUMP_KINDS, HybridController, Mode, TickResult
 from ..control.geometry import Obstacles, Vec
@@ -26,9 +27,10 @@ from ..errors import HybridNavError, ParameterError
 
 
 def body_obstacles(obstacles: Obstacles, params: UnicycleParams) -> Obstacles:
-    """Physical disks grown by the robot radius: radii b_o,i − margin = r_obs,i + r_robot.
+    """Disks given as b_o,i, grown back to the body: radii b_o,i − margin = r_obs,i + r_robot.
 
-    The axle centre's distance to these is the body clearance. Raises
+    For obstacles known only by their inflated radii (a world has its physical shapes, see
+    :class:`UnicycleSim`). The axle centre's distance to these is the body clearance. Raises
     :class:`ParameterError` if some b_o,i leaves no physical obstacle (r_obs ≤ 0).
     """
     radii = obstacles.radii - params.safety_margin_m
@@ -113,18 +115,21 @@ def simulate_unicycle(world: World, uparams: UnicycleParams, mapping: str | None
     """The hybrid controller driving a unicycle on ``world`` until an outcome.
 
     The controller (``world.params``, inflated by l for the look-ahead map) ticks on the
-    controlled point of the measured pose and sees the inflated disks; the model integrates
-    (x, y, θ) with exact arcs. ``mapping`` overrides ``uparams.mapping``; ``theta0`` is the
-    initial heading (default: facing the target); ``noise_sigma`` [m] perturbs the measured
-    axle position. ``min_clearance_m`` is the body clearance of the module docstring, a lower
-    bound over each arc (chord clearance minus sagitta); ``collided`` means body contact.
-    REACHED means the controlled point is within goal_tolerance of the target.
+    controlled point of the measured pose and sees the inflated obstacles at the tick's time
+    (grown by l); the model integrates (x, y, θ) with exact arcs. ``mapping`` overrides
+    ``uparams.mapping``; ``theta0`` is the initial heading (default: facing the target);
+    ``noise_sigma`` [m] perturbs the measured axle position. ``min_clearance_m`` is the body
+    clearance: distance from the axle centre to the world's physical shapes minus
+    ``uparams.robot_radius_m``, a lower bound over each arc (chord clearance minus sagitta);
+    ``collided`` means body contact. REACHED means the controlled point is within
+    goal_tolerance of the target. The grown disks of a disk world are checked for
+    feasibility and separation first (:func:`check_inflated`); shape worlds are not.
     """
     up = uparams if mapping is None else dataclasses.replace(uparams, mapping=mapping)
     prm = inflated_params(world.params, up.point_offset)
-    seen = inflated_obstacles(world.obstacles, up.point_offset)
-    check_inflated(seen, prm)
-    body = body_obstacles(world.obstacles, up)
+    if world.is_disk_world:
+        check_inflated(inflated_obstacles(world.obstacles, up.point_offset), prm)
+    scene, body_radius = world.scene, up.robot_radius_m
     ctl = HybridController(prm, world.target)
     if theta0 is None:
         theta0 = math.atan2(world.target[1] - world.start[1], world.target[0] - world.start[0])
@@ -134,7 +139,8 @@ def simulate_unicycle(world: World, uparams: UnicycleParams, mapping: str | None
     traj = UnicycleTrajectory()
     jumps = {k: 0 for k in JUMP_KINDS}
     escapes = q_switches = n_jumps = 0
-    path, clearance = 0.0, body.clearance(world.start)
+    path = 0.0
+    clearance = scene.sweep_clearance(world.start, world.start, 0.0, 0.0, body_radius)
     last_mode, last_q, outcome = None, None, None
     horizon = world.max_time_s if max_time_s is None else max_time_s
     for k in range(int(math.ceil(horizon / dt)) + 1):
@@ -142,7 +148,7 @@ def simulate_unicycle(world: World, uparams: UnicycleParams, mapping: str | None
         x, y, theta = model.pose
         noise = rng.normal(0.0, noise_sigma, 2) if noise_sigma > 0.0 else (0.0, 0.0)
         point = control_point((x + noise[0], y + noise[1], theta), up)
-        res = ctl.tick(point, seen, t)
+        res = ctl.tick(point, inflated_obstacles(world.obstacles_at(t), up.point_offset), t)
         for ev in res.events:
             jumps[ev.kind] += 1
             traj.events.append((ev, (x, y)))
@@ -159,7 +165,7 @@ def simulate_unicycle(world: World, uparams: UnicycleParams, mapping: str | None
         if stopped:
             outcome = res.mode
             break
-        clearance = min(clearance, segment_clearance((x, y), nxt[:2], body)
+        clearance = min(clearance, scene.sweep_clearance((x, y), nxt[:2], t, t + dt, body_radius)
                         - arc_sagitta(model.v, model.omega, dt))
         path += math.hypot(nxt[0] - x, nxt[1] - y)
         if clearance < 0.0:
@@ -206,21 +212,27 @@ def _sinc(a: float) -> float:
 
 
 class UnicycleSim(PointMassSim):
-    """A differential-drive base among the true disks, with the interface of PointMassSim.
+    """A differential-drive base among the true obstacles, with the interface of PointMassSim.
 
     * Command: linear.x = v and angular.z = ω of the Twist (the other fields are checked
       for finiteness, not used), held and timed out exactly like the point mass's command.
     * Motion: :class:`~.UnicycleModel` (clipped to v_max and omega_max, optional
       acceleration limits, exact arcs); ``yaw`` is the model's heading.
-    * Contact is *body* contact: ``obstacles`` holds the physical disks grown by the robot
-      radius (:func:`~.body_obstacles`, radii b_o − margin), so the axle's clearance
-      from them is the body clearance; over each arc it is bounded below by the chord's
-      clearance minus the sagitta (:func:`~.arc_sagitta`).
+    * Contact is *body* contact: the body disk of ``robot.robot_radius_m`` against a world's
+      physical shapes (a :class:`~.shapes.Scene`), or, for disks given by their inflated
+      radii b_o (:class:`~..control.geometry.Obstacles`), against the disks of
+      :func:`~.body_obstacles` (radii b_o − margin). Over each arc the clearance is bounded
+      below by the chord's clearance minus the sagitta (:func:`~.arc_sagitta`).
     """
 
-    def __init__(self, start: Sequence[float], obstacles: Obstacles, step_s: float,
+    def __init__(self, start: Sequence[float], obstacles: Obstacles | Scene, step_s: float,
                  cmd_timeout_s: float, robot: UnicycleParams, yaw: float = 0.0) -> None:
-        super().__init__(start, body_obstacles(obstacles, robot), step_s, cmd_timeout_s, yaw)
+        if isinstance(obstacles, Scene):
+            super().__init__(start, obstacles, step_s, cmd_timeout_s, yaw,
+                             inflation=robot.robot_radius_m)
+        else:
+            super().__init__(start, body_obstacles(obstacles, robot), step_s, cmd_timeout_s,
+                             yaw)
         self.model = UnicycleModel(robot, (self.x[0], self.x[1], self.yaw))
 
     def set_robot(self, robot: UnicycleParams) -> None:
@@ -240,7 +252,7 @@ class UnicycleSim(PointMassSim):
         x0 = self.x
         x, y, self.yaw = self.model.step(v_cmd, omega_cmd, self.step_s)
         v, omega = self.model.body_twist()
-        clearance = (segment_clearance(x0, (x, y), self.obstacles)
+        clearance = (self._clearance(x0, (x, y), self.t, self.t + self.step_s)
                      - arc_sagitta(v, omega, self.step_s))
         new_collision = self._advance((x, y), clearance)
         return StepResult(self.t, (x, y), (v, 0.0), clearance, new_collision, omega)

@@ -84,6 +84,8 @@ class World:
     source: str = '<memory>'
     #: Physical shapes; None derives them from ``obstacles`` (disks of radius b_o − ρ).
     shapes: tuple[Shape, ...] | None = None
+    #: How many leading shapes/obstacles came from the old disk format (None: all of them).
+    disk_count: int | None = None
 
     def __post_init__(self) -> None:
         if self.shapes is None:
@@ -105,6 +107,11 @@ class World:
     def scene(self) -> Scene:
         """The physical shapes as a :class:`~.shapes.Scene` (moving ones at any time)."""
         return self._scene
+
+    @property
+    def is_disk_world(self) -> bool:
+        """True for a world of old-format disks only (the paper's separated disks of b_o)."""
+        return self.disk_count is None or self.disk_count == len(self.shapes)
 
     @property
     def is_static(self) -> bool:
@@ -201,7 +208,7 @@ def world_from_dict(data: Any, source: str = '<memory>', profile_name: str | Non
     max_time = _positive(data.get('max_time_s', 60.0), source, 'max_time_s')
     return World(str(data.get('name') or default_name), start, target, inflated, params, prof,
                  merged, str(data.get('description', '')), max_time, source,
-                 disks + shapes)
+                 disks + shapes, len(disks))
 
 
 def _point(value: Any, source: str, name: str) -> Vec:
