@@ -7,8 +7,12 @@
     profile: 'turtlebot'
     # holonomic (point mass) or unicycle (differential drive, SPEC §7) (read-only)
     robot_model: 'unicycle'
-    # b_o: safety radius = obstacle radius + robot radius (+ localisation error; a unicycle adds its look-ahead l itself); obstacle i is detected iff |x-o_i| <= b_o + c [m] (0, inf) (read-only)
+    # b_o: safety radius = physical obstacle radius + rho (rho = robot_radius + safety_margin; a unicycle adds its look-ahead l itself), the common radius of disk worlds; obstacle i is detected iff |x-o_i| <= b_o + c [m] (0, inf) (read-only)
     obstacle_radius: 0.43
+    # r_robot: radius of the robot body disk; with the margin it makes the inflation rho = r_robot + m of every physical shape (circle r -> b_o = r + rho, wall -> capsule of radius rho); 0 = a point robot [m] [0, inf) (read-only)
+    robot_radius: 0.18
+    # m: clearance kept between the robot body and a physical surface (localisation error, braking); part of the inflation rho = r_robot + m [m] [0, inf) (read-only)
+    safety_margin: 0.05
     # delta: margin between the wedge boundary and the ball; r_s = b_o + delta [m] (0, inf) (read-only)
     delta: 0.05
     # c_o: nominal detection margin; must satisfy b_o + c_o > sqrt(2)(b_o + delta) [m] (0, inf) (read-only)
@@ -60,7 +64,7 @@
       min_cluster_points: 3
       # largest distance between consecutive returns of one cluster, per beam step (returns with k NaN beams between them may be (k+1) times as far apart) [m] (0, inf)
       cluster_gap_m: 0.15
-      # radius of the disk the lidar sees, used by the centre fit; 0 = the controller's b_o (right for the fake sensor). On a real robot set the physical obstacle radius: b_o also contains the robot radius and margins [m] [0, inf)
+      # radius of the disk the lidar sees, used by the centre fit; 0 = the physical radius b_o - rho of the controller's b_o (rho = robot_radius + safety_margin): the lidar sees the physical surface, b_o also holds the robot radius and margin [m] [0, inf)
       fit_radius_m: 0.0
       # a cluster whose fitted circle misses one of its returns by more than this is taken for several disks and split in two (recursively); about 5x the lidar's range noise sigma (default: sigma <= 2 cm); 0 disables splitting [m] [0, inf)
       split_residual_m: 0.1

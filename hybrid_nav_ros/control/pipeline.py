@@ -271,7 +271,7 @@ class ControlPipeline:
         try:
             result = extract_obstacles(ranges, angle_min, angle_increment, range_min,
                                        range_max, self.pose.value, self.params.obstacle_radius,
-                                       self.scan_params)
+                                       self.scan_params, self.params.inflation)
         except ScanError as err:
             return self._scan_failed(t, f'malformed scan: {err}')
         if not result.ok:

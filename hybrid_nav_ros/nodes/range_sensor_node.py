@@ -1,14 +1,17 @@
-"""``range_sensor`` node: a fake lidar that ray-casts the world's true disks from ``odom``.
+"""``range_sensor`` node: a fake lidar that ray-casts the world's physical shapes from ``odom``.
 
 Topics (relative names):
 
 * ``odom`` ← ``nav_msgs/Odometry`` (the simulator's true pose).
 * ``scan`` → ``sensor_msgs/LaserScan`` with ``qos_profile_sensor_data`` (CONVENTIONS §2.5),
-  ranges from :func:`..sim.raycast.cast_scan` (REP-117 special values). Frame: ``base_link``.
+  ranges from :func:`..sim.raycast.cast_scan` (REP-117 special values) to the physical
+  surfaces (not grown by the robot radius), moving shapes where they are at the pose's
+  stamp. Frame: ``base_link``.
   There is no tf2 here, so no ``laser`` frame is published; a laser mounted off-centre is
   described by the ``laser_*`` parameters, which the controller's scan parameters repeat.
-* ``obstacles`` → ``geometry_msgs/PoseArray`` in ``odom``: the true centres whose surface is
-  within ``range_max_m`` (optional Gaussian noise), for the controller's ``obstacles`` source.
+* ``obstacles`` → ``geometry_msgs/PoseArray`` in ``odom``: the true centres of the disks whose
+  inflated surface is within ``range_max_m`` (optional Gaussian noise; walls and boxes have
+  no centre a PoseArray could carry), for the controller's ``obstacles`` source.
   Published reliable, which both reliable and best-effort subscribers accept.
 
 Timing: a ROS-time timer at ``scan_rate_hz``, so with ``use_sim_time:=true`` it follows the
@@ -46,7 +49,7 @@ class SensedWorldParams:
     """What the fake sensor senses: the world file, and the seed of its noise."""
 
     world: str = param_field(
-        'robot_2_two', '', 'world file path or shipped world name whose true disks are sensed '
+        'robot_2_two', '', 'world file path or shipped world name whose physical shapes are sensed '
         '(the same value as the simulator\'s)', dynamic=False)
     seed: int = param_field(
         0, '1', 'seed of the range/centre noise and dropout generator (reproducible runs)',
@@ -74,7 +77,7 @@ class RangeSensorNode(Node):
         params = self._sensor.value
         self.create_timer(1.0 / params.scan_rate_hz, self._on_timer)
         self.get_logger().info(
-            f'sensing world {self.world.name!r} ({len(self.world.obstacles)} disks): '
+            f'sensing world {self.world.name!r} ({len(self.world.shapes)} shapes): '
             f'{params.beams} beams over {params.fov_rad:.3f} rad, '
             f'{params.range_min_m:g}..{params.range_max_m:g} m at {params.scan_rate_hz:g} Hz')
 
@@ -96,9 +99,10 @@ class RangeSensorNode(Node):
         pose, stamp = self._pose, self._pose_stamp
         self._pose = None                       # each pose is sensed once (see module doc)
         params = self._sensor.value
+        t = stamp.sec + 1e-9 * stamp.nanosec        # the scan time moves moving shapes
         try:
-            scan = cast_scan(pose, self.world.obstacles, params, self._rng)
-            seen = visible_centres(pose, self.world.obstacles, params, self._rng)
+            scan = cast_scan(pose, self.world.shapes_at(t), params, self._rng)
+            seen = visible_centres(pose, self.world.obstacles_at(t), params, self._rng)
         except HybridNavError as err:
             self.get_logger().warning(f'no scan: {err}', throttle_duration_sec=1.0)
             return

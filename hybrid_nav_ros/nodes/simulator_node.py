@@ -14,9 +14,10 @@ Topics (relative names, so ``-r __ns:=/robot1`` namespaces everything but ``/clo
   frame = the velocity applied over the step, (vx, vy, 0) or (v, 0, ω) (zero after
   ``cmd_timeout_s`` without a command, or after a rejected one).
 * ``/clock`` → ``rosgraph_msgs/Clock`` once per step, when ``publish_clock`` is true.
-* ``~/collisions`` → ``std_msgs/UInt32``, transient-local: the number of entries into a true
-  obstacle disk so far (for the unicycle: body contact with a physical obstacle); each new
-  one is also logged as a warning.
+* ``~/collisions`` → ``std_msgs/UInt32``, transient-local: the number of contacts so far:
+  the point entering a physical shape grown by ρ = robot_radius + safety_margin of the
+  world's parameters (for the unicycle: the body disk touching a physical shape); moving
+  shapes move with the simulated time. Each new one is also logged as a warning.
 
 Time: the simulator owns simulated time and never reads ROS time. A steady (wall) timer with
 period ``1/(sim_rate_hz * real_time_factor)`` advances the simulation by one step of
@@ -78,15 +79,16 @@ class SimulatorNode(Node):
         self.get_logger().info(
             f'world {self.world.name!r} from {self.world.source}: {params.robot_model} robot '
             f'at {self.world.start}, yaw {params.start_yaw_rad:g}, '
-            f'{len(self.world.obstacles)} obstacles, {params.sim_rate_hz:g} Hz x '
+            f'{len(self.world.shapes)} shapes, {params.sim_rate_hz:g} Hz x '
             f'{params.real_time_factor:g} real time, cmd_vel as '
             f'{"TwistStamped" if self._stamped else "Twist"}')
 
     def _make_sim(self, params: SimulatorParams) -> PointMassSim:
         """The point mass, or the unicycle with the declared UnicycleParams."""
-        args = (self.world.start, self.world.obstacles, params.step_s, params.cmd_timeout_s)
+        args = (self.world.start, self.world.scene, params.step_s, params.cmd_timeout_s)
         if self._unicycle is None:
-            return PointMassSim(*args, yaw=params.start_yaw_rad)
+            return PointMassSim(*args, yaw=params.start_yaw_rad,
+                                inflation=self.world.inflation)
         return UnicycleSim(*args, self._unicycle.value, yaw=params.start_yaw_rad)
 
     @property
@@ -118,7 +120,7 @@ class SimulatorNode(Node):
             self.get_logger().warning(
                 f'collision #{self.sim.collisions} at t = {result.t:.3f} s, x = '
                 f'({result.x[0]:.3f}, {result.x[1]:.3f}): entered a true '
-                f'{"obstacle with the robot body" if self._unicycle else "obstacle disk"} by '
+                f'{"obstacle with the robot body" if self._unicycle else "inflated obstacle"} by '
                 f'{-result.clearance:.4f} m')
 
     def _apply_parameter_update(self) -> None:

@@ -92,8 +92,9 @@ class ScanParams(LaserMount):
         low=0.0, low_open=True)
     fit_radius_m: float = param_field(
         0.0, 'm', 'radius of the disk the lidar sees, used by the centre fit; 0 = the '
-        "controller's b_o (right for the fake sensor). On a real robot set the physical "
-        'obstacle radius: b_o also contains the robot radius and margins', low=0.0)
+        "physical radius b_o - rho of the controller's b_o (rho = robot_radius + "
+        'safety_margin): the lidar sees the physical surface, b_o also holds the robot radius '
+        'and margin', low=0.0)
     split_residual_m: float = param_field(
         SPLIT_RESIDUAL_M, 'm', 'a cluster whose fitted circle misses one of its returns by more '
         'than this is taken for several disks and split in two (recursively); about 5x the '
@@ -119,9 +120,17 @@ class ScanParams(LaserMount):
                 raise ParameterError(name, 'expected an integer', value)
         check_fields(self)
 
-    def fit_radius(self, obstacle_radius: float) -> float:
-        """R of the centre fit: ``fit_radius_m``, or b_o when it is 0."""
-        return self.fit_radius_m if self.fit_radius_m > 0.0 else obstacle_radius
+    def fit_radius(self, obstacle_radius: float, inflation: float = 0.0) -> float:
+        """R of the centre fit: ``fit_radius_m``, or the physical radius b_o − ρ when it is 0.
+
+        Raises :class:`ScanError` when b_o − ρ leaves no physical radius.
+        """
+        if self.fit_radius_m > 0.0:
+            return self.fit_radius_m
+        if not obstacle_radius - inflation > 0.0:
+            raise ScanError(f'fit radius b_o - rho = {obstacle_radius:g} - {inflation:g} is not '
+                            '> 0: set fit_radius_m')
+        return obstacle_radius - inflation
 
     def association_radius(self, obstacle_radius: float) -> float:
         """Gate of the tracker: ``association_radius_m``, or 0.5·b_o when it is 0."""
@@ -156,11 +165,13 @@ class ScanResult:
 
 def extract_obstacles(ranges: Sequence[float] | np.ndarray, angle_min: float,
                       angle_increment: float, range_min: float, range_max: float,
-                      pose: Sequence[float], radius: float, params: ScanParams) -> ScanResult:
-    """Centres (odom frame) of the disks of radius ``params.fit_radius(radius)`` in a scan.
+                      pose: Sequence[float], radius: float, params: ScanParams,
+                      inflation: float = 0.0) -> ScanResult:
+    """Centres (odom frame) of the disks of radius ``params.fit_radius(radius, inflation)``.
 
     ``pose`` is the robot pose (x, y, yaw) in odom at the scan's stamp; ``radius`` is the
-    controller's b_o. A scan with fewer returns than ``min_cluster_points`` (or only +inf)
+    controller's b_o and ``inflation`` its ρ = robot_radius + safety_margin (the lidar sees
+    the physical radius b_o − ρ). A scan with fewer returns than ``min_cluster_points`` (or only +inf)
     simply has no obstacles; an empty or mostly-NaN scan comes back with
     :attr:`ScanResult.failure` set (see there). Raises :class:`ScanError` for a malformed
     header or pose; never returns non-finite centres.
@@ -193,7 +204,7 @@ def extract_obstacles(ranges: Sequence[float] | np.ndarray, angle_min: float,
     if too_close is not None:
         too_close = too_close[beam_index if order is None else beam_index[order]]
     centres, clusters = _disk_centres(points, too_close, starts, sizes,
-                                      params.fit_radius(radius), params)
+                                      params.fit_radius(radius, inflation), params)
     return ScanResult(_laser_to_odom(centres, pose, params), beams, len(beam_index), clusters,
                       nan_fraction, failure)
 

@@ -23,7 +23,8 @@ PERIOD = 0.1        # default scan_rate_hz = 10
 
 
 class Rig:
-    """The sensor on robot_1_single (one disk at (1.4, 0), radius 0.5), a clock and a probe."""
+    """The sensor on robot_1_single (one disk at (1.4, 0), b_o 0.5, physical radius R = 0.27
+    under the robot profile's rho = 0.23), a clock and a probe."""
 
     def __init__(self, ros, *extra: Parameter) -> None:
         self.ros = ros
@@ -56,12 +57,16 @@ class Rig:
         self.ros.spin_for(0.05)
 
 
+#: Physical radius of robot_1_single's disk: b_o 0.5 − ρ (robot_radius 0.18 + margin 0.05).
+R = 0.5 - 0.23
+
+
 def beam(scan: LaserScan, angle: float) -> float:
     index = round((angle - scan.angle_min) / scan.angle_increment)
     return scan.ranges[index]
 
 
-def test_scan_ray_casts_the_true_disk_in_base_link(ros) -> None:
+def test_scan_ray_casts_the_physical_disk_in_base_link(ros) -> None:
     rig = Rig(ros)
     rig.odom(0.0, 0.0)
     rig.tick()
@@ -69,7 +74,7 @@ def test_scan_ray_casts_the_true_disk_in_base_link(ros) -> None:
     scan = rig.scans[-1]
     assert scan.header.frame_id == 'base_link'
     assert len(scan.ranges) == rig.sensor.params.beams
-    assert beam(scan, 0.0) == pytest.approx(1.4 - 0.5, abs=1e-6)
+    assert beam(scan, 0.0) == pytest.approx(1.4 - R, abs=1e-6)
     assert beam(scan, math.pi / 2) == math.inf                     # REP-117: no return
     assert (scan.range_min, scan.range_max) == pytest.approx((0.12, 3.5))
     poses = rig.arrays[-1]
@@ -83,13 +88,13 @@ def test_scan_follows_robot_yaw(ros) -> None:
     rig.odom(1.4, -1.5, yaw=math.pi / 2)      # disk straight ahead along the body x axis
     rig.tick()
     assert ros.spin_until(lambda: rig.scans)
-    assert beam(rig.scans[-1], 0.0) == pytest.approx(1.0, abs=1e-6)
+    assert beam(rig.scans[-1], 0.0) == pytest.approx(1.5 - R, abs=1e-6)
     assert beam(rig.scans[-1], -math.pi / 2) == math.inf
 
 
 def test_out_of_range_obstacle_is_not_published(ros) -> None:
     rig = Rig(ros, Parameter('range_max_m', value=1.0))
-    rig.odom(0.0, 2.0)                        # surface 2.44 - 0.5 m away > 1 m
+    rig.odom(0.0, 2.0)                        # surface 2.44 - 0.5 m away > 1 m (inflated)
     rig.tick()
     assert ros.spin_until(lambda: rig.arrays)
     assert rig.arrays[-1].poses == []
@@ -110,7 +115,7 @@ def test_scans_only_on_sim_clock_and_only_for_fresh_poses(ros) -> None:
     rig.odom(0.1, 0.0)
     rig.tick()
     assert ros.spin_until(lambda: len(rig.scans) == 2)
-    assert beam(rig.scans[-1], 0.0) == pytest.approx(0.8, abs=1e-6)
+    assert beam(rig.scans[-1], 0.0) == pytest.approx(1.3 - R, abs=1e-6)
 
 
 def test_non_finite_pose_gives_no_scan(ros) -> None:
@@ -129,7 +134,7 @@ def test_noise_is_reproducible_from_the_seed(ros) -> None:
     rig.odom(0.0, 0.0)
     rig.tick()
     assert ros.spin_until(lambda: rig.scans)
-    expected = cast_scan((0.0, 0.0, 0.0), rig.sensor.world.obstacles, rig.sensor.params,
+    expected = cast_scan((0.0, 0.0, 0.0), rig.sensor.world.shapes_at(0.0), rig.sensor.params,
                          np.random.default_rng(7))
     assert list(rig.scans[-1].ranges) == expected.ranges.tolist()
-    assert beam(rig.scans[-1], 0.0) != pytest.approx(0.9, abs=1e-6)
+    assert beam(rig.scans[-1], 0.0) != pytest.approx(1.4 - R, abs=1e-6)

@@ -145,7 +145,7 @@ def test_scan_frame_follows_the_true_yaw(ros) -> None:
     nearest = scans[-1].angle_min + scans[-1].angle_increment * int(np.argmin(ranges))
     assert wrap_angle(nearest) == pytest.approx(-math.pi / 2,
                                                 abs=1.5 * scans[-1].angle_increment)
-    assert ranges.min() == pytest.approx(1.8 - 0.43, abs=1e-4)
+    assert ranges.min() == pytest.approx(1.8 - (0.43 - 0.23), abs=1e-4)   # physical r 0.2
     assert sim.sim.yaw == pytest.approx(math.pi / 2)
 
 

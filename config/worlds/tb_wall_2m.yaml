@@ -1,0 +1,12 @@
+# Physical shapes at TurtleBot 4 scale (turtlebot profile: robot_radius 0.18 m, safety_margin
+# 0.05 m, so rho = 0.23 m: a circle of radius r is the disk b_o = r + 0.23 m).
+# A 2 m wall (segment, thickness 0) across the path, head-on,
+# centred on the axis; the goal 2.5 m behind it.
+name: tb_wall_2m
+description: 'A 2 m wall across the path, head-on.'
+profile: turtlebot
+start: [0, 0]
+target: [5.5, 0]
+shapes:
+- segment: {a: [3, -1], b: [3, 1]}
+max_time_s: 120
