@@ -129,8 +129,9 @@ class World:
         return self._scene.inflated_obstacles_at(t, self.inflation)
 
     def with_params(self, params: ControllerParams) -> 'World':
-        """Same geometry under other parameters (re-checks the radius rules)."""
-        _check_radii(self.obstacles, params, self.source)
+        """Same geometry under other parameters (re-checks the radius rules of old disks)."""
+        _check_radii(Obstacles(self.obstacles.centres[:self.disk_count],
+                               self.obstacles.radii[:self.disk_count]), params, self.source)
         return dataclasses.replace(self, params=params)
 
 
