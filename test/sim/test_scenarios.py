@@ -9,8 +9,10 @@ from hybrid_nav_ros.control.params import ControllerParams
 from hybrid_nav_ros.sim.closed_loop import simulate
 from hybrid_nav_ros.sim.worlds import default_worlds_dir, load_world, world_from_dict
 
+#: The paper-style disk worlds; the tb_* scenes of physical shapes (walls, rooms, traps) are
+#: beyond the paper's separated disks and are measured by their own suites.
 SHIPPED = sorted(p.stem for p in default_worlds_dir().glob('*.yaml')
-                 if not p.stem.startswith('turtlebot'))
+                 if not p.stem.startswith(('turtlebot', 'tb_')))
 
 
 @pytest.fixture(scope='module')
