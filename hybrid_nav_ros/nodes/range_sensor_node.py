@@ -49,8 +49,8 @@ class SensedWorldParams:
     """What the fake sensor senses: the world file, and the seed of its noise."""
 
     world: str = param_field(
-        'robot_2_two', '', 'world file path or shipped world name whose physical shapes are sensed '
-        '(the same value as the simulator\'s)', dynamic=False)
+        'robot_2_two', '', 'world file path or shipped world name whose physical shapes are '
+        'sensed (the same value as the simulator\'s)', dynamic=False)
     seed: int = param_field(
         0, '1', 'seed of the range/centre noise and dropout generator (reproducible runs)',
         low=0, dynamic=False)

@@ -171,8 +171,8 @@ def extract_obstacles(ranges: Sequence[float] | np.ndarray, angle_min: float,
 
     ``pose`` is the robot pose (x, y, yaw) in odom at the scan's stamp; ``radius`` is the
     controller's b_o and ``inflation`` its ρ = robot_radius + safety_margin (the lidar sees
-    the physical radius b_o − ρ). A scan with fewer returns than ``min_cluster_points`` (or only +inf)
-    simply has no obstacles; an empty or mostly-NaN scan comes back with
+    the physical radius b_o − ρ). A scan with fewer returns than ``min_cluster_points`` (or
+    only +inf) simply has no obstacles; an empty or mostly-NaN scan comes back with
     :attr:`ScanResult.failure` set (see there). Raises :class:`ScanError` for a malformed
     header or pose; never returns non-finite centres.
     """
