@@ -175,7 +175,7 @@ def run_compute(quick: bool) -> tuple[list[Timing], dict[str, float]]:
     count, passes = (60, 5) if quick else (150, 20)
     world, poses = reference_poses(count)
     params, target = world.params, world.target
-    scans = {n: [cast_scan(p, world.obstacles, RangeSensorParams(beams=n),
+    scans = {n: [cast_scan(p, world.shapes_at(0.0), RangeSensorParams(beams=n),
                            np.random.default_rng(k)) for k, p in enumerate(poses)]
              for n in BEAM_COUNTS}
     cases = []
@@ -185,7 +185,7 @@ def run_compute(quick: bool) -> tuple[list[Timing], dict[str, float]]:
         for beams in BEAM_COUNTS:
             cases.append((name, f'scan{beams}',
                           _scan_step(name, params, target, poses, scans[beams], beams)))
-    noisy = [cast_scan(p, world.obstacles,
+    noisy = [cast_scan(p, world.shapes_at(0.0),
                        RangeSensorParams(beams=360, range_noise_sigma_m=NOISY_SIGMA_M),
                        np.random.default_rng(k)) for k, p in enumerate(poses)]
     cases.append(('hybrid', 'pipeline360', _pipeline_step(params, target, poses, scans[360])))
@@ -247,7 +247,7 @@ def _scan_step(name: str, params: ControllerParams, target: Sequence[float],
         pose, scan = poses[k], scans[k]
         found = extract_obstacles(scan.ranges, scan.angle_min, scan.angle_increment,
                                   sensor.range_min_m, sensor.range_max_m, pose,
-                                  params.obstacle_radius, scan_params)
+                                  params.obstacle_radius, scan_params, params.inflation)
         seen = tracker.update(found.centres, params.obstacle_radius)
         ctl.tick((float(pose[0]), float(pose[1])), seen, 0.0)
 
