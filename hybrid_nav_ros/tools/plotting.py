@@ -15,10 +15,11 @@ matplotlib.use(os.environ.get('MPLBACKEND', 'Agg'))
 import matplotlib.pyplot as plt  # noqa: E402  (backend must be chosen first)
 import numpy as np  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
-from matplotlib.patches import Circle  # noqa: E402
+from matplotlib.patches import Circle, Polygon as PolygonPatch  # noqa: E402
 
 from ..control.geometry import ObstacleFrame, wedge_boundary  # noqa: E402
 from ..sim.closed_loop import RunResult  # noqa: E402
+from ..sim import shapes  # noqa: E402
 from ..sim.worlds import World  # noqa: E402
 
 Q_COLOURS = {1: 'tab:blue', 2: 'tab:orange'}
@@ -47,12 +48,15 @@ def plot_run(result: RunResult, world: World, path: str | os.PathLike,
 
 
 def draw_world(ax: plt.Axes, world: World) -> None:
-    """Obstacle balls, start and target, equal axes with a margin."""
+    """Obstacle balls (or the physical shapes), start and target, equal axes with a margin."""
     obs = world.obstacles
-    for k, (c, r) in enumerate(zip(obs.centres, obs.radii)):
-        ax.add_patch(Circle(c, r, facecolor='0.8', edgecolor='0.3', zorder=1))
-        ax.plot(*c, 'k+', zorder=2)
-        ax.annotate(f'o{k + 1}', c, textcoords='offset points', xytext=(4, 4), fontsize=8)
+    if world.is_disk_world:
+        for k, (c, r) in enumerate(zip(obs.centres, obs.radii)):
+            ax.add_patch(Circle(c, r, facecolor='0.8', edgecolor='0.3', zorder=1))
+            ax.plot(*c, 'k+', zorder=2)
+            ax.annotate(f'o{k + 1}', c, textcoords='offset points', xytext=(4, 4), fontsize=8)
+    else:
+        draw_shapes(ax, world)
     ax.plot(*world.start, 'ks', ms=6, label='start')
     ax.plot(*world.target, 'k*', ms=12, label='target $x_t$')
     pts = np.vstack([obs.centres, [world.start], [world.target]]) if len(obs) else \
@@ -63,6 +67,25 @@ def draw_world(ax: plt.Axes, world: World) -> None:
     ax.set_aspect('equal')
     ax.set_xlabel('$x_1$ [m]')
     ax.set_ylabel('$x_2$ [m]')
+
+
+def draw_shapes(ax: plt.Axes, world: World) -> None:
+    """Physical shapes (dark; moving circles at t = 0, dashed, with their path) and the
+    inflated circles O ⊕ ρ·B̄ (light)."""
+    rho = world.inflation
+    for shape in world.shapes:
+        if isinstance(shape, shapes.MovingCircle):
+            ax.plot(*np.array(shape.waypoints).T, ':', color='0.4', zorder=1)
+            shape = shape.at(0.0)
+            ax.add_patch(Circle(shape.centre, shape.radius, fill=False, ls='--', zorder=2))
+        if isinstance(shape, shapes.Circle):
+            ax.add_patch(Circle(shape.centre, shape.radius + rho, facecolor='0.9',
+                                edgecolor='none', zorder=0))
+            ax.add_patch(Circle(shape.centre, shape.radius, facecolor='0.5', zorder=1))
+        elif isinstance(shape, shapes.Segment):
+            ax.plot(*np.array([shape.a, shape.b]).T, '-', color='0.2', lw=2.5, zorder=1)
+        elif isinstance(shape, shapes.Polygon):
+            ax.add_patch(PolygonPatch(np.array(shape.vertices), facecolor='0.5', zorder=1))
 
 
 def draw_wedges(ax: plt.Axes, result: RunResult, world: World) -> None:
