@@ -9,9 +9,9 @@ import yaml
 from hybrid_nav_ros.control.params import profile
 from hybrid_nav_ros.control.unicycle_mapping import UnicycleParams
 from hybrid_nav_ros.errors import WorldError
-from hybrid_nav_ros.sim.closed_loop import simulate
+from hybrid_nav_ros.sim.closed_loop import segment_clearance, simulate
 from hybrid_nav_ros.sim.shapes import Circle, MovingCircle, Polygon, Segment
-from hybrid_nav_ros.sim.unicycle_model import simulate_unicycle
+from hybrid_nav_ros.sim.unicycle_model import arc_sagitta, body_obstacles, simulate_unicycle
 from hybrid_nav_ros.sim.worlds import default_worlds_dir, load_world, world_from_dict
 
 SHAPES = {'profile': 'turtlebot', 'start': [0, 0], 'target': [6, 0], 'shapes': [
@@ -132,15 +132,28 @@ def test_physical_rebuild_runs_exactly_like_the_disk_world(name):
     same(simulate_unicycle(disks, UnicycleParams()), simulate_unicycle(rebuilt, UnicycleParams()))
 
 
-@pytest.mark.parametrize('name', ['robot_2_two', 'paper_3_four_down'])
-def test_old_disk_world_contact_equals_the_inflated_disk_check(name):
-    """The point mass's clearance from physical disks grown by ρ is the old b_o clearance."""
+@pytest.mark.parametrize('name', ['robot_2_two', 'paper_3_four_down', 'code_custom'])
+def test_old_disk_world_json_equals_the_disk_path(name):
+    """`hybrid-nav run --json` of an old world: the contact check against physical disks grown
+    by ρ gives exactly the old check against the b_o disks along the same steps."""
     world = load_world(name)
     run = simulate(world)
     xs = run.trajectory.positions()
-    old = min(float(world.obstacles.clearance(x)) for x in xs)
-    assert run.min_clearance_m <= old + 1e-12
-    assert run.min_clearance_m == pytest.approx(old, abs=5e-3)
+    old = min(segment_clearance(a, b, world.obstacles) for a, b in zip(xs, xs[1:]))
+    assert run.reached and run.min_clearance_m == pytest.approx(old, abs=1e-12)
+
+
+@pytest.mark.parametrize('name', ['turtlebot_2_two', 'robot_3_four_down'])
+def test_old_disk_world_unicycle_body_clearance_equals_the_disk_path(name):
+    """The body disk vs the physical disks (r = b_o − ρ) is the old axle vs b_o − margin."""
+    world = load_world(name)
+    robot = UnicycleParams(mapping='heading')
+    run = simulate_unicycle(world, robot)
+    body = body_obstacles(world.obstacles, robot)
+    tr, dt = run.trajectory, world.params.dt
+    old = min(segment_clearance(a, b, body) - arc_sagitta(v, w, dt)
+              for a, b, (v, w) in zip(tr.x, tr.x[1:], tr.twist))
+    assert run.reached and run.min_clearance_m == pytest.approx(old, abs=1e-12)
 
 
 def test_a_point_robot_world_on_a_body_needs_the_body_stated():
