@@ -205,6 +205,12 @@ class ShapeSet:
         self.segment_a = np.array([s.a for s in segments], dtype=float).reshape(-1, 2)
         self.segment_b = np.array([s.b for s in segments], dtype=float).reshape(-1, 2)
         self._polygon_arrays = [_polygon_arrays(p) for p in self.polygons]
+        # Every polygon edge stacked, for one ray/sweep call over all of them.
+        arrays = self._polygon_arrays or [(np.zeros((0, 2)),) * 3 + (np.zeros(0),)]
+        self._edge_a, self._edge_b, self._edge_n = (np.vstack([a[i] for a in arrays])
+                                                    for i in range(3))
+        self._edge_h = np.concatenate([a[3] for a in arrays])
+        self._edge_first = np.cumsum([0] + [len(a[0]) for a in self._polygon_arrays])[:-1]
 
     def __len__(self) -> int:
         return len(self.shapes)
@@ -237,11 +243,15 @@ class ShapeSet:
         if len(self.segment_a):
             best = np.minimum(best, _ray_segments(o, d, self.segment_a,
                                                   self.segment_b).min(axis=1))
-        for a, b, normals, offsets in self._polygon_arrays:
-            if np.all(normals @ o - offsets <= 0.0):
+        if self.polygons:
+            if np.any(self._polygon_values(o) <= 0.0):          # inside a solid polygon
                 return np.zeros(len(d))
-            best = np.minimum(best, _ray_segments(o, d, a, b).min(axis=1))
+            best = np.minimum(best, _ray_segments(o, d, self._edge_a, self._edge_b).min(axis=1))
         return best
+
+    def _polygon_values(self, x: np.ndarray) -> np.ndarray:
+        """max_i (n_i·x − h_i) per polygon: ≤ 0 iff x lies in it (its signed distance inside)."""
+        return np.maximum.reduceat(self._edge_n @ x - self._edge_h, self._edge_first)
 
     def sweep_clearance(self, p0: Sequence[float], p1: Sequence[float],
                         grow: float = 0.0) -> float:
@@ -263,8 +273,21 @@ class ShapeSet:
         if len(self.segment_a):
             out = min(out, float(segment_segment_distances(a, b, self.segment_a,
                                                            self.segment_b).min()) - grow)
-        for arrays in self._polygon_arrays:
-            out = min(out, _polygon_sweep(a, b, *arrays) - grow)
+        if self.polygons:
+            out = min(out, self._polygons_sweep(a, b) - grow)
+        return out
+
+    def _polygons_sweep(self, p: np.ndarray, q: np.ndarray) -> float:
+        """Least signed distance from [p, q] to the polygons: the segment–edge distances,
+        except for polygons the segment touches (an edge at distance 0, or p inside: a segment
+        that enters a convex polygon from outside crosses an edge), where the depth of
+        :func:`_polygon_sweep` is used."""
+        edge = segment_segment_distances(p, q, self._edge_a, self._edge_b)
+        per_polygon = np.minimum.reduceat(edge, self._edge_first)
+        touched = (per_polygon <= 0.0) | (self._polygon_values(p) <= 0.0)
+        out = float(per_polygon.min())
+        for k in np.flatnonzero(touched):
+            out = min(out, _polygon_sweep(p, q, *self._polygon_arrays[k]))
         return out
 
     # -- inflated view ------------------------------------------------------------------

@@ -162,6 +162,11 @@ def test_step_through_a_wall_and_across_a_box_corner():
     depth = box.sweep_clearance((2.6, 0.7), (3.2, 0.1))
     assert depth == pytest.approx(-0.1)
     assert box.sweep_clearance((3.5, -1.0), (3.5, 1.0)) == pytest.approx(0.5)
+    # A step wholly inside crosses no edge: still the depth (0.5 m at the box centre).
+    assert box.sweep_clearance((2.4, 0.0), (2.6, 0.0)) == pytest.approx(-0.5)
+    two = ShapeSet([BOX, Polygon([(5.0, 0.0), (6.0, 0.0), (5.5, 1.0)])])
+    assert two.sweep_clearance((5.5, 0.2), (5.5, 0.3)) == pytest.approx(-0.3)
+    assert two.sweep_clearance((4.0, 0.0), (4.5, 0.0)) == pytest.approx(0.5)
 
 
 def test_segment_segment_distances():
