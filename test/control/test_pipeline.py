@@ -25,6 +25,8 @@ from hybrid_nav_ros.sim.unicycle_model import (UnicycleModel, arc_sagitta, body_
 from hybrid_nav_ros.sim.worlds import load_world
 
 PRM = ControllerParams()
+#: What the lidar sees of PRM's disks: the physical radius b_o − ρ (REAL_WORLD R1).
+PHYSICAL_R = PRM.obstacle_radius - PRM.inflation
 BEAMS = 360
 INC = 2.0 * math.pi / BEAMS
 
@@ -191,7 +193,7 @@ def test_scan_obstacle_is_tracked_with_stable_id_and_goes_stale():
     pipe.set_goal(4.0, 0.0)
     pose = (0.0, 0.0, 0.3)
     pipe.on_odom(0.0, *pose)
-    ranges = _scan_ranges(pose, [(1.5, 0.2)], PRM.obstacle_radius)
+    ranges = _scan_ranges(pose, [(1.5, 0.2)], PHYSICAL_R)
     assert _scan(pipe, 0.0, ranges) is None
     assert _scan(pipe, 0.1, ranges) is None
     obstacles = pipe.scan.value
@@ -240,8 +242,7 @@ def test_both_sources_need_both_and_merge_without_duplicates():
     pipe = ControlPipeline(PRM, safety=SafetyParams(obstacle_source='both'))
     pipe.set_goal(4.0, 0.0)
     pipe.on_odom(0.0, 0.0, 0.0, 0.0)
-    _scan(pipe, 0.0, _scan_ranges((0.0, 0.0, 0.0), [(2.0, 0.0), (0.0, 2.5)],
-                                  PRM.obstacle_radius))
+    _scan(pipe, 0.0, _scan_ranges((0.0, 0.0, 0.0), [(2.0, 0.0), (0.0, 2.5)], PHYSICAL_R))
     _assert_zero(pipe.step(0.0), 'no obstacles received yet')
     pipe.on_obstacles(0.0, [[2.01, 0.0]])
     merged = pipe._obstacles()
