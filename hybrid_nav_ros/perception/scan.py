@@ -12,9 +12,10 @@ Pipeline of :func:`extract_obstacles`, for one ``sensor_msgs/LaserScan``:
    breaks it, a NaN beam does not (see :func:`_clusters`). On a scan that covers the full
    circle the last and first beams are neighbours too (wrap-around). Clusters with fewer
    than ``min_cluster_points`` points are dropped.
-3. Centre of each cluster: least-squares fit of a disk of KNOWN radius R,
-   ``min_c Σ (|p_i − c| − R)²``, by Gauss–Newton from the mean of the points pushed back by R
-   along the mean bearing; the centre is kept on the far side of the points (mirror guard).
+3. Centre of each cluster: least-squares fit of a disk of KNOWN radius R (``fit_radius_m``, or
+   the physical radius b_o − ρ the lidar sees), ``min_c Σ (|p_i − c| − R)²``, by Gauss–Newton
+   from the mean of the points pushed back by R along the mean bearing; the centre is kept on
+   the far side of the points (mirror guard).
    A cluster that one disk does not explain (a return more than ``split_residual_m`` off the
    fitted circle: e.g. disks whose surfaces are closer than ``cluster_gap_m``) is cut at its
    most concave point and the parts are fitted again; neighbouring parts with nearly the same

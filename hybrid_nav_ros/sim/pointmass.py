@@ -1,5 +1,5 @@
 """The simulated robot of the ROS loop: a point mass ẋ = u (eq. 1), or a differential-drive
-base (SPEC §7, :class:`UnicycleSim`), among the true disks.
+base (SPEC §7, :class:`UnicycleSim`), among the world's physical shapes.
 
 :class:`PointMassSim` is what the ``simulator`` node steps. It owns the true pose and the
 simulated time; the node only turns ``cmd_vel`` into :meth:`PointMassSim.set_command` calls
