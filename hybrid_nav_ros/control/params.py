@@ -61,10 +61,18 @@ class ControllerParams:
     """
 
     obstacle_radius: float = param_field(
-        0.5, 'm', 'b_o: safety radius = obstacle radius + robot radius (+ localisation '
-        'error; a unicycle adds its look-ahead l itself); obstacle i is detected iff '
-        '|x-o_i| <= b_o + c',
+        0.5, 'm', 'b_o: safety radius = physical obstacle radius + rho (rho = robot_radius '
+        '+ safety_margin; a unicycle adds its look-ahead l itself), the common radius of '
+        'disk worlds; obstacle i is detected iff |x-o_i| <= b_o + c',
         low=0.0, low_open=True, dynamic=False)
+    robot_radius: float = param_field(
+        0.18, 'm', 'r_robot: radius of the robot body disk; with the margin it makes the '
+        'inflation rho = r_robot + m of every physical shape (circle r -> b_o = r + rho, '
+        'wall -> capsule of radius rho); 0 = a point robot', low=0.0, dynamic=False)
+    safety_margin: float = param_field(
+        0.05, 'm', 'm: clearance kept between the robot body and a physical surface '
+        '(localisation error, braking); part of the inflation rho = r_robot + m',
+        low=0.0, dynamic=False)
     delta: float = param_field(
         0.1, 'm', 'delta: margin between the wedge boundary and the ball; r_s = b_o + delta',
         low=0.0, low_open=True, dynamic=False)
@@ -94,11 +102,11 @@ class ControllerParams:
         low=0.0, low_open=True)
     kappa_b: float = param_field(
         1.0, 'm', 'kappa_B: barrier weight per length scale, k_B = kappa_B * L_b '
-        '(docs/controller.md §4.2)',
+        '(controller.md §4.2)',
         low=0.0, low_open=True)
     barrier_length: float = param_field(
         0.0, 'm', 'L_b: barrier length scale y = d/L_b; 0 derives L_b = (b_o + c_o)/sqrt(2) - r_s '
-        '(docs/controller.md §3.5)', low=0.0, dynamic=False)
+        '(controller.md §3.5)', low=0.0, dynamic=False)
     v_max: float = param_field(
         0.3, 'm/s', 'v_max: speed saturation (keeps the direction of the command)',
         low=0.0, low_open=True)
@@ -106,7 +114,7 @@ class ControllerParams:
         20.0, 'Hz', '1/dt: rate of the discrete-time hybrid tick', low=0.0, low_open=True,
         high=1000.0, dynamic=False)
     beta: float = param_field(
-        0.5, '1', 'beta: discrete-time step guard |u| dt <= beta * d (docs/controller.md §5.2)',
+        0.5, '1', 'beta: discrete-time step guard |u| dt <= beta * d (controller.md §5.2)',
         low=0.0, high=1.0, low_open=True, high_open=True)
     attraction_cap: float = param_field(
         0.0, 'm', 'rho_a: Huber cap on the attractive gradient; 0 = off (paper-faithful)',
@@ -122,6 +130,11 @@ class ControllerParams:
     def dt(self) -> float:
         """Control period Δt [s]."""
         return 1.0 / self.control_rate_hz
+
+    @property
+    def inflation(self) -> float:
+        """ρ = robot_radius + safety_margin: growth of a physical shape into Ō = O ⊕ ρ·B̄ (R1)."""
+        return self.robot_radius + self.safety_margin
 
     @property
     def hysteresis(self) -> float:
@@ -158,13 +171,13 @@ class ControllerParams:
         self.check_obstacle_radius(self.obstacle_radius, 'obstacle_radius')
         if not self.lam < self.mu - 1.0:
             raise ParameterError('lam', f'needs 0 < lambda < mu - 1 = {self.mu - 1.0:g} so '
-                                 'that h = mu - lambda > 1 (docs/controller.md §5.3)', self.lam)
+                                 'that h = mu - lambda > 1 (controller.md §5.3)', self.lam)
         if not self.c_min < self.c0:
             raise ParameterError('c_min', f'needs c_min < c0 = {self.c0:g}', self.c_min)
         if not self.c_min > self.v_max * self.dt:
             raise ParameterError(
                 'c_min', f'needs c_min > v_max*dt = {self.v_max * self.dt:g} so that one step '
-                'cannot cross the detection margin (docs/controller.md §5.3)', self.c_min)
+                'cannot cross the detection margin (controller.md §5.3)', self.c_min)
 
     def check_obstacle_radius(self, bo: float, name: str = 'obstacle_radius') -> None:
         """Rules involving b_o: feasibility of head-on entry and L_b > 0 (controller.md §3.5)."""
@@ -174,7 +187,7 @@ class ControllerParams:
         if not bo + self.c0 > SQRT2 * r_s:
             raise ParameterError(
                 'c0', f'needs b_o + c0 > sqrt(2)*(b_o + delta) = {SQRT2 * r_s:.4g} for b_o = '
-                f'{bo:g} (head-on entry outside H_1 and H_2, docs/controller.md §3.5)', self.c0)
+                f'{bo:g} (head-on entry outside H_1 and H_2, controller.md §3.5)', self.c0)
         if not self.barrier_scale(bo) > 0.0:
             raise ParameterError('barrier_length', 'needs L_b > 0', self.barrier_scale(bo))
 
@@ -199,12 +212,16 @@ class ControllerParams:
         return obj
 
 
-#: controller.md §2 profiles. ``robot`` is the package default; ``paper`` reproduces the paper's
-#: scenario coordinates with the safe geometry of controller.md §3.
+#: controller.md §2 profiles. ``robot`` is the package default (a TurtleBot-class body:
+#: robot_radius 0.18 m, safety_margin 0.05 m, so its b_o = 0.5 m worlds hold physical disks of
+#: 0.27 m); ``paper`` reproduces the paper's scenario coordinates with the safe geometry of
+#: controller.md §3.
 PROFILES: dict[str, dict[str, float]] = {
     'robot': {},
+    # The paper's robot is a point (rho = 0): b_o is the physical obstacle radius itself.
     'paper': {
-        'obstacle_radius': 0.3, 'delta': 0.03, 'c0': 0.3, 'c_min': 0.01, 'eta': 0.9,
+        'obstacle_radius': 0.3, 'robot_radius': 0.0, 'safety_margin': 0.0,
+        'delta': 0.03, 'c0': 0.3, 'c_min': 0.01, 'eta': 0.9,
         'epsilon': 0.05, 'epsilon_hold': 0.02, 'mu': 1.2, 'lam': 0.1, 'k': 1.0,
         'kappa_b': 1.0, 'v_max': 0.5, 'control_rate_hz': 100.0, 'beta': 0.5,
         'goal_tolerance': 0.02,
@@ -214,7 +231,8 @@ PROFILES: dict[str, dict[str, float]] = {
     # inflation by l = 0.15 (b_o + l + c0 > sqrt(2)(b_o + l + delta) holds for b_o + l < 0.91);
     # v_max 0.28 keeps v_max/l <= omega_max = 1.9, so the look-ahead map never saturates.
     'turtlebot': {
-        'obstacle_radius': 0.43, 'delta': 0.05, 'c0': 0.45, 'c_min': 0.02, 'eta': 0.9,
+        'obstacle_radius': 0.43, 'robot_radius': 0.18, 'safety_margin': 0.05,
+        'delta': 0.05, 'c0': 0.45, 'c_min': 0.02, 'eta': 0.9,
         'epsilon': 0.1, 'epsilon_hold': 0.03, 'mu': 1.2, 'lam': 0.1, 'k': 1.0,
         'kappa_b': 1.0, 'v_max': 0.28, 'control_rate_hz': 20.0, 'beta': 0.5,
         'goal_tolerance': 0.05,

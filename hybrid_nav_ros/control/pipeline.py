@@ -289,7 +289,7 @@ class ControlPipeline:
         try:
             result = extract_obstacles(ranges, angle_min, angle_increment, range_min,
                                        range_max, self.pose.value, self.params.obstacle_radius,
-                                       self.scan_params)
+                                       self.scan_params, self.params.inflation)
         except ScanError as err:
             return self._scan_failed(t, f'malformed scan: {err}')
         if not result.ok:
@@ -379,7 +379,8 @@ class ControlPipeline:
         return Command(vx, vy, 0.0, (ux, uy), tick.mode.value, tick, '')
 
     def _unicycle_command(self, tick: TickResult, yaw: float) -> Command:
-        """(v, ω) of the robot's mapping (controller.md §7), zero if it breaks the body limits."""
+        """(v, ω) of the robot's mapping (controller.md §7), zero if it breaks the body
+        limits."""
         robot = self.robot
         try:
             v, omega = unicycle_command(tick.u, yaw, robot)

@@ -62,11 +62,11 @@ class UnicycleParams:
 
     mapping: str = param_field(
         'lookahead', '', "u -> (v, omega) mapping: 'lookahead' (near-identity "
-        "diffeomorphism, docs/controller.md §7a) or 'heading' (heading alignment, §7b)",
+        "diffeomorphism, controller.md §7a) or 'heading' (heading alignment, §7b)",
         dynamic=False)
     lookahead_m: float = param_field(
         0.15, 'm', 'l: distance of the controlled point p ahead of the axle; b_o is '
-        'inflated by l (docs/controller.md §7a)', low=0.0, low_open=True, dynamic=False)
+        'inflated by l (controller.md §7a)', low=0.0, low_open=True, dynamic=False)
     v_max: float = param_field(
         0.31, 'm/s', 'body speed limit |v| (TurtleBot 4: 0.31)', low=0.0, low_open=True)
     omega_max: float = param_field(

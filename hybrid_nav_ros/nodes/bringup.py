@@ -108,7 +108,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--json', action='store_true', help='print one JSON object on stdout')
     parser.add_argument('--robot-model', choices=ROBOT_MODELS, default=None,
                         help='holonomic point mass or unicycle (differential drive, '
-                        'docs/controller.md §7); '
+                        'controller.md §7); '
                         'default: the world profile\'s (unicycle for turtlebot)')
     parser.add_argument('--mapping', choices=MAPPINGS, default='lookahead',
                         help='unicycle: u -> (v, omega) by the look-ahead point (default) or '

@@ -4,7 +4,8 @@
 for the shipped profiles (:data:`SHIPPED_PROFILES`), with the key ``/**/controller:`` (works
 in any namespace, controller.md §8.7) and one commented entry per parameter the node declares
 (except the optional ``goal_x``/``goal_y``); the ``turtlebot`` file sets
-``robot_model: 'unicycle'`` and carries the ``unicycle.`` section (controller.md §7). Doubles are
+``robot_model: 'unicycle'`` and carries the ``unicycle.`` section (controller.md §7). Doubles
+are
 always written with a decimal point, so the files stay strictly typed for any ROS parameter
 parser. A test compares the committed files with
 :func:`render`, so they cannot drift from the dataclasses.
