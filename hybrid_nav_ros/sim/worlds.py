@@ -16,23 +16,28 @@ Format (keys; units are metres)::
 
 The world's ``obstacle_radius`` becomes the controller's b_o unless ``parameters`` sets it.
 Rules checked at load: keys present and numeric, obstacles pairwise disjoint (paper eq. 4),
-start and target outside every obstacle disk, every radius feasible for the parameters.
+start and target outside every obstacle disk, every radius feasible for the parameters; and
+the input limits of :mod:`.world_limits` (file size, YAML without aliases and deep nesting,
+text fields as strings, at most :data:`~.world_limits.MAX_OBSTACLES` obstacles, at most
+:data:`~.world_limits.MAX_TICKS` control ticks in ``max_time_s``).
 """
 
 from __future__ import annotations
 
-import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
-import yaml
 
 from ..errors import HybridNavError, WorldError
 from ..control.geometry import Obstacles, Vec
-from ..control.params import ControllerParams, profile
+from ..control.params import PROFILES, ControllerParams, profile
+from .world_limits import (
+    MAX_OBSTACLES, check_choice, check_count, check_horizon, check_keys, check_mapping,
+    check_name, check_point, check_positive, check_scalar_parameter, check_text,
+    safe_load_yaml)
 
 REQUIRED_KEYS = ('start', 'target', 'obstacle_radius', 'obstacles')
 OPTIONAL_KEYS = ('name', 'description', 'profile', 'parameters', 'max_time_s')
@@ -60,6 +65,7 @@ class World:
     def with_params(self, params: ControllerParams) -> 'World':
         """Same geometry under other parameters (re-checks the radius rules)."""
         _check_radii(self.obstacles, params, self.source)
+        check_horizon(self.max_time_s, params.control_rate_hz, 'max_time_s', self.source)
         return World(self.name, self.start, self.target, self.obstacles, params, self.profile,
                      self.overrides, self.description, self.max_time_s, self.source)
 
@@ -79,11 +85,13 @@ def default_worlds_dir() -> Path:
 def resolve_world_path(name_or_path: str | os.PathLike) -> Path:
     """A path as given, or a shipped world by name (``paper_1_single``)."""
     p = Path(name_or_path)
-    if p.exists():
-        return p
     candidate = default_worlds_dir() / (p.name if p.suffix else p.name + '.yaml')
-    if candidate.exists():
-        return candidate
+    for option in (p, candidate):
+        try:
+            if option.exists():
+                return option
+        except (OSError, ValueError):       # name too long, NUL byte: no such file
+            pass
     raise WorldError(str(name_or_path), 'path', 'no such file, and no shipped world of that '
                      f'name in {default_worlds_dir()}')
 
@@ -92,10 +100,7 @@ def load_world(path: str | os.PathLike, profile_name: str | None = None,
                overrides: Mapping[str, Any] | None = None) -> World:
     """Read and validate a world file; ``profile_name``/``overrides`` beat the file's."""
     path = resolve_world_path(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except (OSError, yaml.YAMLError) as exc:
-        raise WorldError(str(path), 'file', f'cannot read YAML: {exc}') from None
+    data = safe_load_yaml(path)
     return world_from_dict(data, str(path), profile_name, overrides, default_name=path.stem)
 
 
@@ -105,20 +110,14 @@ def world_from_dict(data: Any, source: str = '<memory>', profile_name: str | Non
     """Validate a parsed world mapping (see the module docstring for the format)."""
     if not isinstance(data, dict):
         raise WorldError(source, 'file', 'expected a mapping at the top level')
-    for key in REQUIRED_KEYS:
-        if key not in data:
-            raise WorldError(source, key, 'missing required key')
-    unknown = set(data) - set(REQUIRED_KEYS) - set(OPTIONAL_KEYS)
-    if unknown:
-        raise WorldError(source, sorted(unknown)[0], 'unknown key')
-    start = _point(data['start'], source, 'start')
-    target = _point(data['target'], source, 'target')
-    bo = _positive(data['obstacle_radius'], source, 'obstacle_radius')
+    check_mapping(data, 'file', source)
+    check_keys(data, REQUIRED_KEYS, OPTIONAL_KEYS, source)
+    start = check_point(data['start'], 'start', source)
+    target = check_point(data['target'], 'target', source)
+    bo = check_positive(data['obstacle_radius'], 'obstacle_radius', source)
     obstacles = _obstacles(data['obstacles'], bo, source)
-    prof = profile_name or data.get('profile') or 'robot'
-    file_overrides = data.get('parameters') or {}
-    if not isinstance(file_overrides, dict):
-        raise WorldError(source, 'parameters', 'expected a mapping of parameter: value')
+    prof = profile_name or _file_profile(data.get('profile'), source)
+    file_overrides = _parameters(data.get('parameters'), source)
     merged = {'obstacle_radius': bo, **file_overrides, **(overrides or {})}
     try:
         params = profile(prof, **merged)
@@ -126,57 +125,76 @@ def world_from_dict(data: Any, source: str = '<memory>', profile_name: str | Non
         raise WorldError(source, 'parameters', str(exc)) from None
     _check_layout(start, target, obstacles, source)
     _check_radii(obstacles, params, source)
-    max_time = _positive(data.get('max_time_s', 60.0), source, 'max_time_s')
-    return World(str(data.get('name') or default_name), start, target, obstacles, params, prof,
-                 merged, str(data.get('description', '')), max_time, source)
+    max_time = check_positive(data.get('max_time_s', 60.0), 'max_time_s', source)
+    check_horizon(max_time, params.control_rate_hz, 'max_time_s', source)
+    name = _optional(data, 'name', check_name, source) or default_name
+    description = _optional(data, 'description', check_text, source) or ''
+    return World(name, start, target, obstacles, params, prof, merged, description, max_time,
+                 source)
 
 
-def _point(value: Any, source: str, name: str) -> Vec:
-    if (not isinstance(value, (list, tuple)) or len(value) != 2
-            or not all(_is_number(v) for v in value)):
-        raise WorldError(source, name, f'expected [x, y] with two finite numbers, got {value!r}')
-    return (float(value[0]), float(value[1]))
+def _optional(data: Mapping[str, Any], key: str, check: Any, *args: Any) -> Any:
+    """``check(data[key], key, *args)`` when the key is present and not null, else None."""
+    value = data.get(key)
+    return None if value is None else check(value, key, *args)
 
 
-def _positive(value: Any, source: str, name: str) -> float:
-    if not _is_number(value) or not float(value) > 0.0:
-        raise WorldError(source, name, f'expected a finite number > 0, got {value!r}')
-    return float(value)
+def _file_profile(value: Any, source: str) -> str:
+    """The file's ``profile`` (default ``robot``); one of the known profiles."""
+    return 'robot' if value is None else check_choice(value, 'profile', source,
+                                                       choices=PROFILES)
 
 
-def _is_number(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+def _parameters(value: Any, source: str) -> dict[str, float | bool]:
+    """The file's ``parameters``: string keys, numeric (or bool) values."""
+    if value is None:
+        return {}
+    items = check_mapping(value, 'parameters', source)
+    return {k: check_scalar_parameter(v, f'parameters.{k}', source) for k, v in items.items()}
 
 
 def _obstacles(items: Any, bo: float, source: str) -> Obstacles:
-    if not isinstance(items, list):
-        raise WorldError(source, 'obstacles', 'expected a list')
+    check_count(items, 'obstacles', source, MAX_OBSTACLES)
     centres, radii = [], []
     for k, item in enumerate(items):
         name = f'obstacles[{k}]'
         if isinstance(item, dict):
+            check_mapping(item, name, source)
             if 'centre' not in item:
                 raise WorldError(source, f'{name}.centre', 'missing required key')
-            centres.append(_point(item['centre'], source, f'{name}.centre'))
-            radii.append(_positive(item.get('radius', bo), source, f'{name}.radius'))
+            centres.append(check_point(item['centre'], f'{name}.centre', source))
+            radii.append(check_positive(item.get('radius', bo), f'{name}.radius', source))
         else:
-            centres.append(_point(item, source, name))
+            centres.append(check_point(item, name, source))
             radii.append(bo)
-    return Obstacles(np.array(centres).reshape(-1, 2), np.array(radii))
+    return Obstacles(np.array(centres, dtype=float).reshape(-1, 2), np.array(radii, dtype=float))
 
 
 def _check_layout(start: Vec, target: Vec, obs: Obstacles, source: str) -> None:
-    """Start and target outside every disk; disks pairwise disjoint (paper eq. 4)."""
-    for k, (c, r) in enumerate(zip(obs.centres, obs.radii)):
-        for name, p in (('start', start), ('target', target)):
-            if math.hypot(p[0] - c[0], p[1] - c[1]) <= r:
-                raise WorldError(source, name, f'lies inside obstacles[{k}] (centre '
-                                 f'{tuple(c)}, radius {r:g})')
-        for j in range(k):
-            gap = math.hypot(*(c - obs.centres[j])) - r - obs.radii[j]
-            if gap <= 0.0:
-                raise WorldError(source, f'obstacles[{k}]', f'overlaps obstacles[{j}] '
-                                 f'(disks intersect by {-gap:.3g} m; paper eq. 4)')
+    """Start and target outside every disk; disks pairwise disjoint (paper eq. 4).
+
+    Vectorised: n ≤ MAX_OBSTACLES disks give an n×n gap matrix, built one block of rows at a
+    time so memory stays at a few MB; the first overlap reported is the same as a loop over
+    k, then j < k, would find.
+    """
+    centres, radii = obs.centres, obs.radii
+    for name, p in (('start', start), ('target', target)):
+        inside = np.flatnonzero(np.hypot(*(centres - np.asarray(p)).T) <= radii)
+        if inside.size:
+            k = int(inside[0])
+            raise WorldError(source, name, f'lies inside obstacles[{k}] (centre '
+                             f'{tuple(centres[k])}, radius {radii[k]:g})')
+    block = 256
+    for lo in range(0, len(radii), block):
+        rows = slice(lo, min(lo + block, len(radii)))
+        diff = centres[rows, None, :] - centres[None, :, :]
+        gap = np.hypot(diff[..., 0], diff[..., 1]) - radii[rows, None] - radii[None, :]
+        lower = np.arange(len(radii))[None, :] < np.arange(rows.start, rows.stop)[:, None]
+        hits = np.argwhere((gap <= 0.0) & lower)
+        if hits.size:
+            i, j = (int(v) for v in hits[0])
+            raise WorldError(source, f'obstacles[{lo + i}]', f'overlaps obstacles[{j}] '
+                             f'(disks intersect by {-gap[i, j]:.3g} m; paper eq. 4)')
 
 
 def _check_radii(obs: Obstacles, params: ControllerParams, source: str) -> None:

@@ -40,7 +40,7 @@ def test_bad_worlds_name_the_field(mutate, field, text):
 def test_unreadable_and_missing_files(tmp_path):
     bad = tmp_path / 'bad.yaml'
     bad.write_text('start: [0, 0\n')
-    with pytest.raises(WorldError, match='cannot read YAML'):
+    with pytest.raises(WorldError, match='not valid YAML at line 2'):
         load_world(bad)
     with pytest.raises(WorldError, match='no such file'):
         load_world(tmp_path / 'absent.yaml')
