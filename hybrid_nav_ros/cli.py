@@ -2,7 +2,7 @@
 
 Each verb lives in its own module exposing ``register(subparsers)``; the verb's handler is
 stored as ``func`` and returns the exit status: 0 when it ran, 2 on bad input (the reason
-goes to stderr).
+goes to stderr, never a traceback), 130 when interrupted by Ctrl-C.
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ VERB_MODULES = (
 )
 
 EXIT_BAD_INPUT = 2
+EXIT_INTERRUPTED = 130
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -44,6 +45,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except HybridNavError as exc:
         print(f'hybrid-nav {args.verb}: {exc}', file=sys.stderr)
         return EXIT_BAD_INPUT
+    except KeyboardInterrupt:           # Ctrl-C: the shell's status for SIGINT, no traceback
+        print(f'hybrid-nav {args.verb}: interrupted', file=sys.stderr)
+        return EXIT_INTERRUPTED
 
 
 if __name__ == '__main__':

@@ -17,13 +17,18 @@ from .report import BenchResults, write_report
 from .suites import group, summarize
 from .unicycle import run_unicycle
 from ..bench import suites
-from ..errors import HybridNavError
+from ..tools.cli_input import MAX_SEED, bounded_int, output_error
 
 SUITES = ('scenarios', 'montecarlo', 'hysteresis', 'compute', 'latency', 'unicycle')
 DEFAULT_N = 1000
 DEFAULT_SEEDS = 20
 QUICK_N = 10
 QUICK_SEEDS = 2
+#: Upper bounds of the size flags (far above the defaults; they keep a typo from queueing
+#: years of work).
+MAX_N = 100_000
+MAX_SEEDS = 1_000
+MAX_WORKERS = 256
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -33,15 +38,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     bench.add_argument('suite', choices=('all',) + SUITES, help='which suite(s) to run')
     bench.add_argument('--quick', action='store_true',
                        help='CI smoke test: few worlds, seeds and timing calls')
-    bench.add_argument('--n', type=int, default=None, metavar='N',
+    bench.add_argument('--n', type=bounded_int(1, MAX_N), default=None, metavar='N',
                        help=f'random worlds per family (default {DEFAULT_N}, '
                        f'quick {QUICK_N})')
-    bench.add_argument('--seeds', type=int, default=None, metavar='K',
+    bench.add_argument('--seeds', type=bounded_int(1, MAX_SEEDS), default=None, metavar='K',
                        help=f'noise seeds per noisy case (default {DEFAULT_SEEDS}, '
                        f'quick {QUICK_SEEDS})')
-    bench.add_argument('--world-seed', type=int, default=0, metavar='S',
+    bench.add_argument('--world-seed', type=bounded_int(0, MAX_SEED - MAX_N), default=0,
+                       metavar='S',
                        help='first random-world seed of the Monte Carlo suite')
-    bench.add_argument('--workers', type=int, default=None, metavar='W',
+    bench.add_argument('--workers', type=bounded_int(1, MAX_WORKERS), default=None,
+                       metavar='W',
                        help='worker processes (default: all cores)')
     bench.add_argument('--out', default='docs', metavar='DIR',
                        help='folder for benchmarks.md and bench_*.png (default docs/)')
@@ -53,8 +60,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
     n = args.n if args.n is not None else (QUICK_N if args.quick else DEFAULT_N)
     default_seeds = QUICK_SEEDS if args.quick else DEFAULT_SEEDS
     seeds = args.seeds if args.seeds is not None else default_seeds
-    if n < 1 or seeds < 1:
-        raise HybridNavError('bench: --n and --seeds must be at least 1')
+    try:
+        Path(args.out).mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise output_error('--out', args.out, exc) from None
     chosen = SUITES if args.suite == 'all' else (args.suite,)
     command = 'hybrid-nav bench ' + ' '.join(sys.argv[2:] if sys.argv[1:2] == ['bench']
                                              else [args.suite])

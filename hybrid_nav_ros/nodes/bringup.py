@@ -67,8 +67,8 @@ from ..errors import HybridNavError
 from ..sim.closed_loop import RunResult, Trajectory, count_q_changes
 from ..sim.raycast import RangeSensorParams
 from ..sim.worlds import World, load_world
-from ..tools.offline import add_parameter_options, parse_overrides, summary_line
-from ..tools.plotting import plot_run
+from ..tools.cli_input import check_run_horizon, finite_float, plot_path
+from ..tools.offline import add_parameter_options, parse_overrides, summary_line, write_plot
 
 #: Modes of ``~/state`` that end a run.
 TERMINAL_MODES = (Mode.REACHED.value, Mode.BLOCKED.value, Mode.JUMP_LIMIT.value)
@@ -78,6 +78,8 @@ NO_GOAL_MODES = (None, 'IDLE')
 AUTOMATON_MODES = tuple(m.value for m in Mode)
 #: Wall-clock cap on one run, far above any shipped world at real_time_factor >= 1.
 WALL_LIMIT_S = 600.0
+#: Largest --real-time-factor (beyond it the simulator's timer cannot keep up anyway).
+MAX_REAL_TIME_FACTOR = 1000.0
 #: Executor rounds after the run ends, so extra nodes (the recorder) receive the terminal
 #: ``~/state`` and the zero command that were published last.
 DRAIN_ROUNDS = 20
@@ -96,15 +98,18 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--source', choices=('scan', 'obstacles'), default='scan',
                         help='controller obstacle input: LaserScan on scan (default) or the '
                         'PoseArray on obstacles')
-    parser.add_argument('--timeout', type=float, default=None, metavar='S',
-                        help='simulated seconds before giving up (default: the world\'s '
-                        'max_time_s)')
-    parser.add_argument('--real-time-factor', type=float, default=1.0, metavar='F',
+    parser.add_argument('--timeout', type=finite_float(0.0, low_open=True), default=None,
+                        metavar='S', help='simulated seconds before giving up (default: the '
+                        'world\'s max_time_s)')
+    parser.add_argument('--real-time-factor', type=finite_float(0.0, MAX_REAL_TIME_FACTOR,
+                                                                low_open=True),
+                        default=1.0, metavar='F',
                         help='simulated seconds per wall second (default 1; e.g. 5 for a '
                         'quick headless run)')
     parser.add_argument('--stamped', action='store_true',
                         help='cmd_vel as TwistStamped on simulator and controller')
-    parser.add_argument('--plot', metavar='PATH', help='write the paper-style figure here')
+    parser.add_argument('--plot', metavar='PATH', type=plot_path,
+                        help='write the paper-style figure here')
     parser.add_argument('--json', action='store_true', help='print one JSON object on stdout')
     parser.add_argument('--robot-model', choices=ROBOT_MODELS, default=None,
                         help='holonomic point mass or unicycle (differential drive, SPEC §7); '
@@ -392,6 +397,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         options = RunOptions(args.source, args.timeout, args.real_time_factor, args.stamped,
                              args.robot_model, args.mapping)
         world = load_world(args.world, args.profile, parse_overrides(args.overrides))
+        check_run_horizon(args.timeout, world.params.control_rate_hz, '--timeout')
     except HybridNavError as err:
         print(f'bringup: {err}', file=sys.stderr)
         return 2
@@ -415,7 +421,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _report(result: RunResult, world: World, args: argparse.Namespace) -> None:
     """Optional figure, then the summary line or JSON object on stdout."""
     if args.plot:
-        plot_run(result, world, args.plot)
+        try:
+            write_plot(result, world, args.plot, '--plot')
+        except HybridNavError as err:
+            print(f'bringup: {err}', file=sys.stderr)
     print(json.dumps(result.summary()) if args.json else summary_line(result))
 
 

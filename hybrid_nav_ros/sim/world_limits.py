@@ -36,7 +36,7 @@ MAX_FILE_BYTES = 1 << 20
 #: Deepest nesting of YAML collections (a world needs 4; new shape keys perhaps 6).
 MAX_DEPTH = 16
 #: Most YAML nodes (scalars and collections) in one file.
-MAX_NODES = 100_000
+MAX_NODES = 50_000
 #: Most obstacles in one world (bounds the per-tick work of the controller and simulator).
 MAX_OBSTACLES = 2_000
 #: Longest simulation horizon in control ticks (``max_time_s × control_rate_hz``).
@@ -119,15 +119,17 @@ def read_text_file(path: str | os.PathLike, source: str | None = None,
     src = str(path) if source is None else source
     p = Path(path)
     try:
-        if not p.is_file():
-            raise WorldError(src, 'file', 'not a regular file')
+        regular = p.is_file()
+    except (OSError, ValueError):       # name too long, an embedded NUL byte
+        regular = False
+    if not regular:
+        raise WorldError(src, 'file', 'not a regular file')
+    try:
         with p.open('rb') as stream:
             data = stream.read(max_bytes + 1)
     except OSError as exc:
         raise WorldError(src, 'file', f'cannot read ({exc.strerror or type(exc).__name__})'
                          ) from None
-    except ValueError:                  # an embedded NUL byte in the path
-        raise WorldError(src, 'file', 'not a valid path') from None
     if len(data) > max_bytes:
         raise WorldError(src, 'file', f'larger than the limit of {max_bytes} bytes')
     try:
@@ -290,7 +292,7 @@ def check_horizon(max_time_s: float, rate_hz: float, field: str,
     ticks = max_time_s * rate_hz
     if not (math.isfinite(ticks) and ticks <= max_ticks):
         raise WorldError(source, field, f'{max_time_s:g} s at {rate_hz:g} Hz is more than '
-                         f'{max_ticks} control ticks (max_time_s × control_rate_hz); '
+                         f'{max_ticks} control ticks (seconds × control_rate_hz); '
                          f'at this rate the horizon is at most {max_ticks / rate_hz:g} s')
     return int(math.ceil(ticks))
 

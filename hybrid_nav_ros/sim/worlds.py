@@ -24,6 +24,7 @@ text fields as strings, at most :data:`~.world_limits.MAX_OBSTACLES` obstacles, 
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -125,7 +126,7 @@ def world_from_dict(data: Any, source: str = '<memory>', profile_name: str | Non
         raise WorldError(source, 'parameters', str(exc)) from None
     _check_layout(start, target, obstacles, source)
     _check_radii(obstacles, params, source)
-    max_time = check_positive(data.get('max_time_s', 60.0), 'max_time_s', source)
+    max_time = check_positive(data.get('max_time_s', 60.0), 'max_time_s', source, math.inf)
     check_horizon(max_time, params.control_rate_hz, 'max_time_s', source)
     name = _optional(data, 'name', check_name, source) or default_name
     description = _optional(data, 'description', check_text, source) or ''

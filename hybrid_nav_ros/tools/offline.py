@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 from pathlib import Path
 
+from .cli_input import check_run_horizon, finite_float, output_error, plot_path, seed
 from .plotting import plot_run
 from ..baselines import CONTROLLERS, make_controller
 from ..control.params import robot_model_of
@@ -14,7 +14,11 @@ from ..control.unicycle_mapping import MAPPINGS, UnicycleParams
 from ..errors import HybridNavError
 from ..sim.closed_loop import RunResult, simulate
 from ..sim.unicycle_model import simulate_unicycle
+from ..sim.world_limits import MAX_TICKS
 from ..sim.worlds import World, default_worlds_dir, load_world
+
+#: Largest --noise [m]: beyond a few metres the measured position is meaningless.
+MAX_NOISE_M = 10.0
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -29,13 +33,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                      'default: the profile\'s (unicycle for turtlebot)')
     run.add_argument('--mapping', choices=MAPPINGS, default='lookahead',
                      help='unicycle: look-ahead point (default) or heading alignment')
-    run.add_argument('--noise', type=float, default=0.0, metavar='SIGMA',
-                     help='std. dev. of position measurement noise [m]')
-    run.add_argument('--seed', type=int, default=None, help='noise seed')
-    run.add_argument('--max-time', type=float, default=None, metavar='S',
-                     help='simulation horizon [s] (default: the world\'s max_time_s)')
+    run.add_argument('--noise', type=finite_float(0.0, MAX_NOISE_M), default=0.0,
+                     metavar='SIGMA', help='std. dev. of position measurement noise [m]')
+    run.add_argument('--seed', type=seed, default=None, help='noise seed (integer >= 0)')
+    run.add_argument('--max-time', type=finite_float(0.0, low_open=True), default=None,
+                     metavar='S', help='simulation horizon [s] (default: the world\'s '
+                     f'max_time_s; at most {MAX_TICKS} control ticks)')
     run.add_argument('--json', action='store_true', help='print one JSON object on stdout')
-    run.add_argument('--plot', metavar='PATH', help='write the paper-style figure here')
+    run.add_argument('--plot', metavar='PATH', type=plot_path,
+                     help='write the paper-style figure here (.png, .pdf, .svg, ...)')
     run.set_defaults(func=cmd_run)
 
     figures = subparsers.add_parser('figures', help='regenerate the figures of all shipped '
@@ -75,9 +81,8 @@ def summary_line(result: RunResult) -> str:
 
 def cmd_run(args: argparse.Namespace) -> int:
     """Simulate one world; print a summary line or the JSON object; optional figure."""
-    if not (math.isfinite(args.noise) and args.noise >= 0.0):
-        raise HybridNavError(f'--noise must be a finite number >= 0, got {args.noise}')
     world = load_world(args.world, args.profile, parse_overrides(args.overrides))
+    check_run_horizon(args.max_time, world.params.control_rate_hz, '--max-time')
     if (args.robot_model or robot_model_of(world.profile)) == 'unicycle':
         if args.controller != 'hybrid':
             raise HybridNavError('--robot-model unicycle drives the hybrid controller only')
@@ -89,12 +94,20 @@ def cmd_run(args: argparse.Namespace) -> int:
         result = simulate(world, controller, noise_sigma=args.noise, seed=args.seed,
                           max_time_s=args.max_time, name=args.controller)
     if args.plot:
-        plot_run(result, world, args.plot)
+        write_plot(result, world, args.plot, '--plot')
     if args.json:
         print(json.dumps(result.summary()))
     else:
         print(summary_line(result))
     return 0
+
+
+def write_plot(result: RunResult, world: World, path: str | Path, option: str) -> None:
+    """:func:`plot_run`, with a failure to write the file as bad input naming ``option``."""
+    try:
+        plot_run(result, world, path)
+    except OSError as exc:
+        raise output_error(option, path, exc) from None
 
 
 def paper_worlds() -> list[World]:
@@ -106,9 +119,12 @@ def paper_worlds() -> list[World]:
 def cmd_figures(args: argparse.Namespace) -> int:
     """One figure per paper scenario in OUTDIR, and a summary line for each."""
     out = Path(args.outdir)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise output_error('outdir', out, exc) from None
     for world in paper_worlds():
         result = simulate(world)
-        plot_run(result, world, out / f'{world.name}.png')
+        write_plot(result, world, out / f'{world.name}.png', 'outdir')
         print(summary_line(result))
     return 0
