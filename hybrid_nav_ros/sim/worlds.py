@@ -142,8 +142,9 @@ def _optional(data: Mapping[str, Any], key: str, check: Any, *args: Any) -> Any:
 
 def _file_profile(value: Any, source: str) -> str:
     """The file's ``profile`` (default ``robot``); one of the known profiles."""
-    return 'robot' if value is None else check_choice(value, 'profile', source,
-                                                       choices=PROFILES)
+    if value is None:
+        return 'robot'
+    return check_choice(value, 'profile', source, choices=PROFILES)
 
 
 def _parameters(value: Any, source: str) -> dict[str, float | bool]:
