@@ -142,8 +142,9 @@ def read_text_file(path: str | os.PathLike, source: str | None = None,
 def parse_yaml(text: str, source: str = '<memory>', max_depth: int = MAX_DEPTH,
                max_nodes: int = MAX_NODES) -> Any:
     """One YAML document through :class:`BoundedSafeLoader`; errors give line/column only."""
-    loader = BoundedSafeLoader(text, max_depth, max_nodes)
+    loader = None
     try:
+        loader = BoundedSafeLoader(text, max_depth, max_nodes)   # checks printable characters
         return loader.get_single_data()
     except yaml.MarkedYAMLError as exc:
         raise WorldError(source, 'file', f'not valid YAML{_where(exc.problem_mark)}: '
@@ -158,7 +159,8 @@ def parse_yaml(text: str, source: str = '<memory>', max_depth: int = MAX_DEPTH,
     except RecursionError:
         raise WorldError(source, 'file', 'not valid YAML: nested too deeply') from None
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
 
 
 def safe_load_yaml(path: str | os.PathLike, source: str | None = None) -> Any:
