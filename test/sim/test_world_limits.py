@@ -9,7 +9,7 @@ from hypothesis import given, settings, strategies as st
 
 from hybrid_nav_ros.errors import WorldError
 from hybrid_nav_ros.sim import world_limits as wl
-from hybrid_nav_ros.sim.worlds import load_world, world_from_dict
+from hybrid_nav_ros.sim.worlds import first_overlap, load_world, world_from_dict
 
 HEAD = 'start: [0, 0]\ntarget: [5, 0]\nobstacle_radius: 0.5\nobstacles: []\n'
 GOOD = yaml.safe_load(HEAD)
@@ -205,6 +205,9 @@ def test_vectorised_overlap_check_finds_the_same_first_pair(disks):
     except WorldError as exc:
         found = (exc.field, exc.problem.split(' (')[0])
     assert found == expected
+    small_blocks = first_overlap(centres, np.array([r for *_, r in disks]), block=7)
+    assert small_blocks == (None if expected is None else tuple(
+        int(text.split('[')[1].rstrip(']')) for text in expected))
 
 
 @pytest.mark.parametrize('check, args, text', [
