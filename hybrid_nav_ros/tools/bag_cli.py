@@ -13,6 +13,7 @@ import argparse
 import dataclasses
 import json
 
+from .cli_input import plot_path
 from .offline import add_parameter_options, parse_overrides
 from ..bags import BagReader
 from ..bags.evaluate import evaluate_bag
@@ -38,7 +39,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     ev.add_argument('--tolerance', type=float, default=1e-3, metavar='M_PER_S',
                     help='command difference that counts as a divergence (default 1e-3)')
     ev.add_argument('--json', action='store_true', help='print one JSON object')
-    ev.add_argument('--plot', metavar='PATH', help='write the path/mode figure here')
+    ev.add_argument('--plot', metavar='PATH', type=plot_path,
+                    help='write the path/mode figure here')
     ev.set_defaults(func=cmd_evaluate)
 
 

@@ -146,3 +146,8 @@ def test_console_script_exit_status_is_2_without_traceback(tmp_path, argv_of):
     assert proc.returncode == 2 and proc.stdout == ''
     assert proc.stderr.strip() and 'Traceback' not in proc.stderr
     assert SECRET not in proc.stderr
+
+
+def test_evaluate_plot_path_is_checked_before_the_bag_is_read(tmp_path, capsys):
+    assert main(['evaluate', str(tmp_path / 'no_bag'), '--plot', 'x.nope']) == 2
+    assert 'argument --plot' in capsys.readouterr().err
