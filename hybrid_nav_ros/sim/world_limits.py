@@ -260,12 +260,15 @@ def check_choice(value: Any, field: str, source: str = '<memory>', *,
 
 def check_mapping(value: Any, field: str, source: str = '<memory>',
                   max_keys: int | None = None) -> dict[str, Any]:
-    """A mapping whose keys are all strings (and at most ``max_keys`` of them)."""
+    """A mapping whose keys are all strings of at most MAX_NAME_CHARS characters (and at most
+    ``max_keys`` of them)."""
     if not isinstance(value, dict):
         raise WorldError(source, field, f'expected a mapping, got {describe_value(value)}')
     for key in value:
         if not isinstance(key, str):
             raise WorldError(source, field, f'keys must be strings, got {describe_value(key)}')
+        if len(key) > MAX_NAME_CHARS:
+            raise WorldError(source, field, f'a key is longer than {MAX_NAME_CHARS} characters')
     if max_keys is not None and len(value) > max_keys:
         raise WorldError(source, field, f'more than {max_keys} keys')
     return value

@@ -124,6 +124,7 @@ def test_yaml_syntax_errors_give_line_and_column_only(tmp_path):
     ('parameters', {'k': '2'}, 'parameters.k', 'got a string of 1 characters'),
     ('parameters', {'k': 10 ** 400}, 'parameters.k', 'more than 30 digits'),
     ('parameters', [1], 'parameters', 'expected a mapping'),
+    ('parameters', {'k' * 101: 1}, 'parameters', 'a key is longer than 100'),
     ('start', [10 ** 400, 0], 'start', 'more than 30 digits'),
     ('start', [math.inf, 0], 'start', 'got [inf, 0]'),
     ('start', [2e6, 0], 'start', '[-1e+06, 1e+06]'),
