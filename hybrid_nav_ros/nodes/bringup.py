@@ -392,7 +392,10 @@ def _result(world: World, out: _Outcome, simulator: SimulatorNode, end_t: float,
 def main(argv: Sequence[str] | None = None) -> int:
     """Console script ``bringup`` (see the module docstring)."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    args = build_parser().parse_args(remove_ros_args(['bringup', *argv])[1:])
+    try:
+        args = build_parser().parse_args(remove_ros_args(['bringup', *argv])[1:])
+    except SystemExit as exc:           # argparse: 2 on a bad flag (named), 0 on --help
+        return int(exc.code or 0)
     try:
         options = RunOptions(args.source, args.timeout, args.real_time_factor, args.stamped,
                              args.robot_model, args.mapping)

@@ -117,9 +117,8 @@ def test_bench_out_that_cannot_be_created_exits_2(tmp_path, capsys):
     (['--plot', 'x.nope'], 'argument --plot'),
 ])
 def test_bringup_flags_are_checked_by_argparse(capsys, flags, text):
-    with pytest.raises(SystemExit) as stop:
-        bringup.main(['paper_1_single', *flags])
-    assert stop.value.code == 2 and text in capsys.readouterr().err
+    assert bringup.main(['paper_1_single', *flags]) == 2
+    assert text in capsys.readouterr().err
 
 
 @pytest.mark.parametrize('case', ['alias bomb', 'non-UTF-8', 'deep nesting', 'list as profile'])
