@@ -400,7 +400,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         options = RunOptions(args.source, args.timeout, args.real_time_factor, args.stamped,
                              args.robot_model, args.mapping)
         world = load_world(args.world, args.profile, parse_overrides(args.overrides))
-        check_run_horizon(args.timeout, world.params.control_rate_hz, '--timeout')
+        check_run_horizon(args.timeout, world.params.control_rate_hz, '--timeout',
+                          len(world.obstacles))
     except HybridNavError as err:
         print(f'bringup: {err}', file=sys.stderr)
         return 2

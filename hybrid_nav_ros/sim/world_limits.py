@@ -13,7 +13,7 @@ file's content (values are described by type, strings are never shown). The limi
   are finite ints/floats inside ±:data:`MAX_COORDINATE_M` (so squares and sums of
   coordinates stay far inside float range), lists at most a stated count
   (:data:`MAX_OBSTACLES` obstacles), and a horizon of at most :data:`MAX_TICKS` control
-  ticks (``max_time_s × control_rate_hz``).
+  ticks (``max_time_s × control_rate_hz``) and :data:`MAX_OBSTACLE_TICKS` ticks × obstacles.
 
 The checks are plain functions ``check_*(value, field, source)`` so that every world key
 (and new ones) validates the same way; each returns the checked value.
@@ -41,6 +41,10 @@ MAX_NODES = 50_000
 MAX_OBSTACLES = 2_000
 #: Longest simulation horizon in control ticks (``max_time_s × control_rate_hz``).
 MAX_TICKS = 100_000
+#: Most control ticks × obstacles in one run (binds above 200 obstacles: 2,000 obstacles
+#: allow 10,000 ticks). The controller's tick grows with the obstacles: 100,000 ticks among
+#: 2,000 took 314 s on the shared 2-core machine, 100,000 in an empty world 3.8 s.
+MAX_OBSTACLE_TICKS = 20_000_000
 #: Largest |coordinate| and radius [m] (1000 km): squares stay far below float overflow.
 MAX_COORDINATE_M = 1e6
 #: Longest free text (``description``) and name [characters].
@@ -291,14 +295,21 @@ def check_scalar_parameter(value: Any, field: str, source: str = '<memory>') -> 
     return check_number(value, field, source, low=None, high=None)
 
 
-def check_horizon(max_time_s: float, rate_hz: float, field: str,
-                  source: str = '<memory>', max_ticks: int = MAX_TICKS) -> int:
-    """Ticks of a horizon ``max_time_s`` at ``rate_hz``; at most ``max_ticks``."""
+def check_horizon(max_time_s: float, rate_hz: float, field: str, source: str = '<memory>',
+                  max_ticks: int = MAX_TICKS, obstacles: int = 0) -> int:
+    """Ticks of a horizon ``max_time_s`` at ``rate_hz``: at most ``max_ticks``, and at most
+    :data:`MAX_OBSTACLE_TICKS` ticks × obstacles (the controller's work per tick grows with
+    the obstacles; the product bounds a whole run to a few minutes on a slow machine)."""
     ticks = max_time_s * rate_hz
     if not (math.isfinite(ticks) and ticks <= max_ticks):
         raise WorldError(source, field, f'{max_time_s:g} s at {rate_hz:g} Hz is more than '
                          f'{max_ticks} control ticks (seconds × control_rate_hz); '
                          f'at this rate the horizon is at most {max_ticks / rate_hz:g} s')
+    if ticks * obstacles > MAX_OBSTACLE_TICKS:
+        raise WorldError(source, field, f'{max_time_s:g} s at {rate_hz:g} Hz with {obstacles} '
+                         f'obstacles is more than {MAX_OBSTACLE_TICKS:.0e} obstacle-ticks; '
+                         f'with these obstacles the horizon is at most '
+                         f'{MAX_OBSTACLE_TICKS / obstacles / rate_hz:g} s')
     return int(math.ceil(ticks))
 
 

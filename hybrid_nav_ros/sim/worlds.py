@@ -66,7 +66,8 @@ class World:
     def with_params(self, params: ControllerParams) -> 'World':
         """Same geometry under other parameters (re-checks the radius rules)."""
         _check_radii(self.obstacles, params, self.source)
-        check_horizon(self.max_time_s, params.control_rate_hz, 'max_time_s', self.source)
+        check_horizon(self.max_time_s, params.control_rate_hz, 'max_time_s', self.source,
+                      obstacles=len(self.obstacles))
         return World(self.name, self.start, self.target, self.obstacles, params, self.profile,
                      self.overrides, self.description, self.max_time_s, self.source)
 
@@ -127,7 +128,8 @@ def world_from_dict(data: Any, source: str = '<memory>', profile_name: str | Non
     _check_layout(start, target, obstacles, source)
     _check_radii(obstacles, params, source)
     max_time = check_positive(data.get('max_time_s', 60.0), 'max_time_s', source, math.inf)
-    check_horizon(max_time, params.control_rate_hz, 'max_time_s', source)
+    check_horizon(max_time, params.control_rate_hz, 'max_time_s', source,
+                  obstacles=len(obstacles))
     name = _optional(data, 'name', check_name, source) or default_name
     description = _optional(data, 'description', check_text, source) or ''
     return World(name, start, target, obstacles, params, prof, merged, description, max_time,

@@ -85,12 +85,14 @@ def plot_path(text: str) -> str:
     return text
 
 
-def check_run_horizon(max_time_s: float | None, rate_hz: float, option: str) -> None:
-    """``option`` (a horizon in seconds) gives at most MAX_TICKS ticks at ``rate_hz``."""
+def check_run_horizon(max_time_s: float | None, rate_hz: float, option: str,
+                      obstacles: int = 0) -> None:
+    """``option`` (a horizon in seconds) keeps within the tick limits of
+    :func:`~..sim.world_limits.check_horizon` at ``rate_hz`` among ``obstacles``."""
     if max_time_s is None:
         return
     try:
-        check_horizon(max_time_s, rate_hz, option, 'arguments', MAX_TICKS)
+        check_horizon(max_time_s, rate_hz, option, 'arguments', MAX_TICKS, obstacles)
     except WorldError as exc:
         raise HybridNavError(f'{option}: {exc.problem}') from None
 

@@ -82,7 +82,8 @@ def summary_line(result: RunResult) -> str:
 def cmd_run(args: argparse.Namespace) -> int:
     """Simulate one world; print a summary line or the JSON object; optional figure."""
     world = load_world(args.world, args.profile, parse_overrides(args.overrides))
-    check_run_horizon(args.max_time, world.params.control_rate_hz, '--max-time')
+    check_run_horizon(args.max_time, world.params.control_rate_hz, '--max-time',
+                      len(world.obstacles))
     if (args.robot_model or robot_model_of(world.profile)) == 'unicycle':
         if args.controller != 'hybrid':
             raise HybridNavError('--robot-model unicycle drives the hybrid controller only')

@@ -162,6 +162,15 @@ def test_horizon_cap_depends_on_the_control_rate():
         world.with_params(world.params.replace(control_rate_hz=40.0))
 
 
+def test_horizon_among_many_obstacles_is_bounded_by_obstacle_ticks():
+    # 2,000 obstacles at 20 Hz: 2e7 obstacle-ticks are 10,000 ticks, i.e. 500 s
+    assert world_from_dict({**grid_world(2000), 'max_time_s': 500}).max_time_s == 500
+    with pytest.raises(WorldError) as err:
+        world_from_dict({**grid_world(2000), 'max_time_s': 501})
+    assert err.value.field == 'max_time_s' and 'at most 500 s' in err.value.problem
+    assert world_from_dict({**grid_world(200), 'max_time_s': 5000}).max_time_s == 5000
+
+
 def grid_world(n: int) -> dict:
     side = math.ceil(math.sqrt(n))
     obstacles = [[2.0 + 2.0 * (k % side), 2.0 * (k // side)] for k in range(n)]

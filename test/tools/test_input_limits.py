@@ -55,6 +55,14 @@ def test_far_target_with_huge_horizon_is_refused_before_running(tmp_path, capsys
     assert 'argument' not in capsys.readouterr().err        # the tick rule, after the world
 
 
+def test_max_time_among_many_obstacles_is_bounded(tmp_path, capsys):
+    rows = ''.join(f'  - [{2 * (k % 40) + 3}, {2 * (k // 40)}]\n' for k in range(1000))
+    path = world_file(tmp_path, 'start: [0, -3]\ntarget: [0, 3]\nobstacle_radius: 0.5\n'
+                      'obstacles:\n' + rows)
+    assert main(['run', path, '--max-time', '1001']) == 2
+    assert '--max-time: 1001 s at 20 Hz with 1000 obstacles' in capsys.readouterr().err
+
+
 @pytest.mark.parametrize('flags, text', [
     (['--max-time', '-1'], 'argument --max-time: expected a finite number > 0'),
     (['--max-time', 'nan'], 'argument --max-time'),
