@@ -22,10 +22,12 @@ import sys
 from typing import Sequence
 
 from ..control.unicycle_mapping import MAPPINGS, UnicycleParams
-from ..errors import ParameterError
+from ..errors import HybridNavError, ParameterError
 from ..sim.closed_loop import RunResult
 from ..sim.unicycle_model import simulate_unicycle
 from ..sim.worlds import load_world
+from .cli_input import bounded_int, finite_float
+from .offline import MAX_NOISE_M
 
 TURTLEBOT_WORLDS = ('turtlebot_1_single', 'turtlebot_2_two', 'turtlebot_3_four_down',
                     'turtlebot_4_reduction')
@@ -95,16 +97,21 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--worlds', nargs='+', default=list(TURTLEBOT_WORLDS))
     parser.add_argument('--mappings', nargs='+', choices=MAPPINGS, default=list(MAPPINGS))
-    parser.add_argument('--seeds', type=int, default=1, help='seeds 0..N-1 per cell')
-    parser.add_argument('--noise', type=float, default=0.0,
+    parser.add_argument('--seeds', type=bounded_int(1, 1000), default=1,
+                        help='seeds 0..N-1 per cell')
+    parser.add_argument('--noise', type=finite_float(0.0, MAX_NOISE_M), default=0.0,
                         help='std. dev. of the measured axle position [m]')
-    parser.add_argument('--lookahead', type=float, default=None,
+    parser.add_argument('--lookahead', type=finite_float(0.0, low_open=True), default=None,
                         help='look-ahead l [m] (default: UnicycleParams, 0.15)')
     args = parser.parse_args(argv)
     robot = UnicycleParams()
-    if args.lookahead is not None:
-        robot = dataclasses.replace(robot, lookahead_m=args.lookahead)
-    table = rows(args.worlds, args.mappings, range(args.seeds), args.noise, robot)
+    try:
+        if args.lookahead is not None:
+            robot = dataclasses.replace(robot, lookahead_m=args.lookahead)
+        table = rows(args.worlds, args.mappings, range(args.seeds), args.noise, robot)
+    except HybridNavError as exc:
+        print(f'unicycle_report: {exc}', file=sys.stderr)
+        return 2
     print(markdown(table), end='')
     return 0
 

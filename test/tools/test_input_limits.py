@@ -158,3 +158,12 @@ def test_console_script_exit_status_is_2_without_traceback(tmp_path, argv_of):
 def test_evaluate_plot_path_is_checked_before_the_bag_is_read(tmp_path, capsys):
     assert main(['evaluate', str(tmp_path / 'no_bag'), '--plot', 'x.nope']) == 2
     assert 'argument --plot' in capsys.readouterr().err
+
+
+def test_unicycle_report_refuses_hostile_worlds_and_flags(tmp_path, capsys):
+    from hybrid_nav_ros.tools import unicycle_report
+    assert unicycle_report.main(['--worlds', world_file(tmp_path, alias_bomb())]) == 2
+    assert 'aliases' in capsys.readouterr().err
+    with pytest.raises(SystemExit) as stop:
+        unicycle_report.main(['--noise', 'nan'])
+    assert stop.value.code == 2 and 'argument --noise' in capsys.readouterr().err
