@@ -288,6 +288,13 @@ def check_count(value: Any, field: str, source: str = '<memory>',
     return value
 
 
+def check_bool(value: Any, field: str, source: str = '<memory>') -> bool:
+    """``true`` or ``false`` (YAML booleans only; 0/1 and strings are refused)."""
+    if not isinstance(value, bool):
+        raise WorldError(source, field, f'expected true or false, got {describe_value(value)}')
+    return value
+
+
 def check_scalar_parameter(value: Any, field: str, source: str = '<memory>') -> float | bool:
     """A parameter value from a file: a bool, or a finite number within float range."""
     if isinstance(value, bool):

@@ -226,6 +226,7 @@ def test_vectorised_overlap_check_finds_the_same_first_pair(disks):
     (wl.check_mapping, ({'a': 1, 'b': 2}, 'f', 's', 1), 'more than 1 keys'),
     (wl.check_positive, (0, 'f'), '> 0'),
     (wl.check_scalar_parameter, ([1], 'f'), 'got a list of 1 items'),
+    (wl.check_bool, (1, 'f'), 'expected true or false, got 1'),
 ])
 def test_reusable_checks_raise_world_errors_naming_the_field(check, args, text):
     with pytest.raises(WorldError) as err:
@@ -237,5 +238,6 @@ def test_reusable_checks_return_the_checked_value():
     assert wl.check_number(3, 'f', low=0.0, high=3.0) == 3.0
     assert wl.check_point([1, 2.5], 'p') == (1.0, 2.5)
     assert wl.check_scalar_parameter(True, 'p') is True
+    assert wl.check_bool(False, 'p') is False
     assert wl.check_choice('b', 'f', choices={'a', 'b'}) == 'b'
     assert wl.check_horizon(10.0, 20.0, 'f') == 200
