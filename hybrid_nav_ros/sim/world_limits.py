@@ -153,15 +153,11 @@ def parse_yaml(text: str, source: str = '<memory>', max_depth: int = MAX_DEPTH,
     except yaml.MarkedYAMLError as exc:
         raise WorldError(source, 'file', f'not valid YAML{_where(exc.problem_mark)}: '
                          f'{_sanitise(exc.problem or exc.context)}') from None
-    except yaml.reader.ReaderError as exc:
+    except yaml.reader.ReaderError as exc:    # text input: ``character`` is a code point
         raise WorldError(source, 'file', 'not valid YAML: non-printable character '
-                         f'#x{exc.character:04x} at offset {exc.position}' if
-                         isinstance(exc.character, int) else 'not valid YAML: bad bytes'
-                         ) from None
+                         f'#x{exc.character:04x} at offset {exc.position}') from None
     except yaml.YAMLError as exc:
         raise WorldError(source, 'file', f'not valid YAML ({type(exc).__name__})') from None
-    except RecursionError:
-        raise WorldError(source, 'file', 'not valid YAML: nested too deeply') from None
     finally:
         if loader is not None:
             loader.dispose()
