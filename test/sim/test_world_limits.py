@@ -75,6 +75,12 @@ def test_non_utf8_file_names_the_offset(tmp_path):
     assert err.field == 'file' and f'offset {len(HEAD) + 7}' in err.problem
 
 
+@pytest.mark.parametrize('text', ['a: \x00\n', '\x07', 'a: "\ufffe"\n'])
+def test_non_printable_characters_are_yaml_errors_with_their_offset(text):
+    with pytest.raises(WorldError, match='non-printable character #x'):
+        wl.parse_yaml(text)
+
+
 def test_duplicate_keys_are_refused_with_their_line():
     with pytest.raises(WorldError, match='line 2, column 1: duplicate key start'):
         wl.parse_yaml('start: [0, 0]\nstart: [1, 1]\n')
