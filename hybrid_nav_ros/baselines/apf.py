@@ -1,4 +1,4 @@
-"""Khatib's FIRAS artificial potential field (SPEC §6.1)."""
+"""Khatib's FIRAS artificial potential field (controller.md §6.1)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from ..control.params import ControllerParams
 
 
 class ApfController(PointBaseline):
-    """B1, Khatib's FIRAS potential field (SPEC §6.1)::
+    """B1, Khatib's FIRAS potential field (controller.md §6.1)::
 
         u = −k_att(x − x_t) + Σ_{ρ_i ≤ ρ0} k_rep(1/ρ_i − 1/ρ0)(1/ρ_i²)·n_i
 

@@ -1,4 +1,4 @@
-"""CBF quadratic-program safety filter with an exact 2-D active-set solver (SPEC §6.3)."""
+"""CBF quadratic-program safety filter with an exact 2-D active-set solver (controller.md §6.3)."""
 
 from __future__ import annotations
 
@@ -7,14 +7,14 @@ from typing import Sequence
 
 import numpy as np
 
-from .common import CbfConstants, PointBaseline, scaled_constants
+from .common import CbfConstants, PointBaseline, nearest_points, scaled_constants
 from ..control.automaton import saturate
 from ..control.geometry import Obstacles, Vec
 from ..control.params import ControllerParams
 
 
 class CbfQpController(PointBaseline):
-    """B3, CBF-QP safety filter on the saturated attraction (SPEC §6.3)::
+    """B3, CBF-QP safety filter on the saturated attraction (controller.md §6.3)::
 
         u = argmin |u − u_nom|²  s.t.  2(x − o_i)ᵀu ≥ −γ(|x − o_i|² − (r_i + δ)²)  ∀i
         u_nom = sat(−k(x − x_t))
@@ -34,7 +34,7 @@ class CbfQpController(PointBaseline):
         nominal = saturate(tuple(self._attraction(x, prm.k).tolist()), prm.v_max)
         if not len(obstacles):
             return nominal, False
-        rel = x - obstacles.centres
+        rel = x - nearest_points(x, obstacles)           # capsules: h = dist(x, S_i)² − r²
         a = 2.0 * rel
         h = np.einsum('ij,ij->i', rel, rel) - (obstacles.radii + c.delta) ** 2
         u = solve_qp_2d(np.asarray(nominal), a, -c.gamma * h)
@@ -48,7 +48,7 @@ def solve_qp_2d(nominal: np.ndarray, a: np.ndarray, b: np.ndarray,
                 tol: float = 1e-12) -> np.ndarray | None:
     """Exact minimiser of |u − nominal|² subject to a_i·u ≥ b_i in R² (None if infeasible).
 
-    Active-set enumeration (SPEC §6.3): in 2-D the optimum of this strictly convex QP has
+    Active-set enumeration (controller.md §6.3): in 2-D the optimum of this strictly convex QP has
     at most two active constraints, so it is one of the candidates {nominal} ∪ {projection
     on each line a_i·u = b_i} ∪ {intersection of each pair of lines}. The feasible candidate
     of least cost is therefore optimal. O(m²) candidates, each checked in O(m).

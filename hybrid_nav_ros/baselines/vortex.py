@@ -1,4 +1,4 @@
-"""Potential field plus a vortex, fixed sense or on the robot's side (SPEC §6.2)."""
+"""Potential field plus a vortex, fixed sense or on the robot's side (controller.md §6.2)."""
 
 from __future__ import annotations
 
@@ -7,20 +7,20 @@ from typing import Sequence
 import numpy as np
 
 from .common import (PointBaseline, VortexConstants, firas_weights, scaled_constants,
-                     surface_geometry)
+                     nearest_points, surface_geometry)
 from ..control.geometry import Obstacles, Vec
 from ..control.params import ControllerParams
 
 
 class VortexController(PointBaseline):
-    """B2, potential field plus a vortex (SPEC §6.2)::
+    """B2, potential field plus a vortex (controller.md §6.2)::
 
         u = −k_att(x − x_t) + Σ_{ρ_i ≤ ρ0} w_i·(n_i + k_v·σ_i·J n_i),   J = rot(+90°)
 
     ``cross=False``: σ_i = +1 for every obstacle (fixed sense; opposing circulations at a
     gap make a local minimum). ``cross=True``: σ_i = −sgn((x_t − o_i) × (x − o_i)),
     sgn(0) := +1, circulating on the robot's side: a discontinuous feedback on the
-    obstacle–target line (SPEC §1.3 item 2), whose sign flips are counted.
+    obstacle–target line (controller.md §1 item 2), whose sign flips are counted.
     """
 
     def __init__(self, params: ControllerParams, target: Sequence[float], cross: bool,
@@ -52,8 +52,9 @@ class VortexController(PointBaseline):
         """σ_i per obstacle; flips of an in-range obstacle's σ count as side switches."""
         if not self.cross:
             return np.ones(len(obstacles))
-        to_target = np.asarray(self.target) - obstacles.centres
-        to_robot = x - obstacles.centres
+        nearest = nearest_points(x, obstacles)
+        to_target = np.asarray(self.target) - nearest
+        to_robot = x - nearest
         cross = to_target[:, 0] * to_robot[:, 1] - to_target[:, 1] * to_robot[:, 0]
         sigma = np.where(cross > 0.0, -1.0, 1.0)                        # −sgn, sgn(0) = +1
         current = {i: s for i, s, a in zip(obstacles.ids, sigma.tolist(), active) if a}

@@ -7,14 +7,15 @@ controller node only converts messages to the arguments of ``on_odom``/``on_scan
 ``on_obstacles``/``set_goal`` and the :class:`Command` back to a Twist, so the offline
 evaluation tool can replay recorded odom/scan through this class tick by tick exactly as the
 node would. Times are seconds of ROS time (sim or bag time under ``use_sim_time``), taken
-when a message is received (CONVENTIONS §2.6: receive time is robust to stamp offsets).
+when a message is received (controller.md §8.6: receive time is robust to stamp offsets).
 
-Safety rules (CONVENTIONS §3.2): missing or stale odometry or obstacle input, no goal, a
+Safety rules (controller.md §8.8): missing or stale odometry or obstacle input, no goal, a
 failed or malformed scan, BLOCKED, REACHED and JUMP_LIMIT all give a zero command with a
 reason; non-finite inputs are rejected with a reason and the last good value is kept; the
 returned command is always finite with speed ≤ v_max, checked on every tick.
 
-Obstacle identity (SPEC §5.2): scan detections and PoseArray centres each go through their own
+Obstacle identity (controller.md §5.2): scan detections and PoseArray centres each go through
+their own
 :class:`~..perception.tracker.ObstacleTracker`, so ids follow obstacles by position whatever
 the input order. In ``both`` mode the two track sets stay separate (a PoseArray and a scan of
 the same world are different measurements) and :func:`merge_obstacles` joins them: PoseArray
@@ -22,14 +23,17 @@ tracks win, their ids shifted by :data:`POSE_ARRAY_ID_OFFSET`, and a scan track 
 association radius of one of them is dropped as the same obstacle.
 
 Robot models: without :class:`~.unicycle_mapping.UnicycleParams` the robot is the holonomic
-point mass (command ``(vx, vy)`` in base_link). With them it is a differential-drive base (SPEC
-§7): the automaton runs with b_o inflated by the point offset l
+point mass (command ``(vx, vy)`` in base_link). With them it is a differential-drive base
+(controller.md §7): the automaton runs with b_o inflated by the point offset l
 (:func:`~.unicycle_mapping.inflated_params`), ticks at the controlled point
 (:func:`~.unicycle_mapping.control_point`) on the perceived disks grown by l, and its u is
 mapped to ``(v, ω)`` (:func:`~.unicycle_mapping.unicycle_command`); the command is then ``vx =
 v``, ``vy = 0``, ``wz = ω``, checked against the body limits v_max and omega_max. Perception
 (disk fit, tracking, PoseArray radii) keeps the world's b_o: only the automaton sees the grown
-disks."""
+disks. Once the automaton reports REACHED for the controlled point, the
+:class:`~.final_approach.FinalApproach` (mode ``APPROACH``) drives base_link onto the goal
+and, if asked, turns it to the goal's yaw; REACHED then means base_link within
+``goal_tolerance``. The holonomic point mass keeps its yaw, so a goal orientation is ignored."""
 
 from __future__ import annotations
 
@@ -42,6 +46,7 @@ import numpy as np
 
 from .automaton import HybridController, JumpEvent, Mode, TickResult
 from ..errors import HybridNavError, ParameterError
+from .final_approach import APPROACH, ApproachCommand, FinalApproach
 from .geometry import ObstacleFrame, Obstacles, Vec, wedge_boundary
 from .params import ControllerParams, check_fields, param_field
 from ..perception.tracker import ObstacleTracker
@@ -123,7 +128,7 @@ class Command:
 
 @dataclass(frozen=True)
 class Overlay:
-    """Geometry for debug markers, in the odom frame (SPEC §3)."""
+    """Geometry for debug markers, in the odom frame (controller.md §3)."""
 
     robot: Vec                               # the controlled point (axle or look-ahead p)
     target: Vec
@@ -175,6 +180,9 @@ class ControlPipeline:
         self.tracker = ObstacleTracker(self.scan_params)             # scan detections
         self.pose_array_tracker = ObstacleTracker(self.scan_params)  # PoseArray centres
         self.controller: HybridController | None = None
+        self.goal_yaw: float | None = None               # orientation of the goal pose
+        self.approach = (None if robot is None
+                         else FinalApproach(robot, params.goal_tolerance))
         self.pose: _Stamped | None = None            # (x, y, yaw)
         self.scan: _Stamped | None = None            # Obstacles from the tracker
         self.scan_failure = ''                       # reason the latest scan is unusable
@@ -192,10 +200,17 @@ class ControlPipeline:
         """The current target x_t, or None."""
         return None if self.controller is None else self.controller.target
 
-    def set_goal(self, x: float, y: float) -> str | None:
-        """New target (odom frame); the hybrid state resets. Returns a reason if rejected."""
+    def set_goal(self, x: float, y: float, yaw: float | None = None) -> str | None:
+        """New target (odom frame); the hybrid state resets. Returns a reason if rejected.
+
+        ``yaw``: the goal orientation, used only by a unicycle with ``align_goal_yaw``
+        (None or NaN: none).
+        """
         if not (math.isfinite(x) and math.isfinite(y)):
             return f'goal rejected: must be finite, got ({x}, {y})'
+        self.goal_yaw = yaw if yaw is not None and math.isfinite(yaw) else None
+        if self.approach is not None:
+            self.approach.reset()
         if self.controller is None:
             self.controller = HybridController(self.control_params, (x, y))
         else:
@@ -206,10 +221,12 @@ class ControlPipeline:
         """Validated controller parameters, used from the next tick on.
 
         Unicycle: the automaton gets them inflated by l; raises :class:`ParameterError`
-        (nothing changes) if the inflated b_o is infeasible (SPEC §3.5).
+        (nothing changes) if the inflated b_o is infeasible (controller.md §3.5).
         """
         control_params = self._inflated(params)
         self.params, self.control_params = params, control_params
+        if self.approach is not None:
+            self.approach.tolerance = params.goal_tolerance
         if self.controller is not None:
             self.controller.set_params(control_params)
 
@@ -219,9 +236,10 @@ class ControlPipeline:
             raise ParameterError('robot', 'the robot model and its point offset are fixed '
                                  'for the life of the pipeline', robot)
         self.robot = robot
+        self.approach.params = robot
 
     def _inflated(self, params: ControllerParams) -> ControllerParams:
-        """The automaton's parameters: b_o grown by the point offset l (SPEC §7a)."""
+        """The automaton's parameters: b_o grown by the point offset l (controller.md §7a)."""
         if self.robot is None:
             return params
         return inflated_params(params, self.robot.point_offset)
@@ -286,7 +304,7 @@ class ControlPipeline:
                      stamp_ns: int | None = None) -> str | None:
         """Track PoseArray obstacle centres (odom frame); rejects non-finite ones.
 
-        Ids come from :attr:`pose_array_tracker` (association by position, SPEC §5.2
+        Ids come from :attr:`pose_array_tracker` (association by position, controller.md §5.2
         "Obstacle identity"), not from the array order: a PoseArray that gains, loses or
         reorders obstacles as they enter and leave sensor range keeps every id, so no
         spurious D1a fires. A rejected array leaves the tracks untouched.
@@ -324,6 +342,11 @@ class ControlPipeline:
             return Command.stop(STOPPED, f'controller rejected its input: {err}')
         if tick.events:
             self.last_event = tick.events[-1]
+        if self.approach is not None:
+            approach = self.approach.command(self.pose.value, self.controller.target,
+                                             self.goal_yaw, tick.mode == Mode.REACHED)
+            if approach is not None:
+                return self._approach_command(approach, tick, yaw)
         if tick.mode in (Mode.BLOCKED, Mode.REACHED, Mode.JUMP_LIMIT):
             return Command.stop(tick.mode.value, _STOP_TEXT[tick.mode], tick)
         return self._checked(tick, yaw)
@@ -356,7 +379,7 @@ class ControlPipeline:
         return Command(vx, vy, 0.0, (ux, uy), tick.mode.value, tick, '')
 
     def _unicycle_command(self, tick: TickResult, yaw: float) -> Command:
-        """(v, ω) of the robot's mapping (SPEC §7), zero if it breaks the body limits."""
+        """(v, ω) of the robot's mapping (controller.md §7), zero if it breaks the body limits."""
         robot = self.robot
         try:
             v, omega = unicycle_command(tick.u, yaw, robot)
@@ -368,6 +391,14 @@ class ControlPipeline:
                                 f'(limits {robot.v_max:g} m/s, {robot.omega_max:g} rad/s); '
                                 'stopped', tick)
         return Command(v, 0.0, omega, (tick.u[0], tick.u[1]), tick.mode.value, tick, '')
+
+    @staticmethod
+    def _approach_command(approach: ApproachCommand, tick: TickResult, yaw: float) -> Command:
+        """The final approach's (v, ω) (already within the body limits), or REACHED."""
+        if approach.reached:
+            return Command.stop(Mode.REACHED.value, _STOP_TEXT[Mode.REACHED], tick)
+        u = (approach.v * math.cos(yaw), approach.v * math.sin(yaw))
+        return Command(approach.v, 0.0, approach.omega, u, APPROACH, tick, '')
 
     def _odom_problem(self, t: float) -> str:
         """Why the pose cannot be used at time t ('' if it can)."""
@@ -414,7 +445,10 @@ class ControlPipeline:
         ``events`` lists every jump of the latest :meth:`step` in order (a tick can jump
         several times, e.g. D1b then D1a), each as ``{kind, t, before, after}`` with the
         discrete states as :meth:`HybridState.as_dict` (q, p, c, ell_id, ell); it is empty
-        when that step did not jump or ran no automaton tick. Publish one state per step, so a
+        when that step did not jump or ran no automaton tick. ``potential`` is V_q at the
+        controlled point after the tick's jumps (paper eq. 8; the value the flow descends),
+        None when no automaton tick ran or V_q is not finite (ESCAPE has V = ∞), so the
+        closed-loop figure of a ROS run can draw V_q(t). Publish one state per step, so a
         subscriber that sums the ``events`` of every message counts each jump once.
         ``last_event`` ({kind, t} of the latest jump of any tick so far) is kept for older
         consumers. ``input_stamps`` maps each input topic to the header stamp [ns] of its
@@ -434,6 +468,8 @@ class ControlPipeline:
             **{k: state.get(k) for k in ('q', 'p', 'c', 'ell_id', 'ell')},
             'mode': None if cmd is None else cmd.mode,
             'u': None if cmd is None else list(cmd.u),
+            'potential': _finite_or_none(None if cmd is None or cmd.tick is None
+                                         else cmd.tick.potential),
             'stop_reason': None if cmd is None else cmd.stop_reason,
             'events': [event_dict(e) for e in tick_events],
             'last_event': None if event is None else {'kind': event.kind, 't': event.t},
@@ -473,10 +509,15 @@ class ControlPipeline:
 
 
 _STOP_TEXT = {
-    Mode.BLOCKED: 'blocked: two or more obstacles detected even at c_min (SPEC §5.4)',
+    Mode.BLOCKED: 'blocked: two or more obstacles detected even at c_min (controller.md §5.4)',
     Mode.REACHED: 'goal reached',
-    Mode.JUMP_LIMIT: 'jump limit J_MAX reached without settling (SPEC §5.3)',
+    Mode.JUMP_LIMIT: 'jump limit J_MAX reached without settling (controller.md §5.3)',
 }
+
+
+def _finite_or_none(value: float | None) -> float | None:
+    """``value`` as a float if it is finite, else None (JSON has no NaN or infinity)."""
+    return float(value) if value is not None and math.isfinite(value) else None
 
 
 def event_dict(event: JumpEvent) -> dict:
@@ -501,7 +542,7 @@ def ray_count_problem(rays: int, angle_min: float, angle_max: float,
                       angle_increment: float) -> str:
     """'' if ``rays`` fits the header, else why not (a truncated scan must not look free).
 
-    Producers disagree on the count (CONVENTIONS §2.4): ``int(span/inc)`` or that plus one,
+    Producers disagree on the count (controller.md §8.4): ``int(span/inc)`` or that plus one,
     so a count within two rays of ``span/inc + 0.5`` is accepted.
     """
     if not all(math.isfinite(v) for v in (angle_min, angle_max, angle_increment)) \

@@ -1,22 +1,34 @@
 """ROS 2 controller node: odom + scan (or PoseArray) + goal → cmd_vel through the hybrid automaton.
 
 Everything between messages and the core lives in :class:`~..control.pipeline.ControlPipeline`;
-this node only converts messages and parameters (CONVENTIONS §2.1, §3.2):
+this node only converts messages and parameters (controller.md §8.2, §8.8):
 
 Subscriptions (relative names): ``odom`` (nav_msgs/Odometry, reliable 10), ``scan``
 (sensor_msgs/LaserScan, sensor-data QoS), ``goal_pose`` (PoseStamped, depth 5, frame must be
-``frame_id``), ``obstacles`` (PoseArray of centres in ``frame_id``).
+``frame_id``; its orientation only matters to a unicycle with ``unicycle.align_goal_yaw``),
+``obstacles`` (PoseArray of centres in ``frame_id``).
 Publications: ``cmd_vel`` (Twist, or TwistStamped in ``base_frame_id`` when
 ``enable_stamped_cmd_vel``), ``~/state`` (std_msgs/String JSON each tick), ``~/markers``
 (MarkerArray in ``frame_id``, only while subscribed), ``/diagnostics`` (about 1 Hz).
 Parameters: ``profile`` (read-only; base values of ControllerParams before overrides),
 ``robot_model`` (read-only: ``holonomic`` point mass, cmd_vel linear.x/linear.y; or
-``unicycle``, SPEC §7, cmd_vel linear.x/angular.z only, with UnicycleParams under
+``unicycle``, controller.md §7, cmd_vel linear.x/angular.z only, with UnicycleParams under
 ``unicycle.``), every ControllerParams field, SafetyParams fields, ScanParams fields under
 ``scan.``, ``enable_stamped_cmd_vel``, ``frame_id``, ``base_frame_id`` (read-only) and
-``goal_x``/``goal_y`` (initial goal, NaN = none). ``control_rate_hz`` is read-only, so the
-timer never needs re-creating. Timers use ROS time, so ``use_sim_time`` works; with sim time and no
-``/clock`` after a few seconds of wall time the node warns.
+``goal_x``/``goal_y`` (initial goal, NaN = none), CommandWatchParams (``stall_*``,
+``no_subscriber_timeout_s``). ``control_rate_hz`` is read-only, so the timer never needs
+re-creating. Timers use ROS time, so ``use_sim_time`` works; with sim time and no ``/clock``
+after a few seconds of wall time the node warns.
+
+Nothing executing the commands is reported (:mod:`~..control.command_watch`, throttled
+warnings): ``cmd_vel`` matched by no subscriber while commanding motion (naming
+``enable_stamped_cmd_vel`` when the topic's subscribers take the other type), and odometry
+that does not move under non-zero commands.
+
+QoS: every subscription and publication accepts ``qos_overrides`` parameters (rclpy
+``QoSOverridingOptions.with_default_policies()``: history, depth, reliability; read-only,
+named by the resolved topic), e.g. ``-p qos_overrides./odom.subscription.reliability:=
+best_effort`` for a best-effort odometry source (in a namespace: ``/robot1/odom``).
 """
 
 from __future__ import annotations
@@ -37,6 +49,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
+from rclpy.qos_overriding_options import QoSOverridingOptions
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import ColorRGBA, String
 from visualization_msgs.msg import Marker, MarkerArray
@@ -44,6 +57,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from .node_main import run_node
 from .ros_params import DataclassParameters
 from ..control.automaton import Mode
+from ..control.command_watch import TWIST, TWIST_STAMPED, CommandWatch, CommandWatchParams
 from ..control.params import PROFILES, param_field, profile
 from ..control.pipeline import (ROBOT_MODELS, Command, ControlPipeline, SafetyParams,
                                 yaw_from_quaternion)
@@ -61,6 +75,8 @@ STOP_ACK_TIMEOUT_S = 1.0
 #: Modes whose zero command is an error worth an ERROR diagnostic.
 _ERROR_MODES = (Mode.BLOCKED.value, Mode.JUMP_LIMIT.value)
 _OK_MODES = ('IDLE', Mode.REACHED.value)
+#: Wall seconds between two repeats of one command-watch warning.
+WATCH_WARN_PERIOD_S = 5.0
 
 
 @dataclass(frozen=True)
@@ -85,7 +101,7 @@ def parameter_sets(profile_name: str, robot_model: str = 'holonomic'
     generated YAML files (tools.param_files).
     """
     sets = [('', profile(profile_name)), ('', SafetyParams()), ('scan.', ScanParams()),
-            ('', NodeSettings())]
+            ('', NodeSettings()), ('', CommandWatchParams())]
     if check_robot_model(robot_model) == 'unicycle':
         sets.append(('unicycle.', UnicycleParams()))
     return sets
@@ -109,15 +125,15 @@ class ControllerNode(Node):
             None if self._unicycle is None else self._unicycle.value)
         self._warn_feasibility()
         self._set_initial_goal()
-        self._cmd_pub = self.create_publisher(TwistStamped if self._stamped else Twist,
-                                              'cmd_vel', 10)
-        self._state_pub = self.create_publisher(String, '~/state', 10)
-        self._marker_pub = self.create_publisher(MarkerArray, '~/markers', 10)
-        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_subscription(Odometry, 'odom', self._on_odom, 10)
-        self.create_subscription(LaserScan, 'scan', self._on_scan, qos_profile_sensor_data)
-        self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, 5)
-        self.create_subscription(PoseArray, 'obstacles', self._on_obstacles, 10)
+        self._watch = CommandWatch(self._watch_params.value)
+        self._cmd_pub = self._publisher(TwistStamped if self._stamped else Twist, 'cmd_vel', 10)
+        self._state_pub = self._publisher(String, '~/state', 10)
+        self._marker_pub = self._publisher(MarkerArray, '~/markers', 10)
+        self._diag_pub = self._publisher(DiagnosticArray, '/diagnostics', 10)
+        self._subscription(Odometry, 'odom', self._on_odom, 10)
+        self._subscription(LaserScan, 'scan', self._on_scan, qos_profile_sensor_data)
+        self._subscription(PoseStamped, 'goal_pose', self._on_goal, 5)
+        self._subscription(PoseArray, 'obstacles', self._on_obstacles, 10)
         self._ticks_since_diag = 0
         self._last_diag_t: float | None = None
         self._last_reason = ''
@@ -126,6 +142,18 @@ class ControllerNode(Node):
         self._started_wall = time.monotonic()
         self._clock_watch = self.create_timer(
             1.0, self._check_clock, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def _publisher(self, msg_type, topic: str, qos):
+        """A publisher whose history, depth and reliability ``qos_overrides`` can change."""
+        return self.create_publisher(
+            msg_type, topic, qos,
+            qos_overriding_options=QoSOverridingOptions.with_default_policies())
+
+    def _subscription(self, msg_type, topic: str, callback, qos):
+        """A subscription whose history, depth and reliability ``qos_overrides`` can change."""
+        return self.create_subscription(
+            msg_type, topic, callback, qos,
+            qos_overriding_options=QoSOverridingOptions.with_default_policies())
 
     # -- parameters -----------------------------------------------------------------------
     def _declare_parameters(self) -> None:
@@ -136,13 +164,13 @@ class ControllerNode(Node):
         robot_model = check_robot_model(self.declare_parameter(
             'robot_model', 'holonomic', ParameterDescriptor(
                 description='robot model: holonomic (point mass, cmd_vel linear.x/y) or '
-                'unicycle (differential drive, cmd_vel linear.x/angular.z, SPEC §7)',
+                'unicycle (differential drive, cmd_vel linear.x/angular.z, controller.md §7)',
                 additional_constraints=' | '.join(ROBOT_MODELS), read_only=True)).value)
         self._params = DataclassParameters(self)
         bindings = [self._params.declare(defaults, prefix)
                     for prefix, defaults in parameter_sets(name, robot_model)]
-        self._ctl, self._safety, self._scan_params, settings = bindings[:4]
-        self._unicycle = bindings[4] if robot_model == 'unicycle' else None
+        self._ctl, self._safety, self._scan_params, settings, self._watch_params = bindings[:5]
+        self._unicycle = bindings[5] if robot_model == 'unicycle' else None
         self._stamped = settings.value.enable_stamped_cmd_vel
         self._frame = settings.value.frame_id
         self._base_frame = settings.value.base_frame_id
@@ -156,7 +184,7 @@ class ControllerNode(Node):
             self._report(self.pipeline.set_goal(*self._initial_goal))
 
     def _warn_feasibility(self) -> None:
-        """Log why a unicycle may move slower than commanded (SPEC §7a speed check)."""
+        """Log why a unicycle may move slower than commanded (controller.md §7a speed check)."""
         if self._unicycle is not None:
             for text in feasibility_warnings(self._ctl.value, self._unicycle.value):
                 self.get_logger().warning(text)
@@ -165,7 +193,8 @@ class ControllerNode(Node):
         """Hand validated live updates to the pipeline at the start of a tick."""
         pairs = [(self._ctl, self.pipeline.set_params),
                  (self._scan_params, self.pipeline.set_scan_params),
-                 (self._safety, self.pipeline.set_safety)]
+                 (self._safety, self.pipeline.set_safety),
+                 (self._watch_params, lambda p: setattr(self._watch, 'params', p))]
         if self._unicycle is not None:
             pairs.append((self._unicycle, self.pipeline.set_robot))
         for binding, setter in pairs:
@@ -196,8 +225,8 @@ class ControllerNode(Node):
                 f"goal rejected: frame '{msg.header.frame_id}' is not '{self._frame}' "
                 '(no tf2 here; set the RViz fixed frame to the odom frame)')
             return
-        p = msg.pose.position
-        reason = self.pipeline.set_goal(p.x, p.y)
+        p, q = msg.pose.position, msg.pose.orientation
+        reason = self.pipeline.set_goal(p.x, p.y, yaw_from_quaternion(q.x, q.y, q.z, q.w))
         if reason is None:
             self.get_logger().info(f'new goal ({p.x:.3f}, {p.y:.3f})')
         self._report(reason)
@@ -222,6 +251,7 @@ class ControllerNode(Node):
         t = self._now_s()
         command = self.pipeline.step(t)
         self._publish_command(command)
+        self._watch_commands(t, command)
         self._ticks_since_diag += 1
         if command.stop_reason != self._last_reason:
             if command.stop_reason:
@@ -242,8 +272,23 @@ class ControllerNode(Node):
         else:
             self._cmd_pub.publish(twist)
 
+    def _watch_commands(self, t: float, command: Command) -> None:
+        """Warn (throttled) when nothing executes the commands (control.command_watch)."""
+        pose = None if self.pipeline.pose is None else self.pipeline.pose.value
+        moving = command.speed > 0.0 or command.wz != 0.0
+        infos = (self.get_subscriptions_info_by_topic(self._cmd_pub.topic_name)
+                 if moving and self._cmd_pub.get_subscription_count() == 0 else [])
+        unmatched = self._watch.unmatched(
+            t, moving, self._cmd_pub.get_subscription_count(),
+            TWIST_STAMPED if self._stamped else TWIST, [i.topic_type for i in infos])
+        if unmatched:
+            self.get_logger().warning(unmatched, throttle_duration_sec=WATCH_WARN_PERIOD_S)
+        stalled = self._watch.stalled(t, pose, command.speed, abs(command.wz))
+        if stalled:
+            self.get_logger().warning(stalled, throttle_duration_sec=WATCH_WARN_PERIOD_S)
+
     def publish_stop(self) -> bool:
-        """Publish a zero command and wait until it is acknowledged (CONVENTIONS §3.3).
+        """Publish a zero command and wait until it is acknowledged (controller.md §8.8).
 
         Called on shutdown right before the node is destroyed. DDS resends a reliable sample
         the transport lost (a full shared-memory port on a loaded machine) only while the
@@ -324,7 +369,7 @@ class ControllerNode(Node):
         self._diag_pub.publish(msg)
 
     def _check_clock(self) -> None:
-        """Warn once if use_sim_time is set and /clock has not arrived (CONVENTIONS §2.6)."""
+        """Warn once if use_sim_time is set and /clock has not arrived (controller.md §8.6)."""
         if time.monotonic() - self._started_wall < CLOCK_WARN_AFTER_S:
             return
         self._clock_watch.cancel()

@@ -1,4 +1,5 @@
-"""Obstacle tracking across scans: stable ids for detections (SPEC §5.2 "Obstacle identity").
+"""Obstacle tracking across scans: stable ids for detections (controller.md §5.2 "Obstacle
+identity").
 
 The automaton keys its frozen frame ℓ on an obstacle id, so a detection must keep its id
 from one scan to the next while the obstacle stays in view.
@@ -32,7 +33,8 @@ class _Track:
 
 
 class ObstacleTracker:
-    """Stable integer ids for obstacle detections across scans (SPEC §5.2 "Obstacle identity").
+    """Stable integer ids for obstacle detections across scans (controller.md §5.2 "Obstacle
+    identity").
 
     Each :meth:`update` associates detections with tracks by greedy global nearest neighbour
     (closest pair first) within ``params.association_radius(b_o)``; a matched track moves its

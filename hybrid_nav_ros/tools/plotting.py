@@ -41,7 +41,13 @@ def plot_run(result: RunResult, world: World, path: str | os.PathLike,
     fig.suptitle(title or f'{world.name} [{result.controller}]: {outcome} in '
                  f'{result.time_s:.2f} s, path {result.path_length_m:.2f} m, min clearance '
                  f'{result.min_clearance_m:.3f} m')
+    save_figure(fig, path)
+
+
+def save_figure(fig: plt.Figure, path: str | os.PathLike) -> None:
+    """Lay out, write (creating missing parent folders, e.g. ``out/``) and close ``fig``."""
     fig.tight_layout()
+    os.makedirs(os.path.dirname(os.fspath(path)) or '.', exist_ok=True)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
@@ -66,7 +72,7 @@ def draw_world(ax: plt.Axes, world: World) -> None:
 
 
 def draw_wedges(ax: plt.Axes, result: RunResult, world: World) -> None:
-    """Boundary of H_q (SPEC §3.3) for every (ℓ, q) the controller flowed with."""
+    """Boundary of H_q (controller.md §3.3) for every (ℓ, q) the controller flowed with."""
     traj = result.trajectory
     used = set()
     for k, mode in enumerate(traj.mode):

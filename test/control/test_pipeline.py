@@ -278,7 +278,19 @@ def test_state_and_overlay_while_avoiding():
     assert overlay.u == cmd.u
 
 
-# -- differential drive (SPEC §7) -------------------------------------------------------------
+def test_state_reports_the_ticks_potential_and_none_without_a_tick():
+    pipe = _pose_array_pipe()
+    cmd = pipe.step(0.1)
+    state = json.loads(json.dumps(pipe.state_dict(0.1)))
+    # no obstacle: V_q = V_o = |x - x_t|^2 / 2 at the origin with the goal (3, 0)
+    assert state['potential'] == pytest.approx(cmd.tick.potential) == pytest.approx(4.5)
+    pipe.on_odom(0.2, math.nan, 0.0, 0.0)
+    assert pipe.step(5.0).tick is None                      # stale odometry: no tick
+    assert pipe.state_dict(5.0)['potential'] is None
+
+
+# -- differential drive (controller.md §7)
+# ---------------------------------------------------------
 TB_PRM = profile('turtlebot')
 TB = UnicycleParams()
 HEADING = dataclasses.replace(TB, mapping='heading')
@@ -295,7 +307,7 @@ def _unicycle_pipe(robot=TB, yaw=0.0, centres=()) -> ControlPipeline:
 
 
 def _point_velocity(cmd, yaw, lookahead):
-    """ṗ = R(θ)·diag(1, l)·(v, ω) (SPEC §7a), l = lookahead."""
+    """ṗ = R(θ)·diag(1, l)·(v, ω) (controller.md §7a), l = lookahead."""
     return np.array([math.cos(yaw) * cmd.vx - math.sin(yaw) * lookahead * cmd.wz,
                      math.sin(yaw) * cmd.vx + math.cos(yaw) * lookahead * cmd.wz])
 

@@ -1,4 +1,4 @@
-"""Unicycle mappings, model and closed loop (SPEC §7): exactness, limits, body clearance."""
+"""Unicycle mappings, model and closed loop (controller.md §7): exactness, limits, clearance."""
 
 import dataclasses
 import math
@@ -8,10 +8,11 @@ import pytest
 
 from hybrid_nav_ros.control.geometry import Obstacles
 from hybrid_nav_ros.control.params import profile
-from hybrid_nav_ros.control.unicycle_mapping import (UnicycleParams, check_inflated, control_point,
-                                                     feasibility_warnings, heading_command,
-                                                     inflated_obstacles, inflated_params,
-                                                     lookahead_command, lookahead_point)
+from hybrid_nav_ros.control.unicycle_mapping import (MAPPINGS, UnicycleParams, check_inflated,
+                                                     control_point, feasibility_warnings,
+                                                     heading_command, inflated_obstacles,
+                                                     inflated_params, lookahead_command,
+                                                     lookahead_point)
 from hybrid_nav_ros.errors import HybridNavError, ParameterError
 from hybrid_nav_ros.sim.unicycle_model import (UnicycleModel, arc_sagitta, arc_step,
                                                body_obstacles, simulate_unicycle)
@@ -29,7 +30,7 @@ ROBOT_LOOKAHEAD = {'robot_1_single': 0.15, 'robot_2_two': 0.15, 'robot_3_four_do
 
 
 def point_velocity(v: float, omega: float, theta: float, lookahead: float) -> np.ndarray:
-    """ṗ = R(θ)·diag(1, l)·(v, ω) (SPEC §7a), l = lookahead."""
+    """ṗ = R(θ)·diag(1, l)·(v, ω) (controller.md §7a), l = lookahead."""
     c, s = math.cos(theta), math.sin(theta)
     return np.array([c * v - s * lookahead * omega, s * v + c * lookahead * omega])
 
@@ -44,7 +45,7 @@ def random_commands(n: int, speed: float, seed: int) -> list[tuple[np.ndarray, f
     return out
 
 
-# -- look-ahead mapping (SPEC §7a) ------------------------------------------------------------
+# -- look-ahead mapping (controller.md §7a) -------------------------------------------------------
 def test_lookahead_map_is_exact_when_unsaturated() -> None:
     # |u| <= 0.28 gives |v| <= 0.28 < 0.31 and |omega| <= 0.28/0.15 = 1.87 < 1.9: no scaling.
     h = 1e-6
@@ -123,7 +124,7 @@ def test_bad_input_raises_before_any_motion() -> None:
         UnicycleParams(lookahead_m=0.0)
 
 
-# -- heading alignment (SPEC §7b) -------------------------------------------------------------
+# -- heading alignment (controller.md §7b) --------------------------------------------------------
 def test_heading_law_turns_toward_u_and_drives_only_forward() -> None:
     left = heading_command((0.0, 0.2), 0.0, TB)
     right = heading_command((0.0, -0.2), 0.0, TB)
@@ -242,13 +243,30 @@ def test_lookahead_reaches_with_the_body_clear(name: str) -> None:
     assert min(grown.clearance(p) for p in run.trajectory.point) > 0.0
     assert_run_within_limits(run, prm)
     assert_potential_never_increases_along_flows(run)
-    last = run.trajectory.point[-1]
-    assert math.dist(last, world.target) <= world.params.goal_tolerance
+    # goal reached = base_link (the axle centre) within tolerance, after the final approach
+    assert math.dist(run.trajectory.x[-1], world.target) <= world.params.goal_tolerance
+    assert run.trajectory.mode[-2] == 'APPROACH' and run.trajectory.mode[-1] == 'REACHED'
+
+
+@pytest.mark.parametrize('mapping', MAPPINGS)
+def test_offline_run_ends_with_base_link_on_the_goal_unless_disabled(mapping: str) -> None:
+    world = load_world('turtlebot_2_two')
+    tol = world.params.goal_tolerance
+    run = simulate_unicycle(world, TB, mapping)
+    assert run.reached and math.dist(run.trajectory.x[-1], world.target) <= tol
+    short = simulate_unicycle(world, dataclasses.replace(TB, final_approach=False), mapping)
+    # without it only the controlled point arrives: base_link stops up to l + tol short
+    gap = math.dist(short.trajectory.x[-1], world.target)
+    if mapping == 'lookahead':
+        assert TB.lookahead_m - tol <= gap <= TB.lookahead_m + tol
+        assert run.time_s > short.time_s
+    else:
+        assert gap <= tol and 'APPROACH' not in run.trajectory.mode      # l = 0: no approach
 
 
 @pytest.mark.parametrize('name', TURTLEBOT_WORLDS + tuple(ROBOT_LOOKAHEAD))
 def test_heading_mapping_reaches_without_contact(name: str) -> None:
-    """What the heading law achieves here (no guarantee transfers, SPEC §7b): it reaches the
+    """What the heading law achieves here (no guarantee transfers, §7b): it reaches the
     target without body contact on these worlds; its measured body clearance (0.11–0.27 m)
     is below the look-ahead's, so only > 0 is asserted."""
     run = simulate_unicycle(load_world(name), TB, 'heading')
