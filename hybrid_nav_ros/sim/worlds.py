@@ -42,6 +42,9 @@ Rules checked at load: keys present and numeric; ``obstacles`` (with ``obstacle_
 and larger than ρ; start and target outside every old disk and farther than ρ from every
 shape at t = 0. Shape worlds are not required to be separated or feasible for the wedge
 construction: walls meet at room corners, and a wide obstacle is the controller's to report.
+And the input limits of :mod:`.world_limits` (file size, YAML without aliases and deep
+nesting, text fields as strings, at most :data:`~.world_limits.MAX_OBSTACLES` obstacles and
+shapes, at most :data:`~.world_limits.MAX_TICKS` control ticks in ``max_time_s``).
 """
 
 from __future__ import annotations
@@ -54,11 +57,13 @@ from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
-import yaml
 
 from ..errors import HybridNavError, WorldError
 from ..control.geometry import Obstacles, Vec
-from ..control.params import ControllerParams, profile
+from ..control.params import PROFILES, ControllerParams, profile
+from .world_limits import (MAX_OBSTACLES, check_choice, check_count, check_horizon, check_keys,
+                           check_mapping, check_name, check_point, check_positive,
+                           check_scalar_parameter, check_text, safe_load_yaml)
 from .shapes import Circle, MovingCircle, Polygon, Scene, Segment, Shape, ShapeSet
 
 REQUIRED_KEYS = ('start', 'target')
@@ -132,6 +137,8 @@ class World:
         """Same geometry under other parameters (re-checks the radius rules of old disks)."""
         _check_radii(Obstacles(self.obstacles.centres[:self.disk_count],
                                self.obstacles.radii[:self.disk_count]), params, self.source)
+        check_horizon(self.max_time_s, params.control_rate_hz, 'max_time_s', self.source,
+                      obstacles=len(self.obstacles))
         return dataclasses.replace(self, params=params)
 
 
@@ -150,11 +157,13 @@ def default_worlds_dir() -> Path:
 def resolve_world_path(name_or_path: str | os.PathLike) -> Path:
     """A path as given, or a shipped world by name (``paper_1_single``)."""
     p = Path(name_or_path)
-    if p.exists():
-        return p
     candidate = default_worlds_dir() / (p.name if p.suffix else p.name + '.yaml')
-    if candidate.exists():
-        return candidate
+    for option in (p, candidate):
+        try:
+            if option.exists():
+                return option
+        except (OSError, ValueError):       # name too long, NUL byte: no such file
+            pass
     raise WorldError(str(name_or_path), 'path', 'no such file, and no shipped world of that '
                      f'name in {default_worlds_dir()}')
 
@@ -163,10 +172,7 @@ def load_world(path: str | os.PathLike, profile_name: str | None = None,
                overrides: Mapping[str, Any] | None = None) -> World:
     """Read and validate a world file; ``profile_name``/``overrides`` beat the file's."""
     path = resolve_world_path(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except (OSError, yaml.YAMLError) as exc:
-        raise WorldError(str(path), 'file', f'cannot read YAML: {exc}') from None
+    data = safe_load_yaml(path)
     return world_from_dict(data, str(path), profile_name, overrides, default_name=path.stem)
 
 
@@ -176,24 +182,18 @@ def world_from_dict(data: Any, source: str = '<memory>', profile_name: str | Non
     """Validate a parsed world mapping (see the module docstring for the format)."""
     if not isinstance(data, dict):
         raise WorldError(source, 'file', 'expected a mapping at the top level')
-    for key in REQUIRED_KEYS:
-        if key not in data:
-            raise WorldError(source, key, 'missing required key')
-    unknown = set(data) - set(REQUIRED_KEYS) - set(OPTIONAL_KEYS)
-    if unknown:
-        raise WorldError(source, sorted(unknown)[0], 'unknown key')
+    check_mapping(data, 'file', source)
+    check_keys(data, REQUIRED_KEYS, OPTIONAL_KEYS, source)
     _check_obstacle_keys(data, source)
-    start = _point(data['start'], source, 'start')
-    target = _point(data['target'], source, 'target')
+    start = check_point(data['start'], 'start', source)
+    target = check_point(data['target'], 'target', source)
     has_bo = 'obstacle_radius' in data
-    bo = _positive(data['obstacle_radius'], source, 'obstacle_radius') if has_bo else None
+    bo = check_positive(data['obstacle_radius'], 'obstacle_radius', source) if has_bo else None
     obstacles = _obstacles(data['obstacles'], bo, source) if 'obstacles' in data \
         else Obstacles()
     shapes = _shapes(data.get('shapes', []), source)
-    prof = profile_name or data.get('profile') or 'robot'
-    file_overrides = data.get('parameters') or {}
-    if not isinstance(file_overrides, dict):
-        raise WorldError(source, 'parameters', 'expected a mapping of parameter: value')
+    prof = profile_name or _file_profile(data.get('profile'), source)
+    file_overrides = _parameters(data.get('parameters'), source)
     merged = {**({'obstacle_radius': bo} if has_bo else {}), **file_overrides,
               **(overrides or {})}
     try:
@@ -206,64 +206,95 @@ def world_from_dict(data: Any, source: str = '<memory>', profile_name: str | Non
     _check_shape_layout(start, target, shapes, params.inflation, source)
     grown = Scene(shapes).inflated_obstacles_at(0.0, params.inflation, len(obstacles))
     inflated = _join(obstacles, grown)
-    max_time = _positive(data.get('max_time_s', 60.0), source, 'max_time_s')
-    return World(str(data.get('name') or default_name), start, target, inflated, params, prof,
-                 merged, str(data.get('description', '')), max_time, source,
-                 disks + shapes, len(disks))
+    max_time = check_positive(data.get('max_time_s', 60.0), 'max_time_s', source, math.inf)
+    check_horizon(max_time, params.control_rate_hz, 'max_time_s', source,
+                  obstacles=len(inflated))
+    name = _optional(data, 'name', check_name, source) or default_name
+    description = _optional(data, 'description', check_text, source) or ''
+    return World(name, start, target, inflated, params, prof, merged, description, max_time,
+                 source, disks + shapes, len(disks))
 
 
-def _point(value: Any, source: str, name: str) -> Vec:
-    if (not isinstance(value, (list, tuple)) or len(value) != 2
-            or not all(_is_number(v) for v in value)):
-        raise WorldError(source, name, f'expected [x, y] with two finite numbers, got {value!r}')
-    return (float(value[0]), float(value[1]))
+def _optional(data: Mapping[str, Any], key: str, check: Any, *args: Any) -> Any:
+    """``check(data[key], key, *args)`` when the key is present and not null, else None."""
+    value = data.get(key)
+    return None if value is None else check(value, key, *args)
 
 
-def _positive(value: Any, source: str, name: str) -> float:
-    if not _is_number(value) or not float(value) > 0.0:
-        raise WorldError(source, name, f'expected a finite number > 0, got {value!r}')
-    return float(value)
+def _file_profile(value: Any, source: str) -> str:
+    """The file's ``profile`` (default ``robot``); one of the known profiles."""
+    if value is None:
+        return 'robot'
+    return check_choice(value, 'profile', source, choices=PROFILES)
 
 
-def _is_number(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+def _parameters(value: Any, source: str) -> dict[str, float | bool]:
+    """The file's ``parameters``: string keys, numeric (or bool) values."""
+    if value is None:
+        return {}
+    items = check_mapping(value, 'parameters', source)
+    return {k: check_scalar_parameter(v, f'parameters.{k}', source) for k, v in items.items()}
 
 
 def _obstacles(items: Any, bo: float | None, source: str) -> Obstacles:
-    if not isinstance(items, list):
-        raise WorldError(source, 'obstacles', 'expected a list')
+    check_count(items, 'obstacles', source, MAX_OBSTACLES)
     centres, radii = [], []
     for k, item in enumerate(items):
         name = f'obstacles[{k}]'
         if isinstance(item, dict):
+            check_mapping(item, name, source)
             if 'centre' not in item:
                 raise WorldError(source, f'{name}.centre', 'missing required key')
-            centres.append(_point(item['centre'], source, f'{name}.centre'))
+            centres.append(check_point(item['centre'], f'{name}.centre', source))
             if 'radius' not in item and bo is None:
                 raise WorldError(source, f'{name}.radius', 'missing required key (no '
                                  'obstacle_radius to default to)')
-            radii.append(_positive(item.get('radius', bo), source, f'{name}.radius'))
+            radii.append(check_positive(item.get('radius', bo), f'{name}.radius', source))
         else:
             if bo is None:
                 raise WorldError(source, 'obstacle_radius', f'missing required key ({name} is '
                                  'a bare centre, whose radius b_o it gives)')
-            centres.append(_point(item, source, name))
+            centres.append(check_point(item, name, source))
             radii.append(bo)
-    return Obstacles(np.array(centres).reshape(-1, 2), np.array(radii))
+    return Obstacles(np.array(centres, dtype=float).reshape(-1, 2), np.array(radii, dtype=float))
 
 
 def _check_layout(start: Vec, target: Vec, obs: Obstacles, source: str) -> None:
     """Start and target outside every disk; disks pairwise disjoint (paper eq. 4)."""
-    for k, (c, r) in enumerate(zip(obs.centres, obs.radii)):
-        for name, p in (('start', start), ('target', target)):
-            if math.hypot(p[0] - c[0], p[1] - c[1]) <= r:
-                raise WorldError(source, name, f'lies inside obstacles[{k}] (centre '
-                                 f'{tuple(c)}, radius {r:g})')
-        for j in range(k):
-            gap = math.hypot(*(c - obs.centres[j])) - r - obs.radii[j]
-            if gap <= 0.0:
-                raise WorldError(source, f'obstacles[{k}]', f'overlaps obstacles[{j}] '
-                                 f'(disks intersect by {-gap:.3g} m; paper eq. 4)')
+    centres, radii = obs.centres, obs.radii
+    for name, p in (('start', start), ('target', target)):
+        inside = np.flatnonzero(np.hypot(*(centres - np.asarray(p)).T) <= radii)
+        if inside.size:
+            k = int(inside[0])
+            raise WorldError(source, name, f'lies inside obstacles[{k}] (centre '
+                             f'{tuple(centres[k])}, radius {radii[k]:g})')
+    pair = first_overlap(centres, radii)
+    if pair is not None:
+        k, j = pair
+        gap = float(np.hypot(*(centres[k] - centres[j]))) - radii[k] - radii[j]
+        raise WorldError(source, f'obstacles[{k}]', f'overlaps obstacles[{j}] '
+                         f'(disks intersect by {-gap:.3g} m; paper eq. 4)')
+
+
+def first_overlap(centres: np.ndarray, radii: np.ndarray, block: int = 256
+                  ) -> tuple[int, int] | None:
+    """The first (k, j), j < k, in row order, of disks with |c_k − c_j| ≤ r_k + r_j.
+
+    Vectorised over blocks of rows of the lower triangle (squared distances, no square
+    root): with n ≤ MAX_OBSTACLES that is at most 2·10⁶ pairs in arrays of a few MB, where
+    the Python double loop it replaces took seconds.
+    """
+    x, y = centres[:, 0], centres[:, 1]
+    for lo in range(0, len(radii), block):
+        hi = min(lo + block, len(radii))
+        dx = x[lo:hi, None] - x[None, :hi]
+        dy = y[lo:hi, None] - y[None, :hi]
+        reach = radii[lo:hi, None] + radii[None, :hi]
+        hit = (dx * dx + dy * dy <= reach * reach) & np.tri(hi - lo, hi, lo - 1, dtype=bool)
+        if hit.any():
+            i, j = np.argwhere(hit)[0]
+            return lo + int(i), int(j)
+    return None
 
 
 def _check_radii(obs: Obstacles, params: ControllerParams, source: str) -> None:
@@ -308,8 +339,7 @@ def physical_disks(obstacles: Obstacles, params: ControllerParams,
 
 
 def _shapes(items: Any, source: str) -> tuple[Shape, ...]:
-    if not isinstance(items, list):
-        raise WorldError(source, 'shapes', 'expected a list')
+    check_count(items, 'shapes', source, MAX_OBSTACLES)
     return tuple(_shape(item, source, f'shapes[{k}]') for k, item in enumerate(items))
 
 
@@ -324,18 +354,18 @@ def _shape(item: Any, source: str, name: str) -> Shape:
         if kind == 'polygon':
             if not isinstance(spec, list):
                 raise WorldError(source, where, 'expected a list of [x, y] vertices')
-            return Polygon(tuple(_point(v, source, f'{where}[{i}]')
+            return Polygon(tuple(check_point(v, f'{where}[{i}]', source)
                                  for i, v in enumerate(spec)))
         if not isinstance(spec, dict):
             raise WorldError(source, where, 'expected a mapping')
         if kind == 'circle':
             _keys(spec, ('centre', 'radius'), (), source, where)
-            return Circle(_point(spec['centre'], source, f'{where}.centre'),
-                          _positive(spec['radius'], source, f'{where}.radius'))
+            return Circle(check_point(spec['centre'], f'{where}.centre', source),
+                          check_positive(spec['radius'], f'{where}.radius', source))
         if kind == 'segment':
             _keys(spec, ('a', 'b'), (), source, where)
-            return Segment(_point(spec['a'], source, f'{where}.a'),
-                           _point(spec['b'], source, f'{where}.b'))
+            return Segment(check_point(spec['a'], f'{where}.a', source),
+                           check_point(spec['b'], f'{where}.b', source))
         return _moving_circle(spec, source, where)
     except WorldError:
         raise
@@ -344,11 +374,11 @@ def _shape(item: Any, source: str, name: str) -> Shape:
 
 
 def _moving_circle(spec: Mapping[str, Any], source: str, where: str) -> MovingCircle:
-    radius = _positive(spec.get('radius'), source, f'{where}.radius')
+    radius = check_positive(spec.get('radius'), f'{where}.radius', source)
     if 'velocity' in spec:
         _keys(spec, ('radius', 'centre', 'velocity'), (), source, where)
-        return MovingCircle(radius, (_point(spec['centre'], source, f'{where}.centre'),),
-                            velocity=_point(spec['velocity'], source, f'{where}.velocity'))
+        return MovingCircle(radius, (check_point(spec['centre'], f'{where}.centre', source),),
+                            velocity=check_point(spec['velocity'], f'{where}.velocity', source))
     _keys(spec, ('radius', 'waypoints', 'speed'), ('loop',), source, where)
     points = spec['waypoints']
     if not isinstance(points, list):
@@ -356,9 +386,9 @@ def _moving_circle(spec: Mapping[str, Any], source: str, where: str) -> MovingCi
     loop = spec.get('loop', False)
     if not isinstance(loop, bool):
         raise WorldError(source, f'{where}.loop', f'expected true or false, got {loop!r}')
-    return MovingCircle(radius, tuple(_point(p, source, f'{where}.waypoints[{i}]')
+    return MovingCircle(radius, tuple(check_point(p, f'{where}.waypoints[{i}]', source)
                                       for i, p in enumerate(points)),
-                        _positive(spec['speed'], source, f'{where}.speed'), loop)
+                        check_positive(spec['speed'], f'{where}.speed', source), loop)
 
 
 def _keys(spec: Mapping[str, Any], required: tuple[str, ...], optional: tuple[str, ...],

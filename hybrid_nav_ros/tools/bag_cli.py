@@ -25,6 +25,7 @@ from ..control.params import coerce_values, describe, profile
 from ..control.pipeline import SafetyParams
 from ..errors import ParameterError
 from ..perception.scan import ScanParams
+from .cli_input import plot_path
 from .offline import add_parameter_options, parse_overrides
 
 EXIT_PROBLEMS = 1
@@ -52,7 +53,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     ev.add_argument('--tolerance', type=float, default=1e-3, metavar='M_PER_S',
                     help='command difference that counts as a divergence (default 1e-3)')
     ev.add_argument('--json', action='store_true', help='print one JSON object')
-    ev.add_argument('--plot', metavar='PATH', help='write the path/mode figure here')
+    ev.add_argument('--plot', metavar='PATH', type=plot_path,
+                    help='write the path/mode figure here')
     ev.add_argument('--odom-topic', metavar='TOPIC',
                     help='odometry topic (default: the topic named odom, in any namespace)')
     ev.add_argument('--scan-topic', metavar='TOPIC',
