@@ -1,39 +1,35 @@
-"""Lidar scan → obstacle centres with stable ids (SPEC §3.1, §5.2 "Obstacle identity", §9 item 7).
+"""Lidar scan → obstacle capsules: circles and wall segments of the physical surface (R3).
 
 Pipeline of :func:`extract_obstacles`, for one ``sensor_msgs/LaserScan``:
 
 1. Validity per REP-117 (CONVENTIONS §2.4): a beam is a return iff
    ``range_min <= r <= range_max`` (NaN never is); ``-inf`` ("too close to measure") counts as a
-   return at ``range_min``, which is conservative; ``+inf`` (no return) is free space. Beam ``i``
-   lies at ``angle_min + i*angle_increment`` for ``i < len(ranges)``: the ray count is the
-   truth, ``angle_max`` is never read (producers disagree on it).
-2. Clustering: consecutive returns whose points are at most ``cluster_gap_m`` (per beam
-   step) apart form one cluster; a no-return beam (+inf, beyond range_max) between them
-   breaks it, a NaN beam does not (see :func:`_clusters`). On a scan that covers the full
-   circle the last and first beams are neighbours too (wrap-around). Clusters with fewer
-   than ``min_cluster_points`` points are dropped.
-3. Centre of each cluster: least-squares fit of a disk of KNOWN radius R,
-   ``min_c Σ (|p_i − c| − R)²``, by Gauss–Newton from the mean of the points pushed back by R
-   along the mean bearing; the centre is kept on the far side of the points (mirror guard).
-   A cluster that one disk does not explain (a return more than ``split_residual_m`` off the
-   fitted circle: e.g. disks whose surfaces are closer than ``cluster_gap_m``) is cut at its
-   most concave point and the parts are fitted again; neighbouring parts with nearly the same
-   centre are merged back (split and merge, see :func:`_disk_centres`).
-4. Laser frame → ``base_link`` (static offset, no tf2) → ``odom`` (robot pose).
+   return at ``range_min``; ``+inf`` (no return) is free space. Beam ``i`` lies at
+   ``angle_min + i*angle_increment`` for ``i < len(ranges)``: the ray count is the truth,
+   ``angle_max`` is never read (producers disagree on it).
+2. Clustering: consecutive returns whose points are at most ``cluster_gap_m`` per beam step
+   apart form one cluster. Invalid beams (NaN, finite below range_min) between them never break
+   it; up to ``max_dropout_beams`` no-return beams (+inf, beyond range_max) do not either: a
+   real lidar drops single beams on dark or shiny surfaces, and a dropout must not split an arc
+   into fragments (:func:`_clusters`). On a full-circle scan the last and first beams are
+   neighbours too. Clusters of fewer than ``min_cluster_points`` returns are dropped.
+3. Shapes (:func:`_fit_shapes`): each cluster is a *circle* or one or more *segments* of the
+   physical surface the lidar sees, decided by the test of :func:`_classify`, with split and
+   merge for clusters that neither explains (two touching disks, a box corner).
+4. Laser frame → ``base_link`` (static offset, no tf2) → ``odom`` (robot pose), and the
+   inflation ρ = robot radius + margin: a circle of fitted radius r_i becomes the disk
+   ``{c_i} ⊕ (r_i + ρ)·B̄``, a segment S_i the capsule ``S_i ⊕ ρ·B̄``
+   (:class:`~..control.geometry.Obstacles`, REAL_WORLD R1).
 
-:class:`ObstacleTracker` turns per-scan centres (or externally supplied ones, e.g. a
-``PoseArray``) into :class:`~..control.geometry.Obstacles` whose ids stay fixed while an
-obstacle is seen, so the controller's frozen ℓ (jump G1a) keeps its identity.
+Safe by construction: every circle passes through the returns it was fitted to (its radius is
+fitted, never configured) and every segment lies on them, so the capsule always contains the
+seen surface grown by ρ, whatever the parameters; there is no radius setting that could put a
+centre deeper than the surface.
 
-Points are complex numbers (x + iy): a rotation is one multiplication, which keeps the hot path
-short. At a few hundred returns numpy's per-call overhead, not the per-point work, sets the
-cost, so every per-point step is one numpy call for all clusters at once and the per-cluster
-algebra (a handful of clusters) is done on Python complex numbers, as is the tracker's
-association. Measured on the shared 2-core development machine along the four-obstacle bench
-path (median of the best of 15 passes): a 360-beam extraction takes about 50 µs (more than
-half of it the disk fit's three Gauss–Newton steps; 1440 beams: about 65 µs), a tracker
-update about 8 µs; a scan whose clusters are cut costs one fit and one concavity pass more
-per round of cuts (about 2.2x overall for a cluster of three disks).
+Points are complex numbers (x + iy). At a few hundred returns numpy's per-call overhead, not
+the per-point work, sets the cost, so every per-point step is one numpy call for all clusters
+(reduceat over contiguous tiles) and the per-cluster algebra (a handful) is on Python
+scalars.
 """
 
 from __future__ import annotations
@@ -47,28 +43,22 @@ from typing import Sequence
 import numpy as np
 
 from .laser import LaserMount
+from ..control.geometry import Obstacles
 from ..control.params import check_fields, param_field
 from ..errors import HybridNavError, ParameterError
 
 FULL_TURN = 2.0 * math.pi
-#: Gauss–Newton iterations of the fixed-radius fit. From the pushed-back mean the error shrinks
-#: quadratically: measured on arcs of R = 0.5 m seen from 0.7–3.4 m with 2–5 cm range noise, 3
-#: steps end within 0.1 mm of the converged fit (4 steps: 10 µm), far below the noise.
-FIT_ITERATIONS = 3
-#: Levenberg-style damping, relative to n², of the determinant of the 2×2 normal matrix.
+#: Gauss–Newton iterations of the circle fit after the algebraic (Kåsa) start. Measured on arcs
+#: of r = 0.05–1.0 m with σ = 1 cm: the second step changes the centre by < 0.5 mm.
+FIT_ITERATIONS = 2
+#: Levenberg damping of the 2×2 Gauss–Newton system, relative to the squared point count.
 FIT_DAMPING = 1e-9
-#: Default of ``ScanParams.split_residual_m`` [m]: 5 σ of 2 cm range noise. Measured along the
-#: paper_3 path (disks 8 mm apart): one-disk clusters leave at most 3.0 cm noise-free and 7.7 cm
-#: with σ = 2 cm (−inf returns counted both ways); clusters of two merged disks leave 19-26 cm.
-SPLIT_RESIDUAL_M = 0.1
-#: Rounds of splitting: a cluster becomes at most 2**MAX_SPLIT_ROUNDS disks (bounds the cost on
-#: walls and other non-disk objects, which are then covered by a chain of disks).
-MAX_SPLIT_ROUNDS = 4
-#: Length of the chord that measures concavity in :func:`_cut_indices`, in fit radii.
-CUT_CHORD_RADII = 1.0
-#: Neighbouring parts of a cut cluster whose centres are nearer than this many fit radii are
-#: one disk (two distinct disks of radius R have centres about 2R apart).
-MERGE_RADII = 0.5
+#: Rounds of splitting (iterative end-point fit): a cluster becomes at most 2**MAX_SPLIT_ROUNDS
+#: pieces, which bounds the cost on clutter.
+MAX_SPLIT_ROUNDS = 5
+#: Largest sin of half the angular width used for the silhouette radius (keeps it finite).
+MAX_SILHOUETTE_SIN = 0.95
+CIRCLE, SEGMENT, SPLIT = 0, 1, 2
 
 
 class ScanError(HybridNavError):
@@ -77,10 +67,11 @@ class ScanError(HybridNavError):
 
 @dataclass(frozen=True)
 class ScanParams(LaserMount):
-    """Perception parameters of the controller: clustering, disk fit, laser mount, tracking.
+    """Perception parameters of the controller: clustering, shape fit, laser mount, tracking.
 
     ``dynamic=False`` fields describe the hardware and are read-only ROS parameters; the others
-    may be tuned live.
+    may be tuned live. The inflation ρ is not a field: the pipeline takes it from the
+    controller's robot radius + margin, so the two can never disagree.
     """
 
     min_cluster_points: int = param_field(
@@ -88,19 +79,34 @@ class ScanParams(LaserMount):
         low=1)
     cluster_gap_m: float = param_field(
         0.15, 'm', 'largest distance between consecutive returns of one cluster, per beam '
-        'step (returns with k NaN beams between them may be (k+1) times as far apart)',
+        'step (returns with k beams between them may be (k+1) times as far apart)',
         low=0.0, low_open=True)
-    fit_radius_m: float = param_field(
-        0.0, 'm', 'radius of the disk the lidar sees, used by the centre fit; 0 = the '
-        "controller's b_o (right for the fake sensor). On a real robot set the physical "
-        'obstacle radius: b_o also contains the robot radius and margins', low=0.0)
-    split_residual_m: float = param_field(
-        SPLIT_RESIDUAL_M, 'm', 'a cluster whose fitted circle misses one of its returns by more '
-        'than this is taken for several disks and split in two (recursively); about 5x the '
-        "lidar's range noise sigma (default: sigma <= 2 cm); 0 disables splitting", low=0.0)
+    max_dropout_beams: int = param_field(
+        2, '1', 'no-return beams (+inf, beyond range_max) between two returns that do not '
+        'break their cluster (lidar dropouts inside an arc); NaN beams never break one',
+        low=0)
+    r_min_m: float = param_field(
+        0.02, 'm', 'smallest radius of a fitted circle: thinner objects (legs, posts) are '
+        'grown to it', low=0.0, low_open=True)
+    r_max_m: float = param_field(
+        1.5, 'm', 'largest radius of a fitted circle: a cluster whose circle fit is larger '
+        '(curved walls) is covered by segments', low=0.0, low_open=True)
+    circle_residual_m: float = param_field(
+        0.05, 'm', 'a circle explains a cluster iff every return is within this of it; '
+        "about 5x the lidar's range noise sigma", low=0.0, low_open=True)
+    line_residual_m: float = param_field(
+        0.05, 'm', 'a cluster is flat (a segment) iff every return is within this of its '
+        "least-squares line; about 5x the lidar's range noise sigma", low=0.0, low_open=True)
+    min_segment_length_m: float = param_field(
+        0.3, 'm', 'a flat cluster shorter than this is a small circle (a leg, a post) whose '
+        'radius the arc does not determine; at most 2*r_max_m', low=0.0)
+    merge_angle_rad: float = param_field(
+        0.1, 'rad', 'segments whose directions differ by at most this, that lie on one line '
+        '(within line_residual_m) and whose capsules overlap, are merged into one',
+        low=0.0, high=0.5 * math.pi)
     association_radius_m: float = param_field(
-        0.0, 'm', 'a detection continues a track iff it lies within this distance of it; '
-        '0 = 0.5*b_o (SPEC §5.2)', low=0.0)
+        0.0, 'm', 'a detection continues a track iff the distance between their shapes is '
+        'within this; 0 = 0.5*b_o (SPEC §5.2)', low=0.0)
     max_nan_fraction: float = param_field(
         0.5, '1', 'sensor failure when more than this fraction of the beams is NaN; '
         '1 disables the check', low=0.0, high=1.0)
@@ -108,20 +114,32 @@ class ScanParams(LaserMount):
         5, '1', 'a track not seen for more than this many consecutive updates is dropped; '
         'until then it is still reported at its last position', low=0)
     track_gain: float = param_field(
-        0.5, '1', 'low-pass gain of a track centre toward each new detection (SPEC §5.2 allows '
-        're-estimating centres only after filtering); 1 = raw detections',
-        low=0.0, high=1.0, low_open=True)
+        0.5, '1', 'alpha of the alpha-beta track filter: gain of a track centre and radius '
+        'toward each new detection (SPEC §5.2: centres re-estimated only after filtering); '
+        '1 = raw detections', low=0.0, high=1.0, low_open=True)
+    velocity_gain: float = param_field(
+        0.15, '1', 'beta of the alpha-beta track filter: gain of the velocity estimate '
+        '(about alpha^2/(2-alpha)); 0 = no velocity estimate', low=0.0, high=1.0)
+    max_detections: int = param_field(
+        128, '1', 'detections per tracker update; beyond this many the farthest from the '
+        'robot are ignored (bounds the tracking work)', low=1)
 
     def __post_init__(self) -> None:
-        for name in ('min_cluster_points', 'max_missed_scans'):
+        for name in ('min_cluster_points', 'max_dropout_beams', 'max_missed_scans',
+                     'max_detections'):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int):
                 raise ParameterError(name, 'expected an integer', value)
         check_fields(self)
-
-    def fit_radius(self, obstacle_radius: float) -> float:
-        """R of the centre fit: ``fit_radius_m``, or b_o when it is 0."""
-        return self.fit_radius_m if self.fit_radius_m > 0.0 else obstacle_radius
+        if not self.r_min_m < self.r_max_m:
+            raise ParameterError('r_min_m', f'needs r_min_m < r_max_m = {self.r_max_m:g}',
+                                 self.r_min_m)
+        if not self.min_segment_length_m <= 2.0 * self.r_max_m:
+            raise ParameterError(
+                'min_segment_length_m', f'needs min_segment_length_m <= 2*r_max_m = '
+                f'{2.0 * self.r_max_m:g}: a shorter flat cluster becomes a circle through its '
+                'end points, which needs a radius of at least half its length',
+                self.min_segment_length_m)
 
     def association_radius(self, obstacle_radius: float) -> float:
         """Gate of the tracker: ``association_radius_m``, or 0.5·b_o when it is 0."""
@@ -132,53 +150,67 @@ class ScanParams(LaserMount):
 
 @dataclass(frozen=True)
 class ScanResult:
-    """Obstacle centres found in one scan, and the figures a node reports in diagnostics.
+    """Obstacles found in one scan, and the figures a node reports in diagnostics.
 
-    ``failure`` is empty for a usable scan, otherwise the reason the scan must be treated as a
-    sensor failure (the controller then stops): an empty ``ranges`` array, or a NaN fraction
-    above ``max_nan_fraction``. Centres are still computed from the remaining beams of a
-    failed scan, for display only. ``clusters`` counts the kept clusters before splitting: a
-    cluster of several nearly touching disks gives one centre per disk.
+    ``obstacles`` are capsules in odom: circles (half axis 0, radius r_i + ρ) and segments
+    (radius ρ), ids 0..k−1 in scan order (the tracker gives the lasting ids). ``failure`` is
+    empty for a usable scan, otherwise the reason the scan must be treated as a sensor failure
+    (the controller then stops): an empty ``ranges`` array, or a NaN fraction above
+    ``max_nan_fraction``; shapes are still computed from the remaining beams of a failed scan,
+    for display only. ``clusters`` counts the kept clusters before splitting; ``circles`` and
+    ``segments`` the shapes.
     """
 
-    centres: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    obstacles: Obstacles = field(default_factory=Obstacles)
     beams: int = 0
     valid_beams: int = 0
     clusters: int = 0
     nan_fraction: float = 0.0
     failure: str = ''
+    circles: int = 0
+    segments: int = 0
 
     @property
     def ok(self) -> bool:
         """True when the scan may be used for control."""
         return not self.failure
 
+    @property
+    def centres(self) -> np.ndarray:
+        """Centres (k, 2) of the shapes (a segment's midpoint), odom frame."""
+        return self.obstacles.centres
+
+
+@dataclass
+class _Shapes:
+    """Shapes in the laser frame, in scan order: circles (centre, radius) and segments (a, b)."""
+
+    circles: list[tuple[int, complex, float]] = field(default_factory=list)
+    segments: list[tuple[int, complex, complex]] = field(default_factory=list)
+
 
 def extract_obstacles(ranges: Sequence[float] | np.ndarray, angle_min: float,
                       angle_increment: float, range_min: float, range_max: float,
-                      pose: Sequence[float], radius: float, params: ScanParams) -> ScanResult:
-    """Centres (odom frame) of the disks of radius ``params.fit_radius(radius)`` in a scan.
+                      pose: Sequence[float], params: ScanParams, *,
+                      inflation: float) -> ScanResult:
+    """Capsules (odom frame) of the physical surfaces in a scan, grown by ``inflation`` (ρ).
 
-    ``pose`` is the robot pose (x, y, yaw) in odom at the scan's stamp; ``radius`` is the
-    controller's b_o. A scan with fewer returns than ``min_cluster_points`` (or only +inf)
-    simply has no obstacles; an empty or mostly-NaN scan comes back with
-    :attr:`ScanResult.failure` set (see there). Raises :class:`ScanError` for a malformed
-    header or pose; never returns non-finite centres.
+    ``pose`` is the robot pose (x, y, yaw) in odom at the scan's stamp; ``inflation`` is
+    ρ = robot radius + safety margin [m] (≥ 0), added to every fitted radius. A scan with fewer
+    returns than ``min_cluster_points`` (or only +inf) simply has no obstacles; an empty or
+    mostly-NaN scan comes back with :attr:`ScanResult.failure` set. Raises :class:`ScanError`
+    for a malformed header, pose or inflation; never returns non-finite shapes.
     """
     r = np.asarray(ranges, dtype=float).ravel()
     beams = len(r)
-    _check_header(beams, angle_min, angle_increment, range_min, range_max, pose, radius)
+    _check_header(beams, angle_min, angle_increment, range_min, range_max, pose, inflation)
     if not beams:
         return ScanResult(failure='empty scan: no beams')
-    nan_fraction, too_close, invalid = 0.0, None, None
+    nan_fraction, invalid = 0.0, None
     if not r.min() >= range_min:            # some beam is NaN, −inf or below range_min
         nan_fraction = np.count_nonzero(np.isnan(r)) / beams
-        too_close = r == -math.inf
-        if np.count_nonzero(too_close):
-            r = np.where(too_close, range_min, r)       # −inf: a return at range_min
-        else:
-            too_close = None
-        invalid = (~(r >= range_min)).nonzero()[0]     # NaN, or finite below range_min
+        r = np.where(r == -math.inf, range_min, r)       # −inf: a return at range_min
+        invalid = (~(r >= range_min)).nonzero()[0]      # NaN, or finite below range_min
     failure = ''
     if nan_fraction > params.max_nan_fraction:
         failure = (f'sensor failure: {nan_fraction:.0%} of {beams} beams are NaN '
@@ -190,16 +222,23 @@ def extract_obstacles(ranges: Sequence[float] | np.ndarray, angle_min: float,
                                      _covers_full_circle(beams, angle_increment), params)
     if order is not None:
         points = points[order]
-    if too_close is not None:
-        too_close = too_close[beam_index if order is None else beam_index[order]]
-    centres, clusters = _disk_centres(points, too_close, starts, sizes,
-                                      params.fit_radius(radius), params)
-    return ScanResult(_laser_to_odom(centres, pose, params), beams, len(beam_index), clusters,
-                      nan_fraction, failure)
+    kept = sizes >= params.min_cluster_points
+    clusters = int(np.count_nonzero(kept))
+    shapes = _Shapes()
+    if clusters:
+        if clusters < len(sizes):            # keep the tiling contiguous: drop small clusters
+            keep = np.repeat(kept, sizes)
+            points, sizes = points[keep], sizes[kept]
+            starts = np.concatenate(((0,), np.cumsum(sizes)[:-1]))
+        shapes = _fit_shapes(points, starts, sizes, abs(float(angle_increment)), params,
+                             float(inflation))
+    obstacles = _laser_to_odom(shapes, pose, params, float(inflation))
+    return ScanResult(obstacles, beams, len(beam_index), clusters, nan_fraction, failure,
+                      len(shapes.circles), len(shapes.segments))
 
 
 def _check_header(beams: int, angle_min: float, angle_increment: float, range_min: float,
-                  range_max: float, pose: Sequence[float], radius: float) -> None:
+                  range_max: float, pose: Sequence[float], inflation: float) -> None:
     """Reject scans whose beams cannot be placed or whose limits make no sense."""
     if not (math.isfinite(angle_min) and math.isfinite(angle_increment)):
         raise ScanError(f'scan angles must be finite (angle_min={angle_min!r}, '
@@ -212,8 +251,9 @@ def _check_header(beams: int, angle_min: float, angle_increment: float, range_mi
                         f' range_max={range_max!r})')
     if len(pose) != 3 or not all(map(math.isfinite, pose)):
         raise ScanError(f'robot pose must be three finite numbers (x, y, yaw), got {pose!r}')
-    if not (math.isfinite(radius) and radius > 0.0):
-        raise ScanError(f'obstacle radius must be finite and > 0, got {radius!r}')
+    if not (math.isfinite(inflation) and inflation >= 0.0):
+        raise ScanError(f'inflation (robot radius + margin) must be finite and >= 0, '
+                        f'got {inflation!r}')
 
 
 @functools.lru_cache(maxsize=8)
@@ -241,32 +281,27 @@ def _clusters(points: np.ndarray, beam_index: np.ndarray, beams: int,
     Return k is beam ``beam_index[k]`` of ``beams``; ``invalid`` are the beams that are
     neither a return nor a no-return (NaN, or finite below range_min; None: there are none);
     on a full circle (``wraps``) the last return is followed by the first. Consecutive returns
-    are linked iff no no-return beam (+inf, beyond range_max) lies between them, i.e. every
-    beam between them is invalid, and their points are at most ``cluster_gap_m`` per beam
-    step apart. Invalid beams in between do not break a link: NaN says nothing about its
-    direction (REP-117 "invalid reading"), and breaking on it would split every arc hit by a
-    dropout into short fragments that fit badly (measured with 10 % dropouts: 3-10 point
-    fragments gave extra centres up to 0.7 m off). Returns the order of the returns cluster
-    after cluster (None when that is beam order, i.e. unless the first cluster continues the
-    last one round the circle), each cluster's start in it and its size. Clusters below
-    ``min_cluster_points`` are returned too: they tile the returns with the others, which
-    keeps every per-return step one numpy call, and :func:`_disk_centres` drops their
-    centres. Few clusters per scan: their bounds are Python lists until the end.
+    ``steps`` beams apart are linked iff at most ``max_dropout_beams`` of the beams between
+    them are no-returns (+inf, beyond range_max) and their points are at most
+    ``cluster_gap_m·steps`` apart. Invalid beams never break a link: NaN says nothing about
+    its direction (REP-117 "invalid reading"). A short no-return run is a dropout when the
+    returns on either side are that close: were it a real opening, it would be at most
+    ``cluster_gap_m·steps`` wide, and joining across it only adds obstacle. Returns the order
+    of the returns cluster after cluster (None when that is beam order, i.e. unless the first
+    cluster continues the last one round the circle), each cluster's start in it and its size.
     """
     count = len(points)
     if count < params.min_cluster_points:
         return None, np.zeros(0, dtype=int), np.zeros(0, dtype=int)
-    gap = params.cluster_gap_m
+    gap, dropouts = params.cluster_gap_m, params.max_dropout_beams
     steps = beam_index[1:] - beam_index[:-1]
     invalid_between, invalid_around = _invalid_between(beam_index, invalid)
-    # linked iff all the steps − 1 beams between are invalid, and the points are close; where
-    # the first holds, steps = invalid_between + 1 (a scalar when the scan has no invalid beam)
-    allowed = invalid_between + 1
-    broken = (steps != allowed) | (np.abs(points[1:] - points[:-1]) > gap * allowed)
+    broken = ((steps - 1 - invalid_between > dropouts)
+              | (np.abs(points[1:] - points[:-1]) > gap * steps))
     breaks = [k + 1 for k in broken.nonzero()[0].tolist()]
     order = None
     # on a full circle the last and the first return are linked like any other pair
-    if breaks and wraps and _links_around(points, beam_index, beams, invalid_around, gap):
+    if breaks and wraps and _links_around(points, beam_index, beams, invalid_around, params):
         # the first cluster continues the last one: move it behind the last
         order = np.arange(breaks[0], breaks[0] + count)
         order[count - breaks[0]:] -= count
@@ -288,204 +323,392 @@ def _invalid_between(beam_index: np.ndarray,
 
 
 def _links_around(points: np.ndarray, beam_index: np.ndarray, beams: int,
-                  invalid_around: int, gap: float) -> bool:
-    """True when the last return of a full-circle scan is linked to the first: only invalid
-    beams between them (``invalid_around`` of them), at most ``cluster_gap_m`` per beam step
-    apart."""
+                  invalid_around: int, params: ScanParams) -> bool:
+    """True when the last return of a full-circle scan is linked to the first (the rule of
+    :func:`_clusters` across the seam)."""
     step = beam_index.item(0) + beams - beam_index.item(-1)
-    return (step == invalid_around + 1
-            and abs(points.item(-1) - points.item(0)) <= gap * step)
+    return (step - 1 - invalid_around <= params.max_dropout_beams
+            and abs(points.item(-1) - points.item(0)) <= params.cluster_gap_m * step)
 
 
-def _disk_centres(points: np.ndarray, too_close: np.ndarray | None, starts: np.ndarray,
-                  sizes: np.ndarray, radius: float,
-                  params: ScanParams) -> tuple[list[complex], int]:
-    """Disk centres of the clusters of ``min_cluster_points`` or more returns, and how many
-    such clusters there are (before any cut). Smaller clusters are fitted with the others (at
-    no extra numpy call) and dropped here."""
-    least = params.min_cluster_points
-    clusters = int(np.count_nonzero(sizes >= least))
-    if not clusters:
-        return [], 0
-    centres, sizes = _segment_centres(points, too_close, starts, sizes, radius, params)
-    return [c for c, n in zip(centres, sizes) if n >= least], clusters
+# -- shapes ---------------------------------------------------------------------------------------
+@dataclass
+class _Fit:
+    """Per tile (a contiguous run of returns): its circle and line fits, as Python lists."""
+
+    starts: list[int]
+    sizes: list[int]
+    first: list[complex]            # first and last return
+    last: list[complex]
+    mean: list[complex]
+    direction: list[complex]        # unit direction of the least-squares line
+    line_misfit: list[float]        # largest distance of a return from that line
+    centre: list[complex]           # circle (NaN centre: no circle)
+    radius: list[float]
+    circle_misfit: list[float]      # largest | |p − c| − r |
 
 
-def _segment_centres(points: np.ndarray, too_close: np.ndarray | None, starts: np.ndarray,
-                     sizes: np.ndarray, radius: float,
-                     params: ScanParams) -> tuple[list[complex], list[int]]:
-    """Disk centres of the clusters, cutting clusters that one disk cannot explain, and the
-    number of returns behind each centre.
+def _fit_tiles(points: np.ndarray, starts: list[int], sizes: list[int]) -> _Fit:
+    """Circle and line fits of every tile, vectorised over the tiles.
 
-    Why: disks closer than ``cluster_gap_m`` (paper_3: 8 mm apart) form one cluster, and one
-    disk fitted to two lies between them, about b_o off. Rule (split and merge): every
-    segment (at first: every cluster) gets the fixed-radius fit of :func:`_fit_disk_centres`;
-    a segment whose misfit (:func:`_misfits`) exceeds ``split_residual_m`` and that has at
-    least 2·``min_cluster_points`` points is cut in two at its most concave point
-    (:func:`_cut_indices`; both parts keep ``min_cluster_points`` or more), and the parts are
-    fitted and checked again, for at most :data:`MAX_SPLIT_ROUNDS` rounds. Finally
-    neighbouring parts of one cluster whose centres are within :data:`MERGE_RADII`·R are one
-    disk cut in the wrong place (or a false split from noise) and are merged back
-    (:func:`_merge_parts`). ``too_close`` marks the −inf returns (None: there are none).
+    Line: the total-least-squares line through the mean, direction ½·arg Σw² (w = p − mean).
+    Circle: Kåsa's algebraic fit in centred coordinates (solve Σ w wᵀ z = ½ Σ w|w|², centre
+    mean + z, r² = |z|² + Σ|w|²/n), refined by :data:`FIT_ITERATIONS` Gauss–Newton steps on
+    the geometric error Σ(|p − c| − r)² (:func:`_gauss_newton`).
     """
-    centres, residuals = _fit_disk_centres(points, starts, sizes, radius)
-    if params.split_residual_m <= 0.0:
-        return centres, sizes.tolist()
-    misfit = _misfits(residuals, too_close)
-    if not np.count_nonzero(misfit > params.split_residual_m):  # usual: every return fits
-        return centres, sizes.tolist()
-    split = _to_split(misfit, starts, sizes, params)
-    if not split.any():
-        return centres, sizes.tolist()
-    is_cut = np.zeros(len(starts), dtype=bool)
-    reach = _chord_reach(points, 0.5 * CUT_CHORD_RADII * radius)
-    for _ in range(MAX_SPLIT_ROUNDS):
-        cuts = _cut_indices(points, reach, starts, sizes, split, params.min_cluster_points)
-        order = np.argsort(np.concatenate((starts, cuts)), kind='stable')
-        starts = np.concatenate((starts, cuts))[order]
-        is_cut = np.concatenate((is_cut, np.ones(len(cuts), dtype=bool)))[order]
-        sizes = np.diff(np.append(starts, len(points)))
-        centres, residuals = _fit_disk_centres(points, starts, sizes, radius)
-        split = _to_split(_misfits(residuals, too_close), starts, sizes, params)
-        if not split.any():
-            break
-    merged, merged_sizes = _merge_parts(np.array(centres), sizes, is_cut, MERGE_RADII * radius)
-    return merged.tolist(), merged_sizes.tolist()
+    start_arr, size_arr = np.asarray(starts), np.asarray(sizes)
+    totals = np.add.reduceat(points, start_arr)
+    means = totals / size_arr
+    w = points - np.repeat(means, size_arr)
+    square = (w.real * w.real + w.imag * w.imag)
+    moments = np.add.reduceat(np.stack((w * w, square, w * square)), start_arr, axis=1).tolist()
+    mean, totals = means.tolist(), totals.tolist()
+    direction, centre = [], []
+    for m, n, s2, m2, t in zip(mean, sizes, *moments):
+        m2 = m2.real
+        direction.append(cmath.exp(0.5j * cmath.phase(s2)) if s2 else 1.0 + 0j)
+        det = m2 * m2 - abs(s2) ** 2           # 4·det Σ w wᵀ: 0 for collinear points
+        centre.append(m + (m2 * t - s2 * t.conjugate()) / det
+                      if det > 1e-12 * m2 * m2 else complex(math.nan, math.nan))
+    line = np.abs((w * np.repeat(np.array(direction).conjugate(), size_arr)).imag)
+    line_misfit = np.maximum.reduceat(line, start_arr).tolist()
+    centre, radius, circle_misfit = _gauss_newton(points, start_arr, size_arr, totals, mean,
+                                                  centre)
+    ends = start_arr + size_arr - 1
+    return _Fit(list(starts), list(sizes), points[start_arr].tolist(), points[ends].tolist(),
+                mean, direction, line_misfit, centre, radius, circle_misfit)
 
 
-def _to_split(misfit: np.ndarray, starts: np.ndarray, sizes: np.ndarray,
-              params: ScanParams) -> np.ndarray:
-    """Segments one disk does not explain (largest per-return ``misfit`` above
-    ``split_residual_m``) and that are long enough to give two clusters."""
-    return ((np.maximum.reduceat(misfit, starts) > params.split_residual_m)
-            & (sizes >= 2 * params.min_cluster_points))
+def _gauss_newton(points: np.ndarray, starts: np.ndarray, sizes: np.ndarray,
+                  totals: list[complex], means: list[complex],
+                  centres: list[complex]) -> tuple[list[complex], list[float], list[float]]:
+    """Gauss–Newton on Σ_i(|p_i − c| − r)² per tile, with r eliminated (r = mean |p_i − c|).
 
-
-def _misfits(residuals: np.ndarray, too_close: np.ndarray | None) -> np.ndarray:
-    """Per return, its distance from its segment's fitted circle.
-
-    ``residuals`` are |p − c| − R of the fit. A too-close return (−inf, placed at range_min;
-    marked in ``too_close``, None if there are none) only says the surface is nearer than
-    it, so it counts only when it lies outside the circle, ``max(|p − c| − R, 0)``; every
-    other return counts ``||p − c| − R|``.
-    """
-    misfit = np.abs(residuals)
-    if too_close is not None:
-        misfit[too_close] = np.maximum(residuals[too_close], 0.0)
-    return misfit
-
-
-def _chord_reach(points: np.ndarray, half: float) -> tuple[np.ndarray, np.ndarray]:
-    """For each point, the indices of the points about ``half`` before and after it.
-
-    Distances run along the points, measured sideways (|p|·sin Δθ per step), so that range
-    noise does not stretch them; segment bounds are applied by :func:`_cut_indices`.
-    """
-    step = np.abs((points[1:] * points[:-1].conj()).imag) / np.maximum(
-        np.abs(points[:-1]), np.finfo(float).tiny)
-    along = np.concatenate(((0.0,), np.cumsum(step)))
-    return (np.searchsorted(along, along - half, side='right') - 1,
-            np.searchsorted(along, along + half, side='left'))
-
-
-def _cut_indices(points: np.ndarray, reach: tuple[np.ndarray, np.ndarray], starts: np.ndarray,
-                 sizes: np.ndarray, split: np.ndarray, min_points: int) -> np.ndarray:
-    """Where to cut each ``split`` segment: at its most concave point (the index of the first
-    point of the second part).
-
-    Seen from the sensor a disk bulges toward it, and where two disks meet the surface turns
-    away from it. The concavity at point i is its signed distance beyond the chord between
-    the points ``reach`` before and after it (:func:`_chord_reach`, R/2 to either side,
-    :data:`CUT_CHORD_RADII`; clipped to the segment), positive away from the sensor. A chord
-    of about R spans enough surface that range noise of 1-2 cm does not hide the corner
-    (measured on the paper_3 path: the cut lands within 5 cm of the true junction in 100 %
-    of the clusters with σ = 1 cm and 91 % with 2 cm, against 16 % for a chord of 4 beams).
-    Cuts keep ``min_points`` points on either side.
-    """
-    ends = starts + sizes
-    segment = np.repeat(np.arange(len(starts)), sizes)
-    first, last = starts[segment], ends[segment] - 1
-    before = points[np.maximum(reach[0], first)]
-    chord = points[np.minimum(reach[1], last)] - before
-    offset = (chord.conjugate() * (points - before)).imag
-    sensor_side = (chord.conjugate() * -before).imag
-    with np.errstate(divide='ignore', invalid='ignore'):
-        concavity = -offset * np.sign(sensor_side) / np.abs(chord)
-    concavity[~np.isfinite(concavity)] = np.finfo(float).min     # a zero chord: worst place
-    index = np.arange(len(points))
-    concavity[(index - first < min_points) | (last + 1 - index < min_points)] = -math.inf
-    return np.array([start + int(np.argmax(concavity[start:end]))
-                     for start, end in zip(starts[split].tolist(), ends[split].tolist())],
-                    dtype=int)
-
-
-def _merge_parts(centres: np.ndarray, sizes: np.ndarray, is_cut: np.ndarray,
-                 distance: float) -> tuple[np.ndarray, np.ndarray]:
-    """Merge each part into its predecessor when a cut separates them and their centres are
-    less than ``distance`` apart: the size-weighted mean of a run of such parts, and the
-    summed sizes."""
-    joins = is_cut[1:] & (np.abs(np.diff(centres)) < distance)
-    if not joins.any():
-        return centres, sizes
-    group = np.cumsum(np.concatenate(((True,), ~joins))) - 1
-    weight = np.bincount(group, weights=sizes)
-    return (np.bincount(group, weights=sizes * centres.real)
-            + 1j * np.bincount(group, weights=sizes * centres.imag)) / weight, weight
-
-
-def _fit_disk_centres(points: np.ndarray, starts: np.ndarray, sizes: np.ndarray,
-                      radius: float) -> tuple[list[complex], np.ndarray]:
-    """Least-squares centres of disks of known radius R, one per contiguous cluster, and the
-    residuals |p_i − c| − R of the points.
-
-    Minimises Σ_i (|p_i − c| − R)² per cluster by Gauss–Newton. With u_i = (p_i − c)/|p_i − c|
-    the step solves (Σ u_i u_iᵀ) δ = g, g = Σ u_i (|p_i − c| − R). In complex numbers
-    Σ u uᵀ δ = ½(n δ + S δ̄) with S = Σ u_i², whose solution is
-    δ = 2(n g − S ḡ) / (n² − |S|²) (a damping term keeps the denominator positive when all
-    u_i are parallel). Initial guess: the cluster mean pushed back by R along its bearing
-    from the sensor; after the fit a centre on the sensor's side of the points (the mirror
-    solution) is reflected to the far side.
-
-    The sums over the points are numpy (one call per sum for all clusters), the per-cluster
-    algebra is on Python complex numbers (a scan has a handful of clusters).
-
-    The residuals are those of the last Gauss–Newton step, i.e. at the centre before it: they
-    differ from the residuals at the returned centre by at most the length of that step
-    (≲ 1 mm on a single disk, see :data:`FIT_ITERATIONS`), and cost nothing extra.
+    With u_i = (p_i − c)/|p_i − c| and ū their mean, the residual f_i = |p_i − c| − r̄ has the
+    Jacobian ū − u_i in c, so the step solves (Σ u uᵀ − n ū ūᵀ) δ = Σ u_i f_i
+    = Σ p_i − n c − r̄ Σ u_i. In complex numbers the matrix acts as δ ↦ ½(a δ + B δ̄),
+    a = n(1 − |ū|²), B = Σ u_i² − n ū², whence δ = 2(a g − B ḡ)/(a² − |B|²). Tiles without
+    a circle (NaN centre) start from a point behind their mean and are ignored by the caller.
+    Returns the centres, radii and largest |f_i| at the last evaluated centre (before its
+    step; the step is sub-millimetre by then), with r corrected to first order for the step.
     """
     counts = sizes.tolist()
-    totals = np.add.reduceat(points, starts).tolist()
-    means = [total / n for total, n in zip(totals, counts)]
-    bearings = [m / abs(m) if m else complex(math.nan, math.nan) for m in means]
-    centres = [m + radius * b for m, b in zip(means, bearings)]
-    damped_n2 = [(1.0 + FIT_DAMPING) * n * n for n in counts]
+    centres = [c if cmath.isfinite(c) else 2.0 * m for c, m in zip(centres, means)]
+    radius, misfit = [0.0] * len(counts), [math.inf] * len(counts)
     for _ in range(FIT_ITERATIONS):
-        offset = points - np.array(centres).repeat(sizes)
+        offset = points - np.repeat(np.array(centres), sizes)
         dist = np.abs(offset)
         unit = offset / dist
-        units = np.add.reduceat(unit, starts).tolist()
-        squares = np.add.reduceat(unit * unit, starts).tolist()
-        # g = Σ u_i (|p_i − c| − R) = Σ (p_i − c) − R Σ u_i, as u_i |p_i − c| = p_i − c; the
-        # Gauss–Newton step is δ = 2(n g − S ḡ) / ((1 + damping) n² − |S|²)
-        gradients = [total - n * c - radius * u
-                     for total, n, c, u in zip(totals, counts, centres, units)]
-        centres = [c + 2.0 * (n * g - s * g.conjugate()) / (n2 - abs(s) ** 2)
-                   for c, n, n2, g, s in zip(centres, counts, damped_n2, gradients, squares)]
-    return [_far_side(c, m, b) for c, m, b in zip(centres, means, bearings)], dist - radius
+        sums = np.add.reduceat(np.stack((unit, unit * unit, dist)), starts, axis=1).tolist()
+        mean_dist = [d.real / n for d, n in zip(sums[2], counts)]
+        misfit = np.maximum.reduceat(np.abs(dist - np.repeat(mean_dist, sizes)),
+                                     starts).tolist()
+        new = []
+        for k, (c, n, total, u, s, r) in enumerate(zip(centres, counts, totals, sums[0],
+                                                       sums[1], mean_dist)):
+            g = total - n * c - r * u
+            a, b = n - abs(u) ** 2 / n, s - u * u / n
+            den = a * a - abs(b) ** 2 + FIT_DAMPING * n * n
+            step = 2.0 * (a * g - b * g.conjugate()) / den
+            radius[k] = r - (u.conjugate() * step).real / n
+            new.append(c + step)
+        centres = new
+    return centres, radius, misfit
 
 
-def _far_side(centre: complex, mean: complex, bearing: complex) -> complex:
-    """Mirror guard: a centre nearer to the sensor than its points is reflected behind them."""
-    along = ((centre - mean) * bearing.conjugate()).real
-    return centre - 2.0 * along * bearing if along < 0.0 else centre
+def _fit_shapes(points: np.ndarray, starts: np.ndarray, sizes: np.ndarray, increment: float,
+                params: ScanParams, inflation: float) -> _Shapes:
+    """Circles and segments (laser frame) of the clusters: split, classify, merge.
+
+    Every tile (at first: every cluster) is classified by :func:`_classify`; a tile that is
+    neither a circle nor flat is split at the return farthest from its chord (iterative
+    end-point fit), for at most :data:`MAX_SPLIT_ROUNDS` rounds. Then adjacent circle pieces of
+    one cluster that one circle explains are merged back (:func:`_merge_circles`), adjacent
+    segment pieces meet at their corner (:func:`_join_corners`) and collinear segments whose
+    capsules overlap are merged (:func:`_merge_segments`), so a straight wall is one capsule.
+    """
+    tiles = list(zip(starts.tolist(), sizes.tolist()))
+    cluster = list(range(len(tiles)))
+    for round_ in range(MAX_SPLIT_ROUNDS + 1):
+        fit = _fit_tiles(points, [s for s, _ in tiles], [n for _, n in tiles])
+        kinds = [_classify(fit, k, params, splittable=round_ < MAX_SPLIT_ROUNDS)
+                 for k in range(len(tiles))]
+        if SPLIT not in kinds:
+            break
+        tiles, cluster = _split(points, tiles, cluster, kinds, params.min_cluster_points)
+    if len(kinds) > len(starts) and CIRCLE in kinds:
+        fit, kinds, cluster = _merge_circles(points, fit, kinds, cluster, params)
+    shapes = _Shapes()
+    segments: list[int] = []
+    for k, kind in enumerate(kinds):
+        if kind == CIRCLE:
+            shapes.circles.append((fit.starts[k], *_circle(fit, k, increment, params)))
+        else:
+            segments.append(k)
+    if segments:
+        shapes.segments = _merge_segments(
+            fit, _join_corners(fit, segments, cluster, params), params, inflation)
+    return shapes
 
 
-def _laser_to_odom(centres: list[complex], pose: Sequence[float],
-                   params: ScanParams) -> np.ndarray:
-    """Laser frame → base_link (static mount) → odom (robot pose): the finite centres as a
-    (k, 2) array. Complex numbers; a handful of centres, so Python scalars."""
+def _classify(fit: _Fit, k: int, params: ScanParams, splittable: bool) -> int:
+    """CIRCLE, SEGMENT or SPLIT for tile k: the split test of R3.
+
+    1. Flat (every return within ``line_residual_m`` of the tile's line): a SEGMENT if at
+       least ``min_segment_length_m`` long, else a small CIRCLE (its arc cannot tell its
+       radius, :func:`_circle`).
+    2. Else a CIRCLE if the circle fit explains every return within ``circle_residual_m``,
+       its radius is at most ``r_max_m`` and its centre lies behind the returns (the surface
+       bulges toward the sensor: a concave surface is no disk).
+    3. Else SPLIT (two touching disks, a corner, a curved wall), or, when the tile is too
+       short to split or the rounds are used up, the better explanation of the two (a circle
+       if its misfit is the smaller, else a segment).
+    """
+    circle_ok = (cmath.isfinite(fit.centre[k]) and fit.radius[k] <= params.r_max_m
+                 and ((fit.centre[k] - fit.mean[k]) * fit.mean[k].conjugate()).real > 0.0)
+    if fit.line_misfit[k] <= params.line_residual_m:
+        long = abs(fit.last[k] - fit.first[k]) >= params.min_segment_length_m
+        return SEGMENT if long else CIRCLE
+    if circle_ok and fit.circle_misfit[k] <= params.circle_residual_m:
+        return CIRCLE
+    if splittable and fit.sizes[k] >= 2 * params.min_cluster_points:
+        return SPLIT
+    return CIRCLE if circle_ok and fit.circle_misfit[k] < fit.line_misfit[k] else SEGMENT
+
+
+def _split(points: np.ndarray, tiles: list[tuple[int, int]], cluster: list[int],
+           kinds: list[int], min_points: int) -> tuple[list[tuple[int, int]], list[int]]:
+    """Cut every SPLIT tile at the return farthest from its chord (iterative end-point fit),
+    keeping ``min_points`` returns on either side."""
+    new_tiles, new_cluster = [], []
+    for (start, size), owner, kind in zip(tiles, cluster, kinds):
+        if kind != SPLIT:
+            new_tiles.append((start, size))
+            new_cluster.append(owner)
+            continue
+        run = points[start:start + size]
+        chord = run[-1] - run[0]
+        away = np.abs((np.conj(chord) * (run - run[0])).imag)
+        cut = min(max(int(np.argmax(away)), min_points), size - min_points)
+        new_tiles += [(start, cut), (start + cut, size - cut)]
+        new_cluster += [owner, owner]
+    return new_tiles, new_cluster
+
+
+def _merge_circles(points: np.ndarray, fit: _Fit, kinds: list[int], cluster: list[int],
+                   params: ScanParams) -> tuple[_Fit, list[int], list[int]]:
+    """Merge adjacent pieces of one cluster that a single circle explains.
+
+    The splits cut a disk wherever its returns are farthest from a chord, so one disk may end
+    up in several pieces, and a piece near its silhouette edge may be nearly flat (a SEGMENT).
+    Adjacent pairs of pieces of which at least one is a circle (left to right, greedily) are
+    fitted as one tile and stay joined iff that fit is a CIRCLE by :func:`_classify`; repeated
+    while some join is accepted (each round removes a piece, so it ends).
+    """
+    while True:
+        tiles, owners, joined = [], [], []
+        k, count = 0, len(kinds)
+        while k < count:
+            pair = (k + 1 < count and CIRCLE in (kinds[k], kinds[k + 1])
+                    and cluster[k] == cluster[k + 1])
+            tiles.append((fit.starts[k], fit.sizes[k] + (fit.sizes[k + 1] if pair else 0)))
+            owners.append(cluster[k])
+            joined.append(k if pair else None)
+            k += 2 if pair else 1
+        if all(j is None for j in joined):
+            return fit, kinds, cluster
+        merged = _fit_tiles(points, [s for s, _ in tiles], [n for _, n in tiles])
+        merged_kinds = [_classify(merged, j, params, False) for j in range(len(tiles))]
+        rejected = {j for j, src in enumerate(joined)
+                    if src is not None and merged_kinds[j] != CIRCLE}
+        if len(rejected) == len([j for j in joined if j is not None]):
+            return fit, kinds, cluster
+        if rejected:
+            final, final_owners = [], []
+            for j, src in enumerate(joined):
+                if j in rejected:
+                    final += [(fit.starts[src], fit.sizes[src]),
+                              (fit.starts[src + 1], fit.sizes[src + 1])]
+                    final_owners += [owners[j], owners[j]]
+                else:
+                    final.append(tiles[j])
+                    final_owners.append(owners[j])
+            tiles, owners = final, final_owners
+            merged = _fit_tiles(points, [s for s, _ in tiles], [n for _, n in tiles])
+            merged_kinds = [_classify(merged, j, params, False) for j in range(len(tiles))]
+        fit, kinds, cluster = merged, merged_kinds, owners
+
+
+def _circle(fit: _Fit, k: int, increment: float, params: ScanParams) -> tuple[complex, float]:
+    """Centre and radius of the circle of tile k, clamped to [r_min_m, r_max_m].
+
+    A curved tile keeps its fit; a radius below r_min_m is grown to it keeping the nearest
+    point of the circle (the surface the sensor sees) in place, so the centre moves back.
+    A flat tile (a short arc, :func:`_classify`) does not determine r: any radius whose sagitta
+    over the chord L stays within the line tolerance ε fits, i.e. r ≥ L²/(8ε) + ε/2. We take
+    the side that keeps more clearance, the LARGER of that bound and of the silhouette radius
+    r = d·s/(1 − s), s = sin(α/2), of a disk seen at distance d across the tile's angular width
+    α widened by one beam on each side (its true edges lie between the last return and the
+    next beam), capped at r_max_m; the circle passes through the chord's end points and its
+    centre lies behind them, so the seen surface stays where it was seen.
+    """
+    if fit.line_misfit[k] > params.line_residual_m:
+        centre, radius = fit.centre[k], fit.radius[k]
+        if radius >= params.r_min_m:
+            return centre, radius
+        bearing = centre / abs(centre)
+        return centre + (params.r_min_m - radius) * bearing, params.r_min_m
+    first, last, mean, d = fit.first[k], fit.last[k], fit.mean[k], fit.direction[k]
+    a = mean + ((first - mean) * d.conjugate()).real * d       # chord ends on the line
+    b = mean + ((last - mean) * d.conjugate()).real * d
+    half = 0.5 * abs(b - a)
+    tol = params.line_residual_m
+    width = abs(cmath.phase(last * first.conjugate())) + 2.0 * increment
+    s = min(math.sin(0.5 * width), MAX_SILHOUETTE_SIN)
+    near = min(abs(first), abs(last), abs(mean))
+    radius = max(half * half / (2.0 * tol) + 0.5 * tol, near * s / (1.0 - s), half)
+    radius = min(max(radius, params.r_min_m), params.r_max_m)
+    mid = 0.5 * (a + b)
+    normal = 1j * d if (1j * d * mid.conjugate()).real > 0.0 else -1j * d
+    return mid + math.sqrt(max(radius * radius - half * half, 0.0)) * normal, radius
+
+
+def _segment_ends(fit: _Fit, k: int) -> tuple[complex, complex]:
+    """End points of tile k's segment: its first and last return projected on its line."""
+    mean, d = fit.mean[k], fit.direction[k]
+    return (mean + ((fit.first[k] - mean) * d.conjugate()).real * d,
+            mean + ((fit.last[k] - mean) * d.conjugate()).real * d)
+
+
+def _join_corners(fit: _Fit, segments: list[int], cluster: list[int],
+                  params: ScanParams) -> list[list]:
+    """Segment pieces [tile, a, b]; consecutive pieces of one cluster meet at the crossing of
+    their lines when it lies within 3·line_residual_m of the return where they were cut (a
+    corner of a box or a room), else keep their own end points."""
+    pieces = [[k, *_segment_ends(fit, k)] for k in segments]
+    for left, right in zip(pieces, pieces[1:]):
+        k, j = left[0], right[0]
+        if j != k + 1 or cluster[j] != cluster[k]:
+            continue
+        corner = _crossing(left[1], left[2], right[1], right[2])
+        if corner is not None and abs(corner - fit.first[j]) <= 3.0 * params.line_residual_m:
+            left[2] = right[1] = corner
+    return pieces
+
+
+def _crossing(a: complex, b: complex, c: complex, d: complex) -> complex | None:
+    """Intersection of the lines ab and cd (None when parallel)."""
+    u, v = b - a, d - c
+    den = (u.conjugate() * v).imag
+    if abs(den) <= 1e-12 * abs(u) * abs(v):
+        return None
+    return a + u * ((c - a).conjugate() * v).imag / den
+
+
+def _merge_segments(fit: _Fit, pieces: list[list], params: ScanParams,
+                    inflation: float) -> list[tuple[int, complex, complex]]:
+    """Merge collinear segments whose capsules overlap (R2: a straight wall is ONE capsule).
+
+    Segments i, j merge when their directions differ by at most ``merge_angle_rad``, both end
+    points of each lie within ``line_residual_m`` of the other's line, and the distance between
+    the segments is at most 2ρ (their capsules S ⊕ ρ·B̄ overlap). Merging is transitive
+    (union-find over the pairs). A merged segment lies on the line through the end points of
+    its members fitted by least squares, between the extreme projections of those end points.
+    """
+    count = len(pieces)
+    parent = list(range(count))
+    for i in range(count):
+        for j in range(i + 1, count):
+            if _collinear(pieces[i][1:], pieces[j][1:], params, inflation):
+                parent[_root(parent, j)] = _root(parent, i)
+    groups: dict[int, list[list]] = {}
+    for i, piece in enumerate(pieces):
+        groups.setdefault(_root(parent, i), []).append(piece)
+    out = []
+    for members in groups.values():
+        start = fit.starts[members[0][0]]
+        if len(members) == 1:
+            out.append((start, members[0][1], members[0][2]))
+        else:
+            out.append((start, *_span(members)))
+    return out
+
+
+def _root(parent: list[int], i: int) -> int:
+    """Union-find root with path halving."""
+    while parent[i] != i:
+        parent[i] = parent[parent[i]]
+        i = parent[i]
+    return i
+
+
+def _collinear(s: list[complex], t: list[complex], params: ScanParams,
+               inflation: float) -> bool:
+    """The merge test of :func:`_merge_segments` for segments s = (a, b) and t = (c, d)."""
+    u, v = s[1] - s[0], t[1] - t[0]
+    if not (abs(u) > 0.0 and abs(v) > 0.0):
+        return False
+    angle = abs(math.asin(max(-1.0, min(1.0, (u.conjugate() * v).imag / (abs(u) * abs(v))))))
+    if angle > params.merge_angle_rad:
+        return False
+    tol = params.line_residual_m
+    if max(abs(((p - s[0]) * u.conjugate()).imag) / abs(u) for p in t) > tol \
+            or max(abs(((p - t[0]) * v.conjugate()).imag) / abs(v) for p in s) > tol:
+        return False
+    return segment_gap(s[0], s[1], t[0], t[1]) <= 2.0 * inflation + 1e-9
+
+
+def segment_gap(a: complex, b: complex, c: complex, d: complex) -> float:
+    """Distance between the segments [a, b] and [c, d] (0 when they cross); points allowed."""
+    if _crossing(a, b, c, d) is not None and _straddles(a, b, c, d) and _straddles(c, d, a, b):
+        return 0.0
+    return min(_point_segment(a, c, d), _point_segment(b, c, d),
+               _point_segment(c, a, b), _point_segment(d, a, b))
+
+
+def _straddles(a: complex, b: complex, c: complex, d: complex) -> bool:
+    """True when c and d lie on different sides of (or on) the line ab."""
+    u = b - a
+    return ((c - a) * u.conjugate()).imag * ((d - a) * u.conjugate()).imag <= 0.0
+
+
+def _point_segment(p: complex, a: complex, b: complex) -> float:
+    """Distance from p to the segment [a, b]."""
+    u = b - a
+    length2 = (u * u.conjugate()).real
+    t = 0.0 if length2 == 0.0 else min(1.0, max(0.0, ((p - a) * u.conjugate()).real / length2))
+    return abs(p - (a + t * u))
+
+
+def _span(members: list[list]) -> tuple[complex, complex]:
+    """The segment covering collinear members: least-squares line through their end points
+    (weighted by length), from the smallest to the largest projection of those points."""
+    ends = [p for m in members for p in m[1:]]
+    weights = [abs(m[2] - m[1]) + 1e-9 for m in members for _ in (0, 1)]
+    total = sum(weights)
+    mean = sum(w * p for w, p in zip(weights, ends)) / total
+    s2 = sum(w * (p - mean) ** 2 for w, p in zip(weights, ends))
+    d = cmath.exp(0.5j * cmath.phase(s2)) if s2 else 1.0 + 0j
+    along = [((p - mean) * d.conjugate()).real for p in ends]
+    return mean + min(along) * d, mean + max(along) * d
+
+
+def _laser_to_odom(shapes: _Shapes, pose: Sequence[float], params: ScanParams,
+                   inflation: float) -> Obstacles:
+    """Laser frame → base_link (static mount) → odom (robot pose), inflated by ρ: circles as
+    disks of radius r + ρ, segments as capsules of radius ρ, in scan order; non-finite shapes
+    (none are expected) are dropped."""
     position, yaw = params.laser_in_odom(pose)
     heading = cmath.exp(1j * yaw)
-    world = [position + heading * c for c in centres]
-    finite = [w for w in world if cmath.isfinite(w)]
-    return np.array(finite, dtype=complex).view(float).reshape(-1, 2)
+    items = sorted([(start, c, c, r + inflation) for start, c, r in shapes.circles]
+                   + [(start, a, b, inflation) for start, a, b in shapes.segments],
+                   key=lambda item: item[0])
+    starts = [position + heading * a for _, a, _, _ in items]
+    ends = [position + heading * b for _, _, b, _ in items]
+    keep = [cmath.isfinite(a) and cmath.isfinite(b) for a, b in zip(starts, ends)]
+    a = np.array([p for p, k in zip(starts, keep) if k], dtype=complex)
+    b = np.array([p for p, k in zip(ends, keep) if k], dtype=complex)
+    radii = np.array([item[3] for item, k in zip(items, keep) if k], dtype=float)
+    centre, half = 0.5 * (a + b), 0.5 * (b - a)
+    return Obstacles.trusted(centre.view(float).reshape(-1, 2), radii,
+                             tuple(range(len(radii))), half.view(float).reshape(-1, 2))

@@ -1,55 +1,78 @@
-"""Obstacle tracking across scans: stable ids for detections (SPEC §5.2 "Obstacle identity").
+"""Obstacle tracking across scans: stable ids and filtered velocities for capsules.
 
-The automaton keys its frozen frame ℓ on an obstacle id, so a detection must keep its id
-from one scan to the next while the obstacle stays in view.
+The automaton keys its frozen frame ℓ on an obstacle id (SPEC §5.2 "Obstacle identity"), so a
+detection must keep its id from one scan to the next while the obstacle stays in view; moving
+obstacles (REAL_WORLD R3, R5) also need a velocity estimate.
+
+Association is by the distance between shapes: for capsules (S_t, ρ_t) and (S_d, ρ_d),
+``dist(S_t, S_d) + 2·gate·|sin Δθ|`` (Δθ the angle between the segments' directions; only when
+both have a length), so a wall seen over a growing or shrinking extent keeps its id (its
+pieces overlap) while the two sides of a box, which touch at the corner, do not swap. For
+disks it is the centre distance, as SPEC §5.2. Work is bounded: at most ``max_detections``
+detections per update (the nearest to the robot), so at most (max_missed_scans + 2) times that
+many live tracks, and candidate pairs come from a sort-and-sweep on x (spatial gating) instead
+of all pairs, with Python scalars only below :data:`PYTHON_PAIRS` pairs.
+
+Velocity: an alpha-beta filter on each track's centre (α = ``track_gain``, β =
+``velocity_gain``), given the update times. A segment's centre moves along its axis whenever
+its visible extent changes, so for segments only the velocity normal to the axis is estimated
+(the along-axis component is not observable from one line); a segment's shape is the latest
+detection (walls are long and precise; lagging their extent would shorten them).
 """
 
 from __future__ import annotations
 
-import cmath
 import math
 from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
 
-from .scan import ScanParams
+from .scan import ScanParams, segment_gap
 from ..control.geometry import Obstacles
 from ..errors import HybridNavError
 
-#: The tracker pairs tracks and detections in Python scalars up to this many pairs, in numpy
-#: beyond (where numpy's per-call overhead is paid back; measured crossover about 15 × 15).
+#: Below this many track × detection pairs the tracker pairs them in Python scalars (cheaper
+#: than numpy's per-call overhead for a handful of shapes); beyond, a numpy sort-and-sweep.
 PYTHON_PAIRS = 150
 
 
 @dataclass(slots=True)
 class _Track:
-    """One tracked obstacle: fixed id, filtered centre, consecutive updates without a match."""
+    """One tracked obstacle: fixed id, filtered capsule, velocity, update time, misses."""
 
     id: int
     centre: complex
+    half_axis: complex
+    radius: float
+    velocity: complex = 0j
+    t: float | None = None
     missed: int = 0
 
 
 class ObstacleTracker:
-    """Stable integer ids for obstacle detections across scans (SPEC §5.2 "Obstacle identity").
+    """Stable integer ids and velocities for capsule detections across scans.
 
     Each :meth:`update` associates detections with tracks by greedy global nearest neighbour
-    (closest pair first) within ``params.association_radius(b_o)``; a matched track moves its
-    centre toward the detection by ``track_gain``; an unmatched detection opens a track with a
-    new id (ids are never reused); a track unmatched for more than ``max_missed_scans`` updates
-    is dropped, and until then it is still reported at its last centre (an obstacle hidden for a
-    few scans, or lost to dropouts, keeps its id and is not forgotten). Works the same for
-    centres from :func:`extract_obstacles` and for externally supplied ones (``PoseArray``).
+    (closest pair of shapes first, module docstring) within ``params.association_radius(b_o)``;
+    a matched track is filtered toward the detection; an unmatched detection opens a track
+    with a new id (ids are never reused); a track unmatched for more than ``max_missed_scans``
+    updates is dropped, and until then it is still reported at its last shape (an obstacle
+    hidden for a few scans keeps its id and is not forgotten). Centres alone (a ``PoseArray``)
+    are disks of the given radius.
 
-    Call :meth:`update` only with usable detections: after a failed scan skip the update (the
-    controller stops anyway), so tracks are not aged by a broken sensor.
+    :meth:`velocities` gives the filtered velocity [m/s, odom] of each obstacle of the latest
+    :meth:`obstacles`/:meth:`update` result, row for row (zero without update times).
+    :attr:`pairs_evaluated` counts the shape distances of the latest update (the work bound).
+    Call :meth:`update` only with usable detections (skip it after a failed scan).
     """
 
     def __init__(self, params: ScanParams | None = None) -> None:
         self.params = params if params is not None else ScanParams()
         self._tracks: list[_Track] = []
         self._next_id = 0
+        self.pairs_evaluated = 0
+        self.ignored_detections = 0
 
     def set_params(self, params: ScanParams) -> None:
         """Use new parameters from the next update on; tracks are kept."""
@@ -59,76 +82,190 @@ class ObstacleTracker:
         """Forget every track; ids keep increasing, so old ids are never handed out again."""
         self._tracks = []
 
-    def update(self, detections: Sequence[Sequence[float]] | np.ndarray,
-               radius: float) -> Obstacles:
-        """Associate ``detections`` ((k, 2) odom centres) and return the live tracks.
+    def update(self, detections: Obstacles | Sequence[Sequence[float]] | np.ndarray,
+               radius: float, t: float | None = None,
+               origin: Sequence[float] | None = None) -> Obstacles:
+        """Associate ``detections`` and return the live tracks, sorted by id.
 
-        The result holds every live track sorted by id, with radii = ``radius`` (the
-        controller's b_o). Raises :class:`HybridNavError` for non-finite detections or radius,
-        leaving the tracks untouched.
+        ``detections``: :class:`Obstacles` (capsules with their own radii, e.g.
+        :attr:`~.scan.ScanResult.obstacles`) or (k, 2) odom centres, disks of ``radius``.
+        ``radius`` is also the b_o of the default gate. ``t`` [s] is the detections' time
+        (velocities need it; None: no velocity update). ``origin`` is the robot position: when
+        more than ``max_detections`` arrive, the nearest to it are kept (without it, the
+        first). Raises :class:`HybridNavError` for non-finite input, leaving tracks untouched.
         """
-        found = np.asarray(detections, dtype=float).reshape(-1, 2)
         if not (math.isfinite(radius) and radius > 0.0):
             raise HybridNavError(f'tracker: radius must be finite and > 0, got {radius!r}')
-        points = [complex(x, y) for x, y in found.tolist()]
-        if not all(map(cmath.isfinite, points)):
+        if t is not None and not math.isfinite(t):
+            raise HybridNavError(f'tracker: time must be finite, got {t!r}')
+        found = _as_capsules(detections, radius)
+        if not found.is_finite():
             raise HybridNavError('tracker: detections must be finite')
+        found = self._capped(found, origin)
         params = self.params
-        matched = self._associate(points, params.association_radius(radius))
-        gain, live = params.track_gain, []
+        centres = found.centres.view(complex).ravel().tolist()
+        halves = found.half_axes.view(complex).ravel().tolist()
+        radii = found.radii.tolist()
+        matched = self._associate(centres, halves, t, params.association_radius(radius))
+        live = []
         for row, track in enumerate(self._tracks):
-            detection = matched.get(row)
-            if detection is not None:
-                track.centre += gain * (points[detection] - track.centre)
-                track.missed = 0
+            j = matched.get(row)
+            if j is not None:
+                self._correct(track, centres[j], halves[j], radii[j], t)
             elif track.missed < params.max_missed_scans:
                 track.missed += 1
             else:
                 continue                                   # missed too often: dropped
             live.append(track)
-        if len(matched) < len(points):
+        if len(matched) < len(centres):
             used = set(matched.values())
-            for j, point in enumerate(points):
+            for j, (c, h, r) in enumerate(zip(centres, halves, radii)):
                 if j not in used:
-                    live.append(_Track(self._next_id, point))
+                    live.append(_Track(self._next_id, c, h, r, t=t))
                     self._next_id += 1
         self._tracks = live
-        return self.obstacles(radius)
+        return self.obstacles()
 
-    def obstacles(self, radius: float) -> Obstacles:
-        """The live tracks as :class:`Obstacles` of safety radius ``radius``, sorted by id."""
+    def obstacles(self, radius: float | None = None) -> Obstacles:
+        """The live tracks as :class:`Obstacles`, sorted by id (``radius`` is not used: each
+        track has its own; kept for older callers)."""
         tracks = self._tracks
         centres = np.array([t.centre for t in tracks], dtype=complex).view(float).reshape(-1, 2)
-        return Obstacles.trusted(centres, np.array([float(radius)] * len(tracks)),
-                                 tuple([t.id for t in tracks]))
+        halves = np.array([t.half_axis for t in tracks],
+                          dtype=complex).view(float).reshape(-1, 2)
+        return Obstacles.trusted(centres, np.array([t.radius for t in tracks], dtype=float),
+                                 tuple([t.id for t in tracks]), halves)
 
-    def _associate(self, points: list[complex], gate: float) -> dict[int, int]:
-        """Track row → detection index, closest pairs first, each side used at most once."""
+    def velocities(self) -> np.ndarray:
+        """Filtered velocities (n, 2) [m/s, odom], aligned with :meth:`obstacles`."""
+        return np.array([t.velocity for t in self._tracks],
+                        dtype=complex).view(float).reshape(-1, 2)
+
+    # -- filtering ---------------------------------------------------------------------------
+    def _correct(self, track: _Track, centre: complex, half: complex, radius: float,
+                 t: float | None) -> None:
+        """Alpha-beta update of a matched track (module docstring)."""
+        params = self.params
+        alpha, beta = params.track_gain, params.velocity_gain
+        dt = _elapsed(track.t, t)
+        predicted = track.centre + track.velocity * dt
+        innovation = centre - predicted
+        if half == 0 and track.half_axis == 0:                     # a disk
+            track.centre = predicted + alpha * innovation
+            track.radius += alpha * (radius - track.radius)
+            if dt > 0.0:
+                track.velocity += (beta / dt) * innovation
+        else:                                                      # a segment (or a switch)
+            if (half * track.half_axis.conjugate()).real < 0.0:
+                half = -half                                       # keep the end order
+            axis = half if half != 0 else track.half_axis
+            normal = 1j * axis / abs(axis)
+            speed = (track.velocity * normal.conjugate()).real
+            if dt > 0.0:
+                speed += (beta / dt) * (innovation * normal.conjugate()).real
+            track.centre, track.half_axis, track.radius = centre, half, radius
+            track.velocity = speed * normal
+        track.missed = 0
+        if t is not None:
+            track.t = t
+
+    # -- association -------------------------------------------------------------------------
+    def _capped(self, found: Obstacles, origin: Sequence[float] | None) -> Obstacles:
+        """At most ``max_detections`` detections: the nearest to ``origin`` (or the first)."""
+        cap = self.params.max_detections
+        self.ignored_detections = max(0, len(found) - cap)
+        if not self.ignored_detections:
+            return found
+        if origin is None:
+            keep = np.arange(cap)
+        else:
+            gap = found.distances((float(origin[0]), float(origin[1])))
+            keep = np.sort(np.argpartition(gap, cap - 1)[:cap])
+        return Obstacles(found.centres[keep], found.radii[keep], (), found.half_axes[keep])
+
+    def _associate(self, centres: list[complex], halves: list[complex], t: float | None,
+                   gate: float) -> dict[int, int]:
+        """Track row → detection index, closest pairs first, each side used at most once.
+
+        Tracks are compared at their predicted centre (last centre + velocity × elapsed).
+        """
+        tracks = self._tracks
+        predicted = [tr.centre + tr.velocity * _elapsed(tr.t, t) for tr in tracks]
+        track_halves = [tr.half_axis for tr in tracks]
+        if len(tracks) * len(centres) <= PYTHON_PAIRS:
+            candidates = [(row, col) for row in range(len(tracks))
+                          for col in range(len(centres))]
+            self.pairs_evaluated = len(candidates)
+        else:
+            candidates, self.pairs_evaluated = _sweep(predicted, track_halves, centres, halves,
+                                                      gate)
+        pairs = []
+        for row, col in candidates:
+            cost = _shape_distance(predicted[row], track_halves[row], centres[col],
+                                   halves[col], gate)
+            if cost <= gate:
+                pairs.append((cost, row, col))
+        pairs.sort()
         matched: dict[int, int] = {}
         taken: set[int] = set()
-        for _, row, det in self._gated_pairs(points, gate):
-            if row not in matched and det not in taken:
-                matched[row] = det
-                taken.add(det)
+        for _, row, col in pairs:
+            if row not in matched and col not in taken:
+                matched[row] = col
+                taken.add(col)
         return matched
 
-    def _gated_pairs(self, points: list[complex],
-                     gate: float) -> list[tuple[float, int, int]]:
-        """(distance, track row, detection index) of the pairs within ``gate``, closest first,
-        ties in (track, detection) order.
 
-        A scan has a handful of tracks and detections: Python scalars then cost about 0.1 µs
-        a pair (3 µs for 4 × 4); numpy's fixed per-call overhead pays back beyond
-        :data:`PYTHON_PAIRS` pairs (a whole update at 40 × 40: 47 µs, 165 µs with Python pairs).
-        """
-        if len(self._tracks) * len(points) <= PYTHON_PAIRS:
-            return sorted((distance, row, col)
-                          for row, track in enumerate(self._tracks)
-                          for col, point in enumerate(points)
-                          if (distance := abs(track.centre - point)) <= gate)
-        centres = np.array([t.centre for t in self._tracks], dtype=complex)
-        dist = np.abs(centres[:, None] - np.array(points, dtype=complex)[None, :])
-        rows, cols = np.nonzero(dist <= gate)
-        order = np.argsort(dist[rows, cols], kind='stable')
-        return list(zip(dist[rows, cols][order].tolist(), rows[order].tolist(),
-                        cols[order].tolist()))
+def _elapsed(before: float | None, now: float | None) -> float:
+    """Seconds between two update times (0 when either is unknown or time went back)."""
+    if before is None or now is None:
+        return 0.0
+    return max(0.0, now - before)
+
+
+def _as_capsules(detections: Obstacles | Sequence[Sequence[float]] | np.ndarray,
+                 radius: float) -> Obstacles:
+    """Obstacles as given, or (k, 2) centres as disks of ``radius``."""
+    if isinstance(detections, Obstacles):
+        return detections
+    centres = np.asarray(detections, dtype=float).reshape(-1, 2)
+    return Obstacles.trusted(centres, np.full(len(centres), float(radius)),
+                             tuple(range(len(centres))))
+
+
+def _shape_distance(c1: complex, h1: complex, c2: complex, h2: complex, gate: float) -> float:
+    """Association cost of two capsules (module docstring): centre distance for disks, else
+    the distance between the segments plus 2·gate·|sin Δθ| when both have a length."""
+    if h1 == 0 and h2 == 0:
+        return abs(c1 - c2)
+    gap = segment_gap(c1 - h1, c1 + h1, c2 - h2, c2 + h2)
+    if h1 != 0 and h2 != 0:
+        gap += 2.0 * gate * abs((h1.conjugate() * h2).imag) / (abs(h1) * abs(h2))
+    return gap
+
+
+def _sweep(centres: list[complex], halves: list[complex], others: list[complex],
+           other_halves: list[complex], gate: float) -> tuple[list[tuple[int, int]], int]:
+    """Candidate (track, detection) pairs whose bounding boxes come within ``gate``, and how
+    many pairs were examined: a numpy sort-and-sweep on x, so the work grows with the pairs
+    that are near in x, not with all pairs; then a test on y.
+    """
+    x = np.array(centres, dtype=complex).real
+    reach = np.abs(np.array(halves, dtype=complex).real)
+    order = np.argsort(x, kind='stable')
+    xs = x[order]
+    widest = float(reach.max()) if len(reach) else 0.0
+    ox = np.array(others, dtype=complex)
+    o_reach = np.abs(np.array(other_halves, dtype=complex).real)
+    margin = gate + widest + o_reach
+    low = np.searchsorted(xs, ox.real - margin, side='left')
+    high = np.searchsorted(xs, ox.real + margin, side='right')
+    counts = high - low
+    cols = np.repeat(np.arange(len(others)), counts)
+    offsets = np.arange(int(counts.sum())) - np.repeat(np.cumsum(counts) - counts, counts)
+    rows = order[np.repeat(low, counts) + offsets]
+    y = np.array(centres, dtype=complex).imag
+    y_reach = np.abs(np.array(halves, dtype=complex).imag)
+    o_y_reach = np.abs(np.array(other_halves, dtype=complex).imag)
+    near = (np.abs(y[rows] - ox.imag[cols]) <= gate + y_reach[rows] + o_y_reach[cols])
+    return list(zip(rows[near].tolist(), cols[near].tolist())), len(rows)
+
