@@ -30,7 +30,7 @@ import numpy as np
 from ..baselines import CONTROLLERS, make_controller
 from ..control.geometry import Obstacles
 from ..control.params import ControllerParams
-from ..control.pipeline import ControlPipeline
+from ..control.pipeline import ControlPipeline, perception_inflation
 from ..perception.scan import ScanParams, extract_obstacles
 from ..perception.tracker import ObstacleTracker
 from ..sim.closed_loop import simulate
@@ -246,9 +246,10 @@ def _scan_step(name: str, params: ControllerParams, target: Sequence[float],
     def step(k: int) -> None:
         pose, scan = poses[k], scans[k]
         found = extract_obstacles(scan.ranges, scan.angle_min, scan.angle_increment,
-                                  sensor.range_min_m, sensor.range_max_m, pose,
-                                  params.obstacle_radius, scan_params)
-        seen = tracker.update(found.centres, params.obstacle_radius)
+                                  sensor.range_min_m, sensor.range_max_m, pose, scan_params,
+                                  inflation=perception_inflation(params))
+        seen = tracker.update(found.obstacles, params.obstacle_radius, 0.05 * k,
+                              origin=pose[:2])
         ctl.tick((float(pose[0]), float(pose[1])), seen, 0.0)
 
     return step

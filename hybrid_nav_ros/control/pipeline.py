@@ -270,13 +270,14 @@ class ControlPipeline:
                 return self._scan_failed(t, f'malformed scan: {count_problem}')
         try:
             result = extract_obstacles(ranges, angle_min, angle_increment, range_min,
-                                       range_max, self.pose.value, self.params.obstacle_radius,
-                                       self.scan_params)
+                                       range_max, self.pose.value, self.scan_params,
+                                       inflation=perception_inflation(self.params))
         except ScanError as err:
             return self._scan_failed(t, f'malformed scan: {err}')
         if not result.ok:
             return self._scan_failed(t, result.failure)
-        obstacles = self.tracker.update(result.centres, self.params.obstacle_radius)
+        obstacles = self.tracker.update(result.obstacles, self.params.obstacle_radius, t,
+                                        origin=self.pose.value[:2])
         self.scan, self.scan_failure = _Stamped(t, obstacles), ''
         if self.pose.stamp_ns is not None:
             self.input_stamps['scan_pose'] = self.pose.stamp_ns
@@ -295,7 +296,7 @@ class ControlPipeline:
         points = np.asarray(centres, dtype=float).reshape(-1, 2)
         if not np.isfinite(points).all():
             return 'obstacles rejected: every centre must be finite'
-        obstacles = self.pose_array_tracker.update(points, self.params.obstacle_radius)
+        obstacles = self.pose_array_tracker.update(points, self.params.obstacle_radius, t)
         self.pose_array = _Stamped(t, obstacles)
         return None
 
@@ -529,4 +530,15 @@ def merge_obstacles(known: Obstacles, scanned: Obstacles, same_within: float) ->
     return Obstacles(np.vstack((known.centres, scanned.centres[keep])),
                      np.concatenate((known.radii, scanned.radii[keep])),
                      tuple(POSE_ARRAY_ID_OFFSET + i for i in known.ids)
-                     + tuple(i for i, k in zip(scanned.ids, keep) if k))
+                     + tuple(i for i, k in zip(scanned.ids, keep) if k),
+                     np.vstack((known.half_axes, scanned.half_axes[keep])))
+
+
+def perception_inflation(params: ControllerParams) -> float:
+    """ρ = robot radius + safety margin, added by perception to every fitted shape (R1).
+
+    ``ControllerParams.inflation`` once the robot radius and margin are controller parameters;
+    until then 0, which matches the shipped range sensor: it casts disks already grown by
+    them (b_o), so the fitted radius is b_o itself.
+    """
+    return float(getattr(params, 'inflation', 0.0))

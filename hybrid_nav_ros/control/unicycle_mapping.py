@@ -197,7 +197,8 @@ def inflated_obstacles(obstacles: Obstacles, lookahead: float) -> Obstacles:
     No checks, so a node can grow perceived disks every tick; :func:`check_inflated`
     validates a world's disks once.
     """
-    return Obstacles(obstacles.centres, obstacles.radii + lookahead, obstacles.ids)
+    return Obstacles(obstacles.centres, obstacles.radii + lookahead, obstacles.ids,
+                     obstacles.half_axes)
 
 
 def check_inflated(grown: Obstacles, params: ControllerParams) -> None:

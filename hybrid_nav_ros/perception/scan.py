@@ -58,7 +58,13 @@ FIT_DAMPING = 1e-9
 MAX_SPLIT_ROUNDS = 5
 #: Largest sin of half the angular width used for the silhouette radius (keeps it finite).
 MAX_SILHOUETTE_SIN = 0.95
-CIRCLE, SEGMENT, SPLIT = 0, 1, 2
+#: A flat tile is still a circle when its line fit's RMS residual exceeds the circle fit's by
+#: this factor: the arc's curvature is resolved above the noise (an F-test in spirit; for a
+#: straight wall both are the noise σ, ratio ≈ 1; an arc of sagitta s gives about
+#: sqrt(σ² + s²/12)/σ).
+RESOLVED_RATIO = 1.5
+CIRCLE, SEGMENT, SPLIT, SMALL = 0, 1, 2, 3      # SMALL: a circle whose arc leaves r open
+ROUND = {CIRCLE, SMALL}
 
 
 class ScanError(HybridNavError):
@@ -343,9 +349,11 @@ class _Fit:
     mean: list[complex]
     direction: list[complex]        # unit direction of the least-squares line
     line_misfit: list[float]        # largest distance of a return from that line
+    line_rms: list[float]           # RMS distance from that line
     centre: list[complex]           # circle (NaN centre: no circle)
     radius: list[float]
     circle_misfit: list[float]      # largest | |p − c| − r |
+    circle_rms: list[float]         # RMS of |p − c| − r
 
 
 def _fit_tiles(points: np.ndarray, starts: list[int], sizes: list[int]) -> _Fit:
@@ -363,25 +371,29 @@ def _fit_tiles(points: np.ndarray, starts: list[int], sizes: list[int]) -> _Fit:
     square = (w.real * w.real + w.imag * w.imag)
     moments = np.add.reduceat(np.stack((w * w, square, w * square)), start_arr, axis=1).tolist()
     mean, totals = means.tolist(), totals.tolist()
-    direction, centre = [], []
+    direction, centre, line_rms, spread = [], [], [], []
     for m, n, s2, m2, t in zip(mean, sizes, *moments):
         m2 = m2.real
+        spread.append(m2)
+        line_rms.append(math.sqrt(max(m2 - abs(s2), 0.0) / (2.0 * n)))
         direction.append(cmath.exp(0.5j * cmath.phase(s2)) if s2 else 1.0 + 0j)
         det = m2 * m2 - abs(s2) ** 2           # 4·det Σ w wᵀ: 0 for collinear points
         centre.append(m + (m2 * t - s2 * t.conjugate()) / det
                       if det > 1e-12 * m2 * m2 else complex(math.nan, math.nan))
     line = np.abs((w * np.repeat(np.array(direction).conjugate(), size_arr)).imag)
     line_misfit = np.maximum.reduceat(line, start_arr).tolist()
-    centre, radius, circle_misfit = _gauss_newton(points, start_arr, size_arr, totals, mean,
-                                                  centre)
+    centre, radius, circle_misfit, circle_rms = _gauss_newton(
+        points, start_arr, size_arr, totals, mean, spread, centre)
     ends = start_arr + size_arr - 1
     return _Fit(list(starts), list(sizes), points[start_arr].tolist(), points[ends].tolist(),
-                mean, direction, line_misfit, centre, radius, circle_misfit)
+                mean, direction, line_misfit, line_rms, centre, radius, circle_misfit,
+                circle_rms)
 
 
 def _gauss_newton(points: np.ndarray, starts: np.ndarray, sizes: np.ndarray,
-                  totals: list[complex], means: list[complex],
-                  centres: list[complex]) -> tuple[list[complex], list[float], list[float]]:
+                  totals: list[complex], means: list[complex], spread: list[float],
+                  centres: list[complex]
+                  ) -> tuple[list[complex], list[float], list[float], list[float]]:
     """Gauss–Newton on Σ_i(|p_i − c| − r)² per tile, with r eliminated (r = mean |p_i − c|).
 
     With u_i = (p_i − c)/|p_i − c| and ū their mean, the residual f_i = |p_i − c| − r̄ has the
@@ -389,12 +401,14 @@ def _gauss_newton(points: np.ndarray, starts: np.ndarray, sizes: np.ndarray,
     = Σ p_i − n c − r̄ Σ u_i. In complex numbers the matrix acts as δ ↦ ½(a δ + B δ̄),
     a = n(1 − |ū|²), B = Σ u_i² − n ū², whence δ = 2(a g − B ḡ)/(a² − |B|²). Tiles without
     a circle (NaN centre) start from a point behind their mean and are ignored by the caller.
-    Returns the centres, radii and largest |f_i| at the last evaluated centre (before its
-    step; the step is sub-millimetre by then), with r corrected to first order for the step.
+    Returns the centres, radii, and the largest |f_i| and RMS of f_i at the last evaluated
+    centre (before its step; the step is sub-millimetre by then), with r corrected to first
+    order for the step. The RMS needs no per-point pass: Σ f_i² = Σ|p_i − c|² − n r̄² and
+    Σ|p_i − c|² = Σ|w_i|² + n|mean − c|² (``spread`` = Σ|w_i|²).
     """
     counts = sizes.tolist()
     centres = [c if cmath.isfinite(c) else 2.0 * m for c, m in zip(centres, means)]
-    radius, misfit = [0.0] * len(counts), [math.inf] * len(counts)
+    radius, misfit, rms = [0.0] * len(counts), [math.inf] * len(counts), [0.0] * len(counts)
     for _ in range(FIT_ITERATIONS):
         offset = points - np.repeat(np.array(centres), sizes)
         dist = np.abs(offset)
@@ -406,6 +420,7 @@ def _gauss_newton(points: np.ndarray, starts: np.ndarray, sizes: np.ndarray,
         new = []
         for k, (c, n, total, u, s, r) in enumerate(zip(centres, counts, totals, sums[0],
                                                        sums[1], mean_dist)):
+            rms[k] = math.sqrt(max(spread[k] / n + abs(means[k] - c) ** 2 - r * r, 0.0))
             g = total - n * c - r * u
             a, b = n - abs(u) ** 2 / n, s - u * u / n
             den = a * a - abs(b) ** 2 + FIT_DAMPING * n * n
@@ -413,7 +428,7 @@ def _gauss_newton(points: np.ndarray, starts: np.ndarray, sizes: np.ndarray,
             radius[k] = r - (u.conjugate() * step).real / n
             new.append(c + step)
         centres = new
-    return centres, radius, misfit
+    return centres, radius, misfit, rms
 
 
 def _fit_shapes(points: np.ndarray, starts: np.ndarray, sizes: np.ndarray, increment: float,
@@ -436,13 +451,13 @@ def _fit_shapes(points: np.ndarray, starts: np.ndarray, sizes: np.ndarray, incre
         if SPLIT not in kinds:
             break
         tiles, cluster = _split(points, tiles, cluster, kinds, params.min_cluster_points)
-    if len(kinds) > len(starts) and CIRCLE in kinds:
+    if len(kinds) > len(starts) and ROUND & set(kinds):
         fit, kinds, cluster = _merge_circles(points, fit, kinds, cluster, params)
     shapes = _Shapes()
     segments: list[int] = []
     for k, kind in enumerate(kinds):
-        if kind == CIRCLE:
-            shapes.circles.append((fit.starts[k], *_circle(fit, k, increment, params)))
+        if kind in ROUND:
+            shapes.circles.append((fit.starts[k], *_circle(fit, k, kind, increment, params)))
         else:
             segments.append(k)
     if segments:
@@ -452,28 +467,33 @@ def _fit_shapes(points: np.ndarray, starts: np.ndarray, sizes: np.ndarray, incre
 
 
 def _classify(fit: _Fit, k: int, params: ScanParams, splittable: bool) -> int:
-    """CIRCLE, SEGMENT or SPLIT for tile k: the split test of R3.
+    """CIRCLE, SMALL, SEGMENT or SPLIT for tile k: the split test of R3.
 
-    1. Flat (every return within ``line_residual_m`` of the tile's line): a SEGMENT if at
-       least ``min_segment_length_m`` long, else a small CIRCLE (its arc cannot tell its
-       radius, :func:`_circle`).
-    2. Else a CIRCLE if the circle fit explains every return within ``circle_residual_m``,
-       its radius is at most ``r_max_m`` and its centre lies behind the returns (the surface
-       bulges toward the sensor: a concave surface is no disk).
+    A circle fit is *good* when every return is within ``circle_residual_m`` of it, its radius
+    is at most ``r_max_m`` and its centre lies behind the returns (the surface bulges toward
+    the sensor: a concave surface is no disk); the tile is *flat* when every return is within
+    ``line_residual_m`` of its least-squares line.
+
+    1. Good circle, and not flat or its curvature resolved (line RMS above
+       :data:`RESOLVED_RATIO` times the circle RMS): a CIRCLE of the fitted radius.
+    2. Flat: a SEGMENT if at least ``min_segment_length_m`` long, else SMALL, a circle whose
+       arc does not determine its radius (:func:`_circle`).
     3. Else SPLIT (two touching disks, a corner, a curved wall), or, when the tile is too
        short to split or the rounds are used up, the better explanation of the two (a circle
        if its misfit is the smaller, else a segment).
     """
-    circle_ok = (cmath.isfinite(fit.centre[k]) and fit.radius[k] <= params.r_max_m
-                 and ((fit.centre[k] - fit.mean[k]) * fit.mean[k].conjugate()).real > 0.0)
-    if fit.line_misfit[k] <= params.line_residual_m:
-        long = abs(fit.last[k] - fit.first[k]) >= params.min_segment_length_m
-        return SEGMENT if long else CIRCLE
-    if circle_ok and fit.circle_misfit[k] <= params.circle_residual_m:
+    good = (cmath.isfinite(fit.centre[k]) and fit.radius[k] <= params.r_max_m
+            and ((fit.centre[k] - fit.mean[k]) * fit.mean[k].conjugate()).real > 0.0)
+    flat = fit.line_misfit[k] <= params.line_residual_m
+    if good and fit.circle_misfit[k] <= params.circle_residual_m and (
+            not flat or fit.line_rms[k] > RESOLVED_RATIO * fit.circle_rms[k] + 1e-9):
         return CIRCLE
+    if flat:
+        return SEGMENT if abs(fit.last[k] - fit.first[k]) >= params.min_segment_length_m \
+            else SMALL
     if splittable and fit.sizes[k] >= 2 * params.min_cluster_points:
         return SPLIT
-    return CIRCLE if circle_ok and fit.circle_misfit[k] < fit.line_misfit[k] else SEGMENT
+    return CIRCLE if good and fit.circle_misfit[k] < fit.line_misfit[k] else SEGMENT
 
 
 def _split(points: np.ndarray, tiles: list[tuple[int, int]], cluster: list[int],
@@ -501,50 +521,61 @@ def _merge_circles(points: np.ndarray, fit: _Fit, kinds: list[int], cluster: lis
 
     The splits cut a disk wherever its returns are farthest from a chord, so one disk may end
     up in several pieces, and a piece near its silhouette edge may be nearly flat (a SEGMENT).
-    Adjacent pairs of pieces of which at least one is a circle (left to right, greedily) are
-    fitted as one tile and stay joined iff that fit is a CIRCLE by :func:`_classify`; repeated
-    while some join is accepted (each round removes a piece, so it ends).
+    Adjacent pairs of pieces of which at least one is round are fitted as one tile and stay
+    joined iff that fit is round by :func:`_classify`: pairs (0, 1), (2, 3), … and, when none
+    of those joins, pairs (1, 2), (3, 4), …; repeated while some join is accepted (each
+    accepted join removes a piece, so it ends).
     """
     while True:
-        tiles, owners, joined = [], [], []
-        k, count = 0, len(kinds)
-        while k < count:
-            pair = (k + 1 < count and CIRCLE in (kinds[k], kinds[k + 1])
-                    and cluster[k] == cluster[k + 1])
-            tiles.append((fit.starts[k], fit.sizes[k] + (fit.sizes[k + 1] if pair else 0)))
-            owners.append(cluster[k])
-            joined.append(k if pair else None)
-            k += 2 if pair else 1
-        if all(j is None for j in joined):
+        for offset in (0, 1):
+            joined = _try_joins(points, fit, kinds, cluster, params, offset)
+            if joined is not None:
+                fit, kinds, cluster = joined
+                break
+        else:
             return fit, kinds, cluster
-        merged = _fit_tiles(points, [s for s, _ in tiles], [n for _, n in tiles])
-        merged_kinds = [_classify(merged, j, params, False) for j in range(len(tiles))]
-        rejected = {j for j, src in enumerate(joined)
-                    if src is not None and merged_kinds[j] != CIRCLE}
-        if len(rejected) == len([j for j in joined if j is not None]):
-            return fit, kinds, cluster
-        if rejected:
-            final, final_owners = [], []
-            for j, src in enumerate(joined):
-                if j in rejected:
-                    final += [(fit.starts[src], fit.sizes[src]),
-                              (fit.starts[src + 1], fit.sizes[src + 1])]
-                    final_owners += [owners[j], owners[j]]
-                else:
-                    final.append(tiles[j])
-                    final_owners.append(owners[j])
-            tiles, owners = final, final_owners
-            merged = _fit_tiles(points, [s for s, _ in tiles], [n for _, n in tiles])
-            merged_kinds = [_classify(merged, j, params, False) for j in range(len(tiles))]
-        fit, kinds, cluster = merged, merged_kinds, owners
 
 
-def _circle(fit: _Fit, k: int, increment: float, params: ScanParams) -> tuple[complex, float]:
+def _try_joins(points: np.ndarray, fit: _Fit, kinds: list[int], cluster: list[int],
+               params: ScanParams, offset: int) -> tuple[_Fit, list[int], list[int]] | None:
+    """One round of :func:`_merge_circles` with pairs starting at ``offset``; None when no
+    join is accepted."""
+    count = len(kinds)
+    pairs = [k for k in range(offset, count - 1, 2)
+             if (kinds[k] in ROUND or kinds[k + 1] in ROUND) and cluster[k] == cluster[k + 1]]
+    if not pairs:
+        return None
+    first = set(pairs)
+    tiles, owners, k = [], [], 0
+    while k < count:
+        size = fit.sizes[k] + (fit.sizes[k + 1] if k in first else 0)
+        tiles.append((fit.starts[k], size))
+        owners.append(cluster[k])
+        k += 2 if k in first else 1
+    merged = _fit_tiles(points, [s for s, _ in tiles], [n for _, n in tiles])
+    accepted = {fit.starts[k] for k in pairs
+                if _classify(merged, merged.starts.index(fit.starts[k]), params,
+                             False) in ROUND}
+    if not accepted:
+        return None
+    final, final_owners = [], []
+    for k in range(count):
+        if k > 0 and fit.starts[k - 1] in accepted and (k - 1) in first:
+            continue                                   # the second half of an accepted join
+        join = fit.starts[k] in accepted and k in first
+        final.append((fit.starts[k], fit.sizes[k] + (fit.sizes[k + 1] if join else 0)))
+        final_owners.append(cluster[k])
+    refit = _fit_tiles(points, [s for s, _ in final], [n for _, n in final])
+    return refit, [_classify(refit, j, params, False) for j in range(len(final))], final_owners
+
+
+def _circle(fit: _Fit, k: int, kind: int, increment: float,
+            params: ScanParams) -> tuple[complex, float]:
     """Centre and radius of the circle of tile k, clamped to [r_min_m, r_max_m].
 
-    A curved tile keeps its fit; a radius below r_min_m is grown to it keeping the nearest
-    point of the circle (the surface the sensor sees) in place, so the centre moves back.
-    A flat tile (a short arc, :func:`_classify`) does not determine r: any radius whose sagitta
+    A CIRCLE keeps its fit; a radius below r_min_m is grown to it keeping the nearest point of
+    the circle (the surface the sensor sees) in place, so the centre moves back.
+    A SMALL tile (a short flat arc, :func:`_classify`) does not determine r: any radius whose sagitta
     over the chord L stays within the line tolerance ε fits, i.e. r ≥ L²/(8ε) + ε/2. We take
     the side that keeps more clearance, the LARGER of that bound and of the silhouette radius
     r = d·s/(1 − s), s = sin(α/2), of a disk seen at distance d across the tile's angular width
@@ -552,7 +583,7 @@ def _circle(fit: _Fit, k: int, increment: float, params: ScanParams) -> tuple[co
     next beam), capped at r_max_m; the circle passes through the chord's end points and its
     centre lies behind them, so the seen surface stays where it was seen.
     """
-    if fit.line_misfit[k] > params.line_residual_m:
+    if kind == CIRCLE:
         centre, radius = fit.centre[k], fit.radius[k]
         if radius >= params.r_min_m:
             return centre, radius

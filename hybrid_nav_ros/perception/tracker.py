@@ -106,7 +106,8 @@ class ObstacleTracker:
         centres = found.centres.view(complex).ravel().tolist()
         halves = found.half_axes.view(complex).ravel().tolist()
         radii = found.radii.tolist()
-        matched = self._associate(centres, halves, t, params.association_radius(radius))
+        matched = self._associate(centres, halves, radii, t,
+                                  params.association_radius(radius))
         live = []
         for row, track in enumerate(self._tracks):
             j = matched.get(row)
@@ -183,8 +184,8 @@ class ObstacleTracker:
             keep = np.sort(np.argpartition(gap, cap - 1)[:cap])
         return Obstacles(found.centres[keep], found.radii[keep], (), found.half_axes[keep])
 
-    def _associate(self, centres: list[complex], halves: list[complex], t: float | None,
-                   gate: float) -> dict[int, int]:
+    def _associate(self, centres: list[complex], halves: list[complex], radii: list[float],
+                   t: float | None, gate: float) -> dict[int, int]:
         """Track row → detection index, closest pairs first, each side used at most once.
 
         Tracks are compared at their predicted centre (last centre + velocity × elapsed).
@@ -197,12 +198,13 @@ class ObstacleTracker:
                           for col in range(len(centres))]
             self.pairs_evaluated = len(candidates)
         else:
+            reach = gate + max(max(tr.radius for tr in tracks), max(radii))
             candidates, self.pairs_evaluated = _sweep(predicted, track_halves, centres, halves,
-                                                      gate)
+                                                      reach)
         pairs = []
         for row, col in candidates:
-            cost = _shape_distance(predicted[row], track_halves[row], centres[col],
-                                   halves[col], gate)
+            cost = _shape_distance(predicted[row], track_halves[row], tracks[row].radius,
+                                   centres[col], halves[col], radii[col], gate)
             if cost <= gate:
                 pairs.append((cost, row, col))
         pairs.sort()
@@ -228,24 +230,27 @@ def _as_capsules(detections: Obstacles | Sequence[Sequence[float]] | np.ndarray,
     if isinstance(detections, Obstacles):
         return detections
     centres = np.asarray(detections, dtype=float).reshape(-1, 2)
-    return Obstacles.trusted(centres, np.full(len(centres), float(radius)),
-                             tuple(range(len(centres))))
+    return Obstacles(centres, np.full(len(centres), float(radius)))
 
 
-def _shape_distance(c1: complex, h1: complex, c2: complex, h2: complex, gate: float) -> float:
-    """Association cost of two capsules (module docstring): centre distance for disks, else
-    the distance between the segments plus 2·gate·|sin Δθ| when both have a length."""
+def _shape_distance(c1: complex, h1: complex, r1: float, c2: complex, h2: complex, r2: float,
+                    gate: float) -> float:
+    """Association cost of two capsules (module docstring): centre distance for two disks;
+    for two segments their distance plus 2·gate·|sin Δθ|; for a disk and a segment (a partly
+    hidden disk whose visible arc is flat) the distance of the segment from the disk's
+    surface, dist(S_1, S_2) − |ρ_1 − ρ_2| (0 when the segment lies on it)."""
     if h1 == 0 and h2 == 0:
         return abs(c1 - c2)
     gap = segment_gap(c1 - h1, c1 + h1, c2 - h2, c2 + h2)
     if h1 != 0 and h2 != 0:
-        gap += 2.0 * gate * abs((h1.conjugate() * h2).imag) / (abs(h1) * abs(h2))
-    return gap
+        return gap + 2.0 * gate * abs((h1.conjugate() * h2).imag) / (abs(h1) * abs(h2))
+    return abs(gap - abs(r1 - r2))
 
 
 def _sweep(centres: list[complex], halves: list[complex], others: list[complex],
            other_halves: list[complex], gate: float) -> tuple[list[tuple[int, int]], int]:
-    """Candidate (track, detection) pairs whose bounding boxes come within ``gate``, and how
+    """Candidate (track, detection) pairs whose bounding boxes come within ``gate`` (the
+    association gate plus the largest radius, for disk–segment pairs), and how
     many pairs were examined: a numpy sort-and-sweep on x, so the work grows with the pairs
     that are near in x, not with all pairs; then a test on y.
     """

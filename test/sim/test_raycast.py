@@ -167,14 +167,14 @@ def visible_disks(pose, world, params, min_beams):
                                   (4.6, 0.4, math.pi)])
 def test_cast_then_extract_recovers_the_world(pose):
     world = load_world('robot_2_two')
-    bo = world.params.obstacle_radius
     sensor = RangeSensorParams(range_noise_sigma_m=0.01, dropout_probability=0.05)
     scan_params = ScanParams()
     expected = visible_disks(pose, world.obstacles, RangeSensorParams(), 8)
     assert expected, 'pose sees no disk: a useless test case'
     scan = cast_scan(pose, world.obstacles, sensor, np.random.default_rng(11))
     res = extract_obstacles(scan.ranges, scan.angle_min, scan.angle_increment,
-                            sensor.range_min_m, sensor.range_max_m, pose, bo, scan_params)
+                            sensor.range_min_m, sensor.range_max_m, pose, scan_params,
+                            inflation=0.0)
     assert res.ok and len(res.centres) == len(expected)
     for j in expected:
         error = np.hypot(*(res.centres - world.obstacles.centres[j]).T).min()
@@ -185,17 +185,22 @@ def test_tracker_ids_survive_a_drive_past_the_world():
     world = load_world('robot_2_two')
     bo = world.params.obstacle_radius
     sensor = RangeSensorParams(range_noise_sigma_m=0.02, dropout_probability=0.1)
-    tracker = ObstacleTracker(ScanParams())
+    # σ = 2 cm: residual tolerances 5σ; the sensor casts disks already grown (inflation 0)
+    scan_params = ScanParams(circle_residual_m=0.1, line_residual_m=0.1)
+    tracker = ObstacleTracker(scan_params)
     rng = np.random.default_rng(2)
     first_id = {}
     for x in np.linspace(0.0, 5.8, 30):
         pose = (float(x), -1.0, 0.0)
         scan = cast_scan(pose, world.obstacles, sensor, rng)
         res = extract_obstacles(scan.ranges, scan.angle_min, scan.angle_increment,
-                                sensor.range_min_m, sensor.range_max_m, pose, bo, ScanParams())
-        out = tracker.update(res.centres, bo)
-        for i, c in zip(out.ids, out.centres):
-            j = int(np.argmin(np.hypot(*(world.obstacles.centres - c).T)))
-            assert np.hypot(*(world.obstacles.centres[j] - c)) < 0.05
+                                sensor.range_min_m, sensor.range_max_m, pose, scan_params,
+                                inflation=0.0)
+        out = tracker.update(res.obstacles, bo, 0.1 * x)
+        for i, a, b in zip(out.ids, out.segment_starts, out.segment_ends):
+            # a disk, or (partly hidden, its visible arc flat) a segment on its surface
+            j = int(np.argmin(np.hypot(*(world.obstacles.centres - (a + b) / 2).T)))
+            ends = np.hypot(*(np.array([a, b]) - world.obstacles.centres[j]).T)
+            assert np.all(ends < 0.05) or np.all(np.abs(ends - bo) < 0.1)
             assert first_id.setdefault(j, i) == i
     assert sorted(first_id) == [0, 1]
