@@ -217,7 +217,8 @@ def test_single_disk_under_two_cm_noise_is_never_split():
         ranges = disk_ranges([centre], radius=B_O, noise=0.02, rng=rng)
         res = extract(with_too_close(ranges), params=NOISY)
         assert len(res.centres) == 1, (gap, bearing)
-        assert nearest_error(res.centres, centre) < 0.05
+        assert nearest_error(res.centres, centre) < 0.1      # the radius is fitted too
+        assert abs(np.hypot(*res.centres[0]) - res.obstacles.radii[0] - gap) < 0.04
 
 
 def test_an_outlier_splits_a_disk_and_the_parts_merge_back():
