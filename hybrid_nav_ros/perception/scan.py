@@ -48,9 +48,11 @@ from ..control.params import check_fields, param_field
 from ..errors import HybridNavError, ParameterError
 
 FULL_TURN = 2.0 * math.pi
-#: Gauss–Newton iterations of the circle fit after the algebraic (Kåsa) start. Measured on arcs
-#: of r = 0.05–1.0 m with σ = 1 cm: the second step changes the centre by < 0.5 mm.
-FIT_ITERATIONS = 2
+#: Gauss–Newton steps of the circle fit after the algebraic (Kåsa) start; the residuals are
+#: then evaluated at the final centre. One step removes Kåsa's bias on short arcs to well
+#: below the noise: the tests' tolerances hold with one step (measured: a second step moves
+#: the centre by < 1 mm on arcs of r = 0.05–1.0 m with σ = 1 cm).
+FIT_ITERATIONS = 1
 #: Levenberg damping of the 2×2 Gauss–Newton system, relative to the squared point count.
 FIT_DAMPING = 1e-9
 #: Rounds of splitting (iterative end-point fit): a cluster becomes at most 2**MAX_SPLIT_ROUNDS
@@ -356,23 +358,31 @@ class _Fit:
     circle_rms: list[float]         # RMS of |p − c| − r
 
 
-def _fit_tiles(points: np.ndarray, starts: list[int], sizes: list[int]) -> _Fit:
+def _fit_tiles(points: np.ndarray, starts: list[int], sizes: list[int],
+               line_tolerance: float) -> _Fit:
     """Circle and line fits of every tile, vectorised over the tiles.
 
-    Line: the total-least-squares line through the mean, direction ½·arg Σw² (w = p − mean).
+    Line: the total-least-squares line through the mean, direction ½·arg Σw² (w = p − mean),
+    RMS residual √((Σ|w|² − |Σw²|)/2n) (the smaller eigenvalue of the scatter matrix).
     Circle: Kåsa's algebraic fit in centred coordinates (solve Σ w wᵀ z = ½ Σ w|w|², centre
     mean + z, r² = |z|² + Σ|w|²/n), refined by :data:`FIT_ITERATIONS` Gauss–Newton steps on
-    the geometric error Σ(|p − c| − r)² (:func:`_gauss_newton`).
+    the geometric error Σ(|p − c| − r)² (:func:`_gauss_newton`). The per-return largest line
+    residual is only computed when some tile's RMS allows it to pass the flat test
+    (max ≥ RMS > ``line_tolerance`` fails it), i.e. not at all on a scan of well-curved arcs.
     """
     start_arr, size_arr = np.asarray(starts), np.asarray(sizes)
+    tiles = len(starts)
     totals = np.add.reduceat(points, start_arr)
     means = totals / size_arr
-    w = points - np.repeat(means, size_arr)
-    square = (w.real * w.real + w.imag * w.imag)
-    moments = np.add.reduceat(np.stack((w * w, square, w * square)), start_arr, axis=1).tolist()
+    w = points - means.repeat(size_arr)
+    square = np.abs(w)
+    square *= square
+    moments = np.add.reduceat(np.concatenate((w * w, square, w * square)),
+                              _stacked(start_arr, len(points), 3)).tolist()
     mean, totals = means.tolist(), totals.tolist()
     direction, centre, line_rms, spread = [], [], [], []
-    for m, n, s2, m2, t in zip(mean, sizes, *moments):
+    for m, n, s2, m2, t in zip(mean, sizes, moments[:tiles], moments[tiles:2 * tiles],
+                               moments[2 * tiles:]):
         m2 = m2.real
         spread.append(m2)
         line_rms.append(math.sqrt(max(m2 - abs(s2), 0.0) / (2.0 * n)))
@@ -380,14 +390,22 @@ def _fit_tiles(points: np.ndarray, starts: list[int], sizes: list[int]) -> _Fit:
         det = m2 * m2 - abs(s2) ** 2           # 4·det Σ w wᵀ: 0 for collinear points
         centre.append(m + (m2 * t - s2 * t.conjugate()) / det
                       if det > 1e-12 * m2 * m2 else complex(math.nan, math.nan))
-    line = np.abs((w * np.repeat(np.array(direction).conjugate(), size_arr)).imag)
-    line_misfit = np.maximum.reduceat(line, start_arr).tolist()
+    if min(line_rms) <= line_tolerance:
+        line = np.abs((w * np.array(direction).conjugate().repeat(size_arr)).imag)
+        line_misfit = np.maximum.reduceat(line, start_arr).tolist()
+    else:
+        line_misfit = [math.inf] * tiles
     centre, radius, circle_misfit, circle_rms = _gauss_newton(
         points, start_arr, size_arr, totals, mean, spread, centre)
-    ends = start_arr + size_arr - 1
-    return _Fit(list(starts), list(sizes), points[start_arr].tolist(), points[ends].tolist(),
-                mean, direction, line_misfit, line_rms, centre, radius, circle_misfit,
-                circle_rms)
+    ends = points[np.concatenate((start_arr, start_arr + size_arr - 1))].tolist()
+    return _Fit(list(starts), list(sizes), ends[:tiles], ends[tiles:], mean, direction,
+                line_misfit, line_rms, centre, radius, circle_misfit, circle_rms)
+
+
+def _stacked(starts: np.ndarray, count: int, blocks: int) -> np.ndarray:
+    """reduceat indices of ``blocks`` concatenated copies of an array of ``count`` values
+    tiled at ``starts`` (one reduceat for several per-return quantities)."""
+    return (starts[None, :] + count * np.arange(blocks)[:, None]).ravel()
 
 
 def _gauss_newton(points: np.ndarray, starts: np.ndarray, sizes: np.ndarray,
@@ -401,34 +419,36 @@ def _gauss_newton(points: np.ndarray, starts: np.ndarray, sizes: np.ndarray,
     = Σ p_i − n c − r̄ Σ u_i. In complex numbers the matrix acts as δ ↦ ½(a δ + B δ̄),
     a = n(1 − |ū|²), B = Σ u_i² − n ū², whence δ = 2(a g − B ḡ)/(a² − |B|²). Tiles without
     a circle (NaN centre) start from a point behind their mean and are ignored by the caller.
-    Returns the centres, radii, and the largest |f_i| and RMS of f_i at the last evaluated
-    centre (before its step; the step is sub-millimetre by then), with r corrected to first
-    order for the step. The RMS needs no per-point pass: Σ f_i² = Σ|p_i − c|² − n r̄² and
-    Σ|p_i − c|² = Σ|w_i|² + n|mean − c|² (``spread`` = Σ|w_i|²).
+    Returns, at the final centre, the centres, radii r̄, largest |f_i| (= max(max d − r̄,
+    r̄ − min d), one reduceat over (d, −d)) and RMS of f_i, which needs no per-point pass:
+    Σ f_i² = Σ|p_i − c|² − n r̄² and Σ|p_i − c|² = Σ|w_i|² + n|mean − c|² (``spread`` =
+    Σ|w_i|²). The per-tile algebra is Python complex arithmetic: for a handful of tiles it
+    is cheaper than numpy calls on arrays of that length.
     """
     counts = sizes.tolist()
+    tiles, count = len(counts), len(points)
+    index = _stacked(starts, count, 3)
     centres = [c if cmath.isfinite(c) else 2.0 * m for c, m in zip(centres, means)]
-    radius, misfit, rms = [0.0] * len(counts), [math.inf] * len(counts), [0.0] * len(counts)
     for _ in range(FIT_ITERATIONS):
-        offset = points - np.repeat(np.array(centres), sizes)
+        offset = points - np.array(centres).repeat(sizes)
         dist = np.abs(offset)
         unit = offset / dist
-        sums = np.add.reduceat(np.stack((unit, unit * unit, dist)), starts, axis=1).tolist()
-        mean_dist = [d.real / n for d, n in zip(sums[2], counts)]
-        misfit = np.maximum.reduceat(np.abs(dist - np.repeat(mean_dist, sizes)),
-                                     starts).tolist()
-        new = []
-        for k, (c, n, total, u, s, r) in enumerate(zip(centres, counts, totals, sums[0],
-                                                       sums[1], mean_dist)):
-            rms[k] = math.sqrt(max(spread[k] / n + abs(means[k] - c) ** 2 - r * r, 0.0))
-            g = total - n * c - r * u
-            a, b = n - abs(u) ** 2 / n, s - u * u / n
-            den = a * a - abs(b) ** 2 + FIT_DAMPING * n * n
-            step = 2.0 * (a * g - b * g.conjugate()) / den
-            radius[k] = r - (u.conjugate() * step).real / n
-            new.append(c + step)
-        centres = new
-    return centres, radius, misfit, rms
+        sums = np.add.reduceat(np.concatenate((unit, unit * unit, dist)), index).tolist()
+        for k in range(tiles):
+            n, c, u, s = counts[k], centres[k], sums[k], sums[tiles + k]
+            g = totals[k] - n * c - (sums[2 * tiles + k].real / n) * u
+            a, b = n - (u.real * u.real + u.imag * u.imag) / n, s - u * u / n
+            den = a * a - (b.real * b.real + b.imag * b.imag) + FIT_DAMPING * n * n
+            centres[k] = c + 2.0 * (a * g - b * g.conjugate()) / den
+    dist = np.abs(points - np.array(centres).repeat(sizes))
+    mean_dist = [d / n for d, n in zip(np.add.reduceat(dist, starts).tolist(), counts)]
+    extremes = np.maximum.reduceat(np.concatenate((dist, -dist)),
+                                   _stacked(starts, count, 2)).tolist()
+    misfit = [max(high - r, r + low)
+              for high, low, r in zip(extremes[:tiles], extremes[tiles:], mean_dist)]
+    rms = [math.sqrt(max(w / n + abs(m - c) ** 2 - r * r, 0.0))
+           for w, n, m, c, r in zip(spread, counts, means, centres, mean_dist)]
+    return centres, mean_dist, misfit, rms
 
 
 def _fit_shapes(points: np.ndarray, starts: np.ndarray, sizes: np.ndarray, increment: float,
@@ -436,8 +456,8 @@ def _fit_shapes(points: np.ndarray, starts: np.ndarray, sizes: np.ndarray, incre
     """Circles and segments (laser frame) of the clusters: split, classify, merge.
 
     Every tile (at first: every cluster) is classified by :func:`_classify`; a tile that is
-    neither a circle nor flat is split at the return farthest from its chord (iterative
-    end-point fit), for at most :data:`MAX_SPLIT_ROUNDS` rounds. Then adjacent circle pieces of
+    neither a circle nor flat is split in two (:func:`_cut_index`: at its most concave
+    return, else iterative end-point fit), for at most :data:`MAX_SPLIT_ROUNDS` rounds. Then adjacent circle pieces of
     one cluster that one circle explains are merged back (:func:`_merge_circles`), adjacent
     segment pieces meet at their corner (:func:`_join_corners`) and collinear segments whose
     capsules overlap are merged (:func:`_merge_segments`), so a straight wall is one capsule.
@@ -445,12 +465,13 @@ def _fit_shapes(points: np.ndarray, starts: np.ndarray, sizes: np.ndarray, incre
     tiles = list(zip(starts.tolist(), sizes.tolist()))
     cluster = list(range(len(tiles)))
     for round_ in range(MAX_SPLIT_ROUNDS + 1):
-        fit = _fit_tiles(points, [s for s, _ in tiles], [n for _, n in tiles])
+        fit = _fit_tiles(points, [s for s, _ in tiles], [n for _, n in tiles],
+                         params.line_residual_m)
         kinds = [_classify(fit, k, params, splittable=round_ < MAX_SPLIT_ROUNDS)
                  for k in range(len(tiles))]
         if SPLIT not in kinds:
             break
-        tiles, cluster = _split(points, tiles, cluster, kinds, params.min_cluster_points)
+        tiles, cluster = _split(points, tiles, cluster, kinds, params)
     if len(kinds) > len(starts) and ROUND & set(kinds):
         fit, kinds, cluster = _merge_circles(points, fit, kinds, cluster, params)
     shapes = _Shapes()
@@ -480,7 +501,7 @@ def _classify(fit: _Fit, k: int, params: ScanParams, splittable: bool) -> int:
        arc does not determine its radius (:func:`_circle`).
     3. Else SPLIT (two touching disks, a corner, a curved wall), or, when the tile is too
        short to split or the rounds are used up, the better explanation of the two (a circle
-       if its misfit is the smaller, else a segment).
+       if its RMS residual is the smaller, else a segment).
     """
     good = (cmath.isfinite(fit.centre[k]) and fit.radius[k] <= params.r_max_m
             and ((fit.centre[k] - fit.mean[k]) * fit.mean[k].conjugate()).real > 0.0)
@@ -493,26 +514,48 @@ def _classify(fit: _Fit, k: int, params: ScanParams, splittable: bool) -> int:
             else SMALL
     if splittable and fit.sizes[k] >= 2 * params.min_cluster_points:
         return SPLIT
-    return CIRCLE if good and fit.circle_misfit[k] < fit.line_misfit[k] else SEGMENT
+    return CIRCLE if good and fit.circle_rms[k] < fit.line_rms[k] else SEGMENT
 
 
 def _split(points: np.ndarray, tiles: list[tuple[int, int]], cluster: list[int],
-           kinds: list[int], min_points: int) -> tuple[list[tuple[int, int]], list[int]]:
-    """Cut every SPLIT tile at the return farthest from its chord (iterative end-point fit),
-    keeping ``min_points`` returns on either side."""
+           kinds: list[int], params: ScanParams) -> tuple[list[tuple[int, int]], list[int]]:
+    """Cut every SPLIT tile in two at :func:`_cut_index`."""
     new_tiles, new_cluster = [], []
     for (start, size), owner, kind in zip(tiles, cluster, kinds):
         if kind != SPLIT:
             new_tiles.append((start, size))
             new_cluster.append(owner)
             continue
-        run = points[start:start + size]
-        chord = run[-1] - run[0]
-        away = np.abs((np.conj(chord) * (run - run[0])).imag)
-        cut = min(max(int(np.argmax(away)), min_points), size - min_points)
+        cut = _cut_index(points[start:start + size], params)
         new_tiles += [(start, cut), (start + cut, size - cut)]
         new_cluster += [owner, owner]
     return new_tiles, new_cluster
+
+
+def _cut_index(run: np.ndarray, params: ScanParams) -> int:
+    """Where to cut a run of returns (index of the first return of the second part).
+
+    Seen from the sensor, where two disks meet, or in a room's corner, the surface turns away
+    from it: the most concave return, measured beyond the chord between the returns a quarter
+    of the run before and after it, is the place to cut, when it lies more than
+    ``line_residual_m`` beyond that chord. Otherwise (a box's corner bulges toward the
+    sensor) the cut is at the return farthest from the chord of the whole run (iterative
+    end-point fit). Both keep ``min_cluster_points`` returns on either side.
+    """
+    size, least = len(run), params.min_cluster_points
+    reach = max(least, size // 4)
+    if size > 2 * reach:
+        middle = run[reach:size - reach]
+        before, chord = run[:size - 2 * reach], run[2 * reach:] - run[:size - 2 * reach]
+        beyond = (np.conj(chord) * (middle - before)).imag
+        sensor = (np.conj(chord) * -before).imag
+        concavity = -beyond * np.sign(sensor) / np.maximum(np.abs(chord), 1e-12)
+        best = int(np.argmax(concavity))
+        if concavity[best] > params.line_residual_m:
+            return min(max(reach + best, least), size - least)
+    chord = run[-1] - run[0]
+    away = np.abs((np.conj(chord) * (run - run[0])).imag)
+    return min(max(int(np.argmax(away)), least), size - least)
 
 
 def _merge_circles(points: np.ndarray, fit: _Fit, kinds: list[int], cluster: list[int],
@@ -552,10 +595,12 @@ def _try_joins(points: np.ndarray, fit: _Fit, kinds: list[int], cluster: list[in
         tiles.append((fit.starts[k], size))
         owners.append(cluster[k])
         k += 2 if k in first else 1
-    merged = _fit_tiles(points, [s for s, _ in tiles], [n for _, n in tiles])
+    merged = _fit_tiles(points, [s for s, _ in tiles], [n for _, n in tiles],
+                         params.line_residual_m)
+    # splittable=True: a join is kept only when one circle explains it (SPLIT is not round)
     accepted = {fit.starts[k] for k in pairs
                 if _classify(merged, merged.starts.index(fit.starts[k]), params,
-                             False) in ROUND}
+                             True) in ROUND}
     if not accepted:
         return None
     final, final_owners = [], []
@@ -565,7 +610,8 @@ def _try_joins(points: np.ndarray, fit: _Fit, kinds: list[int], cluster: list[in
         join = fit.starts[k] in accepted and k in first
         final.append((fit.starts[k], fit.sizes[k] + (fit.sizes[k + 1] if join else 0)))
         final_owners.append(cluster[k])
-    refit = _fit_tiles(points, [s for s, _ in final], [n for _, n in final])
+    refit = _fit_tiles(points, [s for s, _ in final], [n for _, n in final],
+                         params.line_residual_m)
     return refit, [_classify(refit, j, params, False) for j in range(len(final))], final_owners
 
 
