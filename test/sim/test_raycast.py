@@ -198,9 +198,10 @@ def test_tracker_ids_survive_a_drive_past_the_world():
                                 inflation=0.0)
         out = tracker.update(res.obstacles, bo, 0.1 * x)
         for i, a, b in zip(out.ids, out.segment_starts, out.segment_ends):
-            # a disk, or (partly hidden, its visible arc flat) a segment on its surface
+            # a disk (σ = 2 cm and a fitted radius: centre within 8 cm), or (partly hidden, its
+            # visible arc flat) a segment on its surface
             j = int(np.argmin(np.hypot(*(world.obstacles.centres - (a + b) / 2).T)))
             ends = np.hypot(*(np.array([a, b]) - world.obstacles.centres[j]).T)
-            assert np.all(ends < 0.05) or np.all(np.abs(ends - bo) < 0.1)
+            assert np.all(ends < 0.08) or np.all(np.abs(ends - bo) < 0.1)
             assert first_id.setdefault(j, i) == i
     assert sorted(first_id) == [0, 1]
