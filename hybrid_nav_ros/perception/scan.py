@@ -356,56 +356,65 @@ class _Fit:
     radius: list[float]
     circle_misfit: list[float]      # largest | |p − c| − r |
     circle_rms: list[float]         # RMS of |p − c| − r
+    good: list[bool]                # circle finite, r <= r_max_m, centre behind the returns
 
 
 def _fit_tiles(points: np.ndarray, starts: list[int], sizes: list[int],
-               line_tolerance: float) -> _Fit:
+               params: ScanParams) -> _Fit:
     """Circle and line fits of every tile, vectorised over the tiles.
 
     Line: the total-least-squares line through the mean, direction ½·arg Σw² (w = p − mean),
     RMS residual √((Σ|w|² − |Σw²|)/2n) (the smaller eigenvalue of the scatter matrix).
     Circle: Kåsa's algebraic fit in centred coordinates (solve Σ w wᵀ z = ½ Σ w|w|², centre
     mean + z, r² = |z|² + Σ|w|²/n), refined by :data:`FIT_ITERATIONS` Gauss–Newton steps on
-    the geometric error Σ(|p − c| − r)² (:func:`_gauss_newton`). The per-return largest line
-    residual is only computed when some tile's RMS allows it to pass the flat test
-    (max ≥ RMS > ``line_tolerance`` fails it), i.e. not at all on a scan of well-curved arcs.
+    the geometric error Σ(|p − c| − r)² (:func:`_gauss_newton`). The largest line residual
+    of a tile (one more pass over its returns) is computed only where :func:`_classify`
+    needs it: not when the RMS already fails the flat test (max ≥ RMS), nor when the circle
+    is accepted whatever the flatness; elsewhere it is +inf.
     """
-    start_arr, size_arr = np.asarray(starts), np.asarray(sizes)
-    tiles = len(starts)
+    count, tiles = len(points), len(starts)
+    start_arr, size_arr = np.array(starts), np.array(sizes)
     totals = np.add.reduceat(points, start_arr)
     means = totals / size_arr
     w = points - means.repeat(size_arr)
     square = np.abs(w)
     square *= square
     moments = np.add.reduceat(np.concatenate((w * w, square, w * square)),
-                              _stacked(start_arr, len(points), 3)).tolist()
+                              np.array(_stacked(starts, count, 3))).tolist()
     mean, totals = means.tolist(), totals.tolist()
     direction, centre, line_rms, spread = [], [], [], []
-    for m, n, s2, m2, t in zip(mean, sizes, moments[:tiles], moments[tiles:2 * tiles],
-                               moments[2 * tiles:]):
-        m2 = m2.real
+    for k in range(tiles):
+        m, n, s2, m2, t = mean[k], sizes[k], moments[k], moments[tiles + k].real, \
+            moments[2 * tiles + k]
         spread.append(m2)
-        line_rms.append(math.sqrt(max(m2 - abs(s2), 0.0) / (2.0 * n)))
-        direction.append(cmath.exp(0.5j * cmath.phase(s2)) if s2 else 1.0 + 0j)
-        det = m2 * m2 - abs(s2) ** 2           # 4·det Σ w wᵀ: 0 for collinear points
+        size2 = abs(s2)
+        line_rms.append(math.sqrt(max(m2 - size2, 0.0) / (2.0 * n)))
+        direction.append(cmath.sqrt(s2 / size2) if size2 else 1.0 + 0j)
+        det = m2 * m2 - size2 * size2          # 4·det Σ w wᵀ: 0 for collinear points
         centre.append(m + (m2 * t - s2 * t.conjugate()) / det
                       if det > 1e-12 * m2 * m2 else complex(math.nan, math.nan))
-    if min(line_rms) <= line_tolerance:
-        line = np.abs((w * np.array(direction).conjugate().repeat(size_arr)).imag)
-        line_misfit = np.maximum.reduceat(line, start_arr).tolist()
-    else:
-        line_misfit = [math.inf] * tiles
     centre, radius, circle_misfit, circle_rms = _gauss_newton(
         points, start_arr, size_arr, totals, mean, spread, centre)
-    ends = points[np.concatenate((start_arr, start_arr + size_arr - 1))].tolist()
+    good = [cmath.isfinite(c) and r <= params.r_max_m and ((c - m) * m.conjugate()).real > 0.0
+            for c, r, m in zip(centre, radius, mean)]
+    line_misfit = [math.inf] * tiles
+    needed = [k for k in range(tiles) if line_rms[k] <= params.line_residual_m and not (
+        good[k] and circle_misfit[k] <= params.circle_residual_m
+        and line_rms[k] > RESOLVED_RATIO * circle_rms[k] + 1e-9)]
+    if needed:
+        line = np.abs((w * np.array(direction).conjugate().repeat(size_arr)).imag)
+        worst = np.maximum.reduceat(line, start_arr).tolist()
+        for k in needed:
+            line_misfit[k] = worst[k]
+    ends = points[start_arr.tolist() + [s + n - 1 for s, n in zip(starts, sizes)]].tolist()
     return _Fit(list(starts), list(sizes), ends[:tiles], ends[tiles:], mean, direction,
-                line_misfit, line_rms, centre, radius, circle_misfit, circle_rms)
+                line_misfit, line_rms, centre, radius, circle_misfit, circle_rms, good)
 
 
-def _stacked(starts: np.ndarray, count: int, blocks: int) -> np.ndarray:
+def _stacked(starts: list[int], count: int, blocks: int) -> list[int]:
     """reduceat indices of ``blocks`` concatenated copies of an array of ``count`` values
     tiled at ``starts`` (one reduceat for several per-return quantities)."""
-    return (starts[None, :] + count * np.arange(blocks)[:, None]).ravel()
+    return [s + count * b for b in range(blocks) for s in starts]
 
 
 def _gauss_newton(points: np.ndarray, starts: np.ndarray, sizes: np.ndarray,
@@ -425,9 +434,9 @@ def _gauss_newton(points: np.ndarray, starts: np.ndarray, sizes: np.ndarray,
     Σ|w_i|²). The per-tile algebra is Python complex arithmetic: for a handful of tiles it
     is cheaper than numpy calls on arrays of that length.
     """
-    counts = sizes.tolist()
+    counts, first = sizes.tolist(), starts.tolist()
     tiles, count = len(counts), len(points)
-    index = _stacked(starts, count, 3)
+    index = np.array(_stacked(first, count, 3))
     centres = [c if cmath.isfinite(c) else 2.0 * m for c, m in zip(centres, means)]
     for _ in range(FIT_ITERATIONS):
         offset = points - np.array(centres).repeat(sizes)
@@ -443,7 +452,7 @@ def _gauss_newton(points: np.ndarray, starts: np.ndarray, sizes: np.ndarray,
     dist = np.abs(points - np.array(centres).repeat(sizes))
     mean_dist = [d / n for d, n in zip(np.add.reduceat(dist, starts).tolist(), counts)]
     extremes = np.maximum.reduceat(np.concatenate((dist, -dist)),
-                                   _stacked(starts, count, 2)).tolist()
+                                   np.array(_stacked(first, count, 2))).tolist()
     misfit = [max(high - r, r + low)
               for high, low, r in zip(extremes[:tiles], extremes[tiles:], mean_dist)]
     rms = [math.sqrt(max(w / n + abs(m - c) ** 2 - r * r, 0.0))
@@ -466,7 +475,7 @@ def _fit_shapes(points: np.ndarray, starts: np.ndarray, sizes: np.ndarray, incre
     cluster = list(range(len(tiles)))
     for round_ in range(MAX_SPLIT_ROUNDS + 1):
         fit = _fit_tiles(points, [s for s, _ in tiles], [n for _, n in tiles],
-                         params.line_residual_m)
+                         params)
         kinds = [_classify(fit, k, params, splittable=round_ < MAX_SPLIT_ROUNDS)
                  for k in range(len(tiles))]
         if SPLIT not in kinds:
@@ -503,8 +512,7 @@ def _classify(fit: _Fit, k: int, params: ScanParams, splittable: bool) -> int:
        short to split or the rounds are used up, the better explanation of the two (a circle
        if its RMS residual is the smaller, else a segment).
     """
-    good = (cmath.isfinite(fit.centre[k]) and fit.radius[k] <= params.r_max_m
-            and ((fit.centre[k] - fit.mean[k]) * fit.mean[k].conjugate()).real > 0.0)
+    good = fit.good[k]
     flat = fit.line_misfit[k] <= params.line_residual_m
     if good and fit.circle_misfit[k] <= params.circle_residual_m and (
             not flat or fit.line_rms[k] > RESOLVED_RATIO * fit.circle_rms[k] + 1e-9):
@@ -596,7 +604,7 @@ def _try_joins(points: np.ndarray, fit: _Fit, kinds: list[int], cluster: list[in
         owners.append(cluster[k])
         k += 2 if k in first else 1
     merged = _fit_tiles(points, [s for s, _ in tiles], [n for _, n in tiles],
-                         params.line_residual_m)
+                         params)
     # splittable=True: a join is kept only when one circle explains it (SPLIT is not round)
     accepted = {fit.starts[k] for k in pairs
                 if _classify(merged, merged.starts.index(fit.starts[k]), params,
@@ -611,7 +619,7 @@ def _try_joins(points: np.ndarray, fit: _Fit, kinds: list[int], cluster: list[in
         final.append((fit.starts[k], fit.sizes[k] + (fit.sizes[k + 1] if join else 0)))
         final_owners.append(cluster[k])
     refit = _fit_tiles(points, [s for s, _ in final], [n for _, n in final],
-                         params.line_residual_m)
+                         params)
     return refit, [_classify(refit, j, params, False) for j in range(len(final))], final_owners
 
 
@@ -774,18 +782,21 @@ def _laser_to_odom(shapes: _Shapes, pose: Sequence[float], params: ScanParams,
                    inflation: float) -> Obstacles:
     """Laser frame → base_link (static mount) → odom (robot pose), inflated by ρ: circles as
     disks of radius r + ρ, segments as capsules of radius ρ, in scan order; non-finite shapes
-    (none are expected) are dropped."""
+    (none are expected) are dropped. A handful of shapes: Python complex numbers."""
     position, yaw = params.laser_in_odom(pose)
     heading = cmath.exp(1j * yaw)
-    items = sorted([(start, c, c, r + inflation) for start, c, r in shapes.circles]
-                   + [(start, a, b, inflation) for start, a, b in shapes.segments],
-                   key=lambda item: item[0])
-    starts = [position + heading * a for _, a, _, _ in items]
-    ends = [position + heading * b for _, _, b, _ in items]
-    keep = [cmath.isfinite(a) and cmath.isfinite(b) for a, b in zip(starts, ends)]
-    a = np.array([p for p, k in zip(starts, keep) if k], dtype=complex)
-    b = np.array([p for p, k in zip(ends, keep) if k], dtype=complex)
-    radii = np.array([item[3] for item, k in zip(items, keep) if k], dtype=float)
-    centre, half = 0.5 * (a + b), 0.5 * (b - a)
-    return Obstacles.trusted(centre.view(float).reshape(-1, 2), radii,
-                             tuple(range(len(radii))), half.view(float).reshape(-1, 2))
+    items = [(start, c, 0j, r + inflation) for start, c, r in shapes.circles]
+    if shapes.segments:
+        items = sorted(items + [(start, 0.5 * (a + b), 0.5 * (b - a), inflation)
+                                for start, a, b in shapes.segments], key=lambda item: item[0])
+    centres = [position + heading * c for _, c, _, _ in items]
+    halves = [heading * h for _, _, h, _ in items]
+    radii = [r for _, _, _, r in items]
+    if not all(map(cmath.isfinite, centres + halves)):
+        keep = [k for k, (c, h) in enumerate(zip(centres, halves))
+                if cmath.isfinite(c) and cmath.isfinite(h)]
+        centres, halves = [centres[k] for k in keep], [halves[k] for k in keep]
+        radii = [radii[k] for k in keep]
+    return Obstacles.trusted(np.array(centres, dtype=complex).view(float).reshape(-1, 2),
+                             np.array(radii, dtype=float), tuple(range(len(radii))),
+                             np.array(halves, dtype=complex).view(float).reshape(-1, 2))
