@@ -230,14 +230,16 @@ def extract_obstacles(ranges: Sequence[float] | np.ndarray, angle_min: float,
                                      _covers_full_circle(beams, angle_increment), params)
     if order is not None:
         points = points[order]
-    kept = sizes >= params.min_cluster_points
-    clusters = int(np.count_nonzero(kept))
+    least = params.min_cluster_points
+    kept = [n for n in sizes if n >= least]
+    clusters = len(kept)
     shapes = _Shapes()
     if clusters:
         if clusters < len(sizes):            # keep the tiling contiguous: drop small clusters
-            keep = np.repeat(kept, sizes)
-            points, sizes = points[keep], sizes[kept]
-            starts = np.concatenate(((0,), np.cumsum(sizes)[:-1]))
+            points = points[np.repeat(np.array(sizes) >= least, sizes)]
+            sizes, starts = kept, [0] * clusters
+            for k in range(1, clusters):
+                starts[k] = starts[k - 1] + kept[k - 1]
         shapes = _fit_shapes(points, starts, sizes, abs(float(angle_increment)), params,
                              float(inflation))
     obstacles = _laser_to_odom(shapes, pose, params, float(inflation))
@@ -283,7 +285,7 @@ def _covers_full_circle(beams: int, angle_increment: float) -> bool:
 
 def _clusters(points: np.ndarray, beam_index: np.ndarray, beams: int,
               invalid: np.ndarray | None, wraps: bool,
-              params: ScanParams) -> tuple[np.ndarray | None, np.ndarray, np.ndarray]:
+              params: ScanParams) -> tuple[np.ndarray | None, list[int], list[int]]:
     """Cluster the returns (in beam order); return every cluster, kept or not.
 
     Return k is beam ``beam_index[k]`` of ``beams``; ``invalid`` are the beams that are
@@ -300,7 +302,7 @@ def _clusters(points: np.ndarray, beam_index: np.ndarray, beams: int,
     """
     count = len(points)
     if count < params.min_cluster_points:
-        return None, np.zeros(0, dtype=int), np.zeros(0, dtype=int)
+        return None, [], []
     gap, dropouts = params.cluster_gap_m, params.max_dropout_beams
     steps = beam_index[1:] - beam_index[:-1]
     invalid_between, invalid_around = _invalid_between(beam_index, invalid)
@@ -317,7 +319,7 @@ def _clusters(points: np.ndarray, beam_index: np.ndarray, beams: int,
     else:
         starts = [0] + breaks
     sizes = [end - start for start, end in zip(starts, starts[1:] + [count])]
-    return order, np.array(starts, dtype=int), np.array(sizes, dtype=int)
+    return order, starts, sizes
 
 
 def _invalid_between(beam_index: np.ndarray,
@@ -460,7 +462,7 @@ def _gauss_newton(points: np.ndarray, starts: np.ndarray, sizes: np.ndarray,
     return centres, mean_dist, misfit, rms
 
 
-def _fit_shapes(points: np.ndarray, starts: np.ndarray, sizes: np.ndarray, increment: float,
+def _fit_shapes(points: np.ndarray, starts: list[int], sizes: list[int], increment: float,
                 params: ScanParams, inflation: float) -> _Shapes:
     """Circles and segments (laser frame) of the clusters: split, classify, merge.
 
@@ -471,7 +473,7 @@ def _fit_shapes(points: np.ndarray, starts: np.ndarray, sizes: np.ndarray, incre
     segment pieces meet at their corner (:func:`_join_corners`) and collinear segments whose
     capsules overlap are merged (:func:`_merge_segments`), so a straight wall is one capsule.
     """
-    tiles = list(zip(starts.tolist(), sizes.tolist()))
+    tiles = list(zip(starts, sizes))
     cluster = list(range(len(tiles)))
     for round_ in range(MAX_SPLIT_ROUNDS + 1):
         fit = _fit_tiles(points, [s for s, _ in tiles], [n for _, n in tiles],
@@ -799,4 +801,5 @@ def _laser_to_odom(shapes: _Shapes, pose: Sequence[float], params: ScanParams,
         radii = [radii[k] for k in keep]
     return Obstacles.trusted(np.array(centres, dtype=complex).view(float).reshape(-1, 2),
                              np.array(radii, dtype=float), tuple(range(len(radii))),
-                             np.array(halves, dtype=complex).view(float).reshape(-1, 2))
+                             np.array(halves, dtype=complex).view(float).reshape(-1, 2)
+                             if shapes.segments else None)
