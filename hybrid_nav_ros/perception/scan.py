@@ -306,7 +306,7 @@ def _clusters(points: np.ndarray, beam_index: np.ndarray, beams: int,
     gap, dropouts = params.cluster_gap_m, params.max_dropout_beams
     steps = beam_index[1:] - beam_index[:-1]
     invalid_between, invalid_around = _invalid_between(beam_index, invalid)
-    broken = ((steps - 1 - invalid_between > dropouts)
+    broken = ((steps > invalid_between + (dropouts + 1))
               | (np.abs(points[1:] - points[:-1]) > gap * steps))
     breaks = [k + 1 for k in broken.nonzero()[0].tolist()]
     order = None
@@ -381,8 +381,8 @@ def _fit_tiles(points: np.ndarray, starts: list[int], sizes: list[int],
     w = points - means.repeat(size_arr)
     square = np.abs(w)
     square *= square
-    moments = np.add.reduceat(np.concatenate((w * w, square, w * square)),
-                              np.array(_stacked(starts, count, 3))).tolist()
+    index = np.array(_stacked(starts, count, 3))
+    moments = np.add.reduceat(np.concatenate((w * w, square, w * square)), index).tolist()
     mean, totals = means.tolist(), totals.tolist()
     direction, centre, line_rms, spread = [], [], [], []
     for k in range(tiles):
@@ -396,7 +396,7 @@ def _fit_tiles(points: np.ndarray, starts: list[int], sizes: list[int],
         centre.append(m + (m2 * t - s2 * t.conjugate()) / det
                       if det > 1e-12 * m2 * m2 else complex(math.nan, math.nan))
     centre, radius, circle_misfit, circle_rms = _gauss_newton(
-        points, start_arr, size_arr, totals, mean, spread, centre)
+        points, index, size_arr, totals, mean, spread, centre)
     good = [cmath.isfinite(c) and r <= params.r_max_m and ((c - m) * m.conjugate()).real > 0.0
             for c, r, m in zip(centre, radius, mean)]
     line_misfit = [math.inf] * tiles
@@ -419,7 +419,7 @@ def _stacked(starts: list[int], count: int, blocks: int) -> list[int]:
     return [s + count * b for b in range(blocks) for s in starts]
 
 
-def _gauss_newton(points: np.ndarray, starts: np.ndarray, sizes: np.ndarray,
+def _gauss_newton(points: np.ndarray, index: np.ndarray, sizes: np.ndarray,
                   totals: list[complex], means: list[complex], spread: list[float],
                   centres: list[complex]
                   ) -> tuple[list[complex], list[float], list[float], list[float]]:
@@ -434,11 +434,11 @@ def _gauss_newton(points: np.ndarray, starts: np.ndarray, sizes: np.ndarray,
     r̄ − min d), one reduceat over (d, −d)) and RMS of f_i, which needs no per-point pass:
     Σ f_i² = Σ|p_i − c|² − n r̄² and Σ|p_i − c|² = Σ|w_i|² + n|mean − c|² (``spread`` =
     Σ|w_i|²). The per-tile algebra is Python complex arithmetic: for a handful of tiles it
-    is cheaper than numpy calls on arrays of that length.
+    is cheaper than numpy calls on arrays of that length. ``index`` holds the reduceat
+    indices of three concatenated per-return arrays (:func:`_stacked`).
     """
-    counts, first = sizes.tolist(), starts.tolist()
-    tiles, count = len(counts), len(points)
-    index = np.array(_stacked(first, count, 3))
+    counts = sizes.tolist()
+    tiles = len(counts)
     centres = [c if cmath.isfinite(c) else 2.0 * m for c, m in zip(centres, means)]
     for _ in range(FIT_ITERATIONS):
         offset = points - np.array(centres).repeat(sizes)
@@ -452,13 +452,14 @@ def _gauss_newton(points: np.ndarray, starts: np.ndarray, sizes: np.ndarray,
             den = a * a - (b.real * b.real + b.imag * b.imag) + FIT_DAMPING * n * n
             centres[k] = c + 2.0 * (a * g - b * g.conjugate()) / den
     dist = np.abs(points - np.array(centres).repeat(sizes))
-    mean_dist = [d / n for d, n in zip(np.add.reduceat(dist, starts).tolist(), counts)]
-    extremes = np.maximum.reduceat(np.concatenate((dist, -dist)),
-                                   np.array(_stacked(first, count, 2))).tolist()
+    mean_dist = [d / n for d, n in zip(np.add.reduceat(dist, index[:tiles]).tolist(), counts)]
+    extremes = np.maximum.reduceat(np.concatenate((dist, -dist)), index[:2 * tiles]).tolist()
     misfit = [max(high - r, r + low)
               for high, low, r in zip(extremes[:tiles], extremes[tiles:], mean_dist)]
-    rms = [math.sqrt(max(w / n + abs(m - c) ** 2 - r * r, 0.0))
-           for w, n, m, c, r in zip(spread, counts, means, centres, mean_dist)]
+    rms = []
+    for w, n, m, c, r in zip(spread, counts, means, centres, mean_dist):
+        d = m - c
+        rms.append(math.sqrt(max(w / n + d.real * d.real + d.imag * d.imag - r * r, 0.0)))
     return centres, mean_dist, misfit, rms
 
 
