@@ -375,19 +375,26 @@ def _fit_tiles(points: np.ndarray, starts: list[int], sizes: list[int],
     is accepted whatever the flatness; elsewhere it is +inf.
     """
     count, tiles = len(points), len(starts)
-    start_arr, size_arr = np.array(starts), np.array(sizes)
-    totals = np.add.reduceat(points, start_arr)
-    means = totals / size_arr
-    w = points - means.repeat(size_arr)
-    square = np.abs(w)
+    size_arr = np.array(sizes)
+    square = np.abs(points)
     square *= square
-    index = np.array(_stacked(starts, count, 3))
-    moments = np.add.reduceat(np.concatenate((w * w, square, w * square)), index).tolist()
-    mean, totals = means.tolist(), totals.tolist()
-    direction, centre, line_rms, spread = [], [], [], []
+    index = np.array(_stacked(starts, count, 4))
+    raw = np.add.reduceat(np.concatenate((points, points * points, square, points * square)),
+                          index).tolist()
+    totals = raw[:tiles]
+    mean, direction, centre, line_rms, spread = [], [], [], [], []
     for k in range(tiles):
-        m, n, s2, m2, t = mean[k], sizes[k], moments[k], moments[tiles + k].real, \
-            moments[2 * tiles + k]
+        # centred moments from the raw ones (w = p − m): Σw² = Σp² − n m², Σ|w|² = Σ|p|² −
+        # n|m|², Σ w|w|² = Σ p|p|² − m̄ Σp² − 2m Σ|p|² + 2n m|m|² (exact algebra; the
+        # cancellation costs ~1e-12 m² at lidar ranges, far below any tolerance here)
+        n, total, p2, q, t = sizes[k], raw[k], raw[tiles + k], raw[2 * tiles + k].real, \
+            raw[3 * tiles + k]
+        m = total / n
+        mm = m.real * m.real + m.imag * m.imag
+        s2 = p2 - n * m * m
+        m2 = max(q - n * mm, 0.0)
+        t = t - m.conjugate() * p2 - 2.0 * m * q + 2.0 * n * m * mm
+        mean.append(m)
         spread.append(m2)
         size2 = abs(s2)
         line_rms.append(math.sqrt(max(m2 - size2, 0.0) / (2.0 * n)))
@@ -404,11 +411,12 @@ def _fit_tiles(points: np.ndarray, starts: list[int], sizes: list[int],
         good[k] and circle_misfit[k] <= params.circle_residual_m
         and line_rms[k] > RESOLVED_RATIO * circle_rms[k] + 1e-9)]
     if needed:
+        w = points - np.array(mean).repeat(size_arr)
         line = np.abs((w * np.array(direction).conjugate().repeat(size_arr)).imag)
-        worst = np.maximum.reduceat(line, start_arr).tolist()
+        worst = np.maximum.reduceat(line, index[:tiles]).tolist()
         for k in needed:
             line_misfit[k] = worst[k]
-    ends = points[start_arr.tolist() + [s + n - 1 for s, n in zip(starts, sizes)]].tolist()
+    ends = points[starts + [s + n - 1 for s, n in zip(starts, sizes)]].tolist()
     return _Fit(list(starts), list(sizes), ends[:tiles], ends[tiles:], mean, direction,
                 line_misfit, line_rms, centre, radius, circle_misfit, circle_rms, good)
 
@@ -435,7 +443,7 @@ def _gauss_newton(points: np.ndarray, index: np.ndarray, sizes: np.ndarray,
     Σ f_i² = Σ|p_i − c|² − n r̄² and Σ|p_i − c|² = Σ|w_i|² + n|mean − c|² (``spread`` =
     Σ|w_i|²). The per-tile algebra is Python complex arithmetic: for a handful of tiles it
     is cheaper than numpy calls on arrays of that length. ``index`` holds the reduceat
-    indices of three concatenated per-return arrays (:func:`_stacked`).
+    indices of (at least three) concatenated per-return arrays (:func:`_stacked`).
     """
     counts = sizes.tolist()
     tiles = len(counts)
@@ -444,7 +452,8 @@ def _gauss_newton(points: np.ndarray, index: np.ndarray, sizes: np.ndarray,
         offset = points - np.array(centres).repeat(sizes)
         dist = np.abs(offset)
         unit = offset / dist
-        sums = np.add.reduceat(np.concatenate((unit, unit * unit, dist)), index).tolist()
+        sums = np.add.reduceat(np.concatenate((unit, unit * unit, dist)),
+                               index[:3 * tiles]).tolist()
         for k in range(tiles):
             n, c, u, s = counts[k], centres[k], sums[k], sums[tiles + k]
             g = totals[k] - n * c - (sums[2 * tiles + k].real / n) * u
