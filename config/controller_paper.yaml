@@ -58,20 +58,34 @@
       laser_yaw_rad: 0.0
       # smallest number of consecutive returns that makes an obstacle cluster [1] [1, inf)
       min_cluster_points: 3
-      # largest distance between consecutive returns of one cluster, per beam step (returns with k NaN beams between them may be (k+1) times as far apart) [m] (0, inf)
+      # largest distance between consecutive returns of one cluster, per beam step (returns with k beams between them may be (k+1) times as far apart) [m] (0, inf)
       cluster_gap_m: 0.15
-      # radius of the disk the lidar sees, used by the centre fit; 0 = the controller's b_o (right for the fake sensor). On a real robot set the physical obstacle radius: b_o also contains the robot radius and margins [m] [0, inf)
-      fit_radius_m: 0.0
-      # a cluster whose fitted circle misses one of its returns by more than this is taken for several disks and split in two (recursively); about 5x the lidar's range noise sigma (default: sigma <= 2 cm); 0 disables splitting [m] [0, inf)
-      split_residual_m: 0.1
-      # a detection continues a track iff it lies within this distance of it; 0 = 0.5*b_o (SPEC §5.2) [m] [0, inf)
+      # no-return beams (+inf, beyond range_max) between two returns that do not break their cluster (lidar dropouts inside an arc); NaN beams never break one [1] [0, inf)
+      max_dropout_beams: 2
+      # smallest radius of a fitted circle: thinner objects (legs, posts) are grown to it [m] (0, inf)
+      r_min_m: 0.02
+      # largest radius of a fitted circle: a cluster whose circle fit is larger (curved walls) is covered by segments [m] (0, inf)
+      r_max_m: 1.5
+      # a circle explains a cluster iff every return is within this of it; about 5x the lidar's range noise sigma [m] (0, inf)
+      circle_residual_m: 0.05
+      # a cluster is flat (a segment) iff every return is within this of its least-squares line; about 5x the lidar's range noise sigma [m] (0, inf)
+      line_residual_m: 0.05
+      # a flat cluster shorter than this is a small circle (a leg, a post) whose radius the arc does not determine; at most 2*r_max_m [m] [0, inf)
+      min_segment_length_m: 0.3
+      # segments whose directions differ by at most this, that lie on one line (within line_residual_m) and whose capsules overlap, are merged into one [rad] [0, 1.5708]
+      merge_angle_rad: 0.1
+      # a detection continues a track iff the distance between their shapes is within this; 0 = 0.5*b_o (SPEC §5.2) [m] [0, inf)
       association_radius_m: 0.0
       # sensor failure when more than this fraction of the beams is NaN; 1 disables the check [1] [0, 1]
       max_nan_fraction: 0.5
       # a track not seen for more than this many consecutive updates is dropped; until then it is still reported at its last position [1] [0, inf)
       max_missed_scans: 5
-      # low-pass gain of a track centre toward each new detection (SPEC §5.2 allows re-estimating centres only after filtering); 1 = raw detections [1] (0, 1]
+      # alpha of the alpha-beta track filter: gain of a track centre and radius toward each new detection (SPEC §5.2: centres re-estimated only after filtering); 1 = raw detections [1] (0, 1]
       track_gain: 0.5
+      # beta of the alpha-beta track filter: gain of the velocity estimate (about alpha^2/(2-alpha)); 0 = no velocity estimate [1] [0, 1]
+      velocity_gain: 0.15
+      # detections per tracker update; beyond this many the farthest from the robot are ignored (bounds the tracking work) [1] [1, inf)
+      max_detections: 128
     # publish cmd_vel as TwistStamped (header.frame_id = base_frame_id) instead of Twist, as Nav2 enable_stamped_cmd_vel (read-only)
     enable_stamped_cmd_vel: false
     # world frame of odom, goal_pose, obstacles and markers (no tf2: goals in other frames are rejected) (read-only)

@@ -28,8 +28,12 @@ point mass (command ``(vx, vy)`` in base_link). With them it is a differential-d
 (:func:`~.unicycle_mapping.control_point`) on the perceived disks grown by l, and its u is
 mapped to ``(v, ω)`` (:func:`~.unicycle_mapping.unicycle_command`); the command is then ``vx =
 v``, ``vy = 0``, ``wz = ω``, checked against the body limits v_max and omega_max. Perception
-(disk fit, tracking, PoseArray radii) keeps the world's b_o: only the automaton sees the grown
-disks."""
+(shape fit, tracking, PoseArray radii) is not grown by l: only the automaton sees the grown
+capsules.
+
+Scan perception fits circles and segments of the surface the lidar sees and grows them by
+ρ = robot radius + margin (:func:`perception_inflation`); the tracker also estimates each
+obstacle's velocity (``self.tracker.velocities()``, row for row with ``self.scan.value``)."""
 
 from __future__ import annotations
 

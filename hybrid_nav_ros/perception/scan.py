@@ -478,8 +478,9 @@ def _fit_shapes(points: np.ndarray, starts: list[int], sizes: list[int], increme
 
     Every tile (at first: every cluster) is classified by :func:`_classify`; a tile that is
     neither a circle nor flat is split in two (:func:`_cut_index`: at its most concave
-    return, else iterative end-point fit), for at most :data:`MAX_SPLIT_ROUNDS` rounds. Then adjacent circle pieces of
-    one cluster that one circle explains are merged back (:func:`_merge_circles`), adjacent
+    return, else iterative end-point fit), for at most :data:`MAX_SPLIT_ROUNDS` rounds.
+    Then adjacent pieces of one cluster that one circle explains are merged back
+    (:func:`_merge_circles`), adjacent
     segment pieces meet at their corner (:func:`_join_corners`) and collinear segments whose
     capsules overlap are merged (:func:`_merge_segments`), so a straight wall is one capsule.
     """
@@ -615,8 +616,7 @@ def _try_joins(points: np.ndarray, fit: _Fit, kinds: list[int], cluster: list[in
         tiles.append((fit.starts[k], size))
         owners.append(cluster[k])
         k += 2 if k in first else 1
-    merged = _fit_tiles(points, [s for s, _ in tiles], [n for _, n in tiles],
-                         params)
+    merged = _fit_tiles(points, [s for s, _ in tiles], [n for _, n in tiles], params)
     # splittable=True: a join is kept only when one circle explains it (SPLIT is not round)
     accepted = {fit.starts[k] for k in pairs
                 if _classify(merged, merged.starts.index(fit.starts[k]), params,
@@ -630,8 +630,7 @@ def _try_joins(points: np.ndarray, fit: _Fit, kinds: list[int], cluster: list[in
         join = fit.starts[k] in accepted and k in first
         final.append((fit.starts[k], fit.sizes[k] + (fit.sizes[k + 1] if join else 0)))
         final_owners.append(cluster[k])
-    refit = _fit_tiles(points, [s for s, _ in final], [n for _, n in final],
-                         params)
+    refit = _fit_tiles(points, [s for s, _ in final], [n for _, n in final], params)
     return refit, [_classify(refit, j, params, False) for j in range(len(final))], final_owners
 
 
@@ -641,13 +640,13 @@ def _circle(fit: _Fit, k: int, kind: int, increment: float,
 
     A CIRCLE keeps its fit; a radius below r_min_m is grown to it keeping the nearest point of
     the circle (the surface the sensor sees) in place, so the centre moves back.
-    A SMALL tile (a short flat arc, :func:`_classify`) does not determine r: any radius whose sagitta
-    over the chord L stays within the line tolerance ε fits, i.e. r ≥ L²/(8ε) + ε/2. We take
-    the side that keeps more clearance, the LARGER of that bound and of the silhouette radius
-    r = d·s/(1 − s), s = sin(α/2), of a disk seen at distance d across the tile's angular width
-    α widened by one beam on each side (its true edges lie between the last return and the
-    next beam), capped at r_max_m; the circle passes through the chord's end points and its
-    centre lies behind them, so the seen surface stays where it was seen.
+    A SMALL tile (a short flat arc, :func:`_classify`) does not determine r: any radius whose
+    sagitta over the chord L stays within the line tolerance ε fits, i.e. r ≥ L²/(8ε) + ε/2.
+    We take the side that keeps more clearance, the LARGER of that bound and of the
+    silhouette radius r = d·s/(1 − s), s = sin(α/2), of a disk seen at distance d across the
+    tile's angular width α widened by one beam on each side (its true edges lie between the
+    last return and the next beam), capped at r_max_m; the circle passes through the chord's
+    end points and its centre lies behind them, so the seen surface stays where it was seen.
     """
     if kind == CIRCLE:
         centre, radius = fit.centre[k], fit.radius[k]

@@ -273,4 +273,3 @@ def _sweep(centres: list[complex], halves: list[complex], others: list[complex],
     o_y_reach = np.abs(np.array(other_halves, dtype=complex).imag)
     near = (np.abs(y[rows] - ox.imag[cols]) <= gate + y_reach[rows] + o_y_reach[cols])
     return list(zip(rows[near].tolist(), cols[near].tolist())), len(rows)
-

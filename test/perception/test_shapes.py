@@ -74,7 +74,7 @@ def test_every_capsule_holds_the_seen_surface_grown_by_rho():
     assert inside.max() < 0.03
 
 
-# -- dropouts --------------------------------------------------------------------------------------
+# -- dropouts ------------------------------------------------------------------------------------
 @pytest.mark.parametrize('seed', range(10))
 def test_five_percent_dropouts_do_not_split_obstacles(seed):
     rng = np.random.default_rng(seed)
