@@ -49,9 +49,10 @@ from ..errors import HybridNavError, ParameterError
 
 FULL_TURN = 2.0 * math.pi
 #: Gauss–Newton steps of the circle fit after the algebraic (Kåsa) start; the residuals are
-#: then evaluated at the final centre. One step removes Kåsa's bias on short arcs to well
-#: below the noise: the tests' tolerances hold with one step (measured: a second step moves
-#: the centre by < 1 mm on arcs of r = 0.05–1.0 m with σ = 1 cm).
+#: then evaluated at the final centre. Measured against the converged fit with σ = 1 cm on
+#: partial arcs (1440 beams): one step leaves < 0.2 mm for r ≥ 0.3 m, 3 mm at r = 0.1 m and
+#: 13 mm on 5 cm legs (a 2nd step: 3 mm), within the radius tolerances; each step costs about
+#: 8 numpy calls per scan.
 FIT_ITERATIONS = 1
 #: Levenberg damping of the 2×2 Gauss–Newton system, relative to the squared point count.
 FIT_DAMPING = 1e-9
