@@ -132,10 +132,11 @@ class ObstacleTracker:
         track has its own; kept for older callers)."""
         tracks = self._tracks
         centres = np.array([t.centre for t in tracks], dtype=complex).view(float).reshape(-1, 2)
-        halves = np.array([t.half_axis for t in tracks],
-                          dtype=complex).view(float).reshape(-1, 2)
+        halves = [t.half_axis for t in tracks]
         return Obstacles.trusted(centres, np.array([t.radius for t in tracks], dtype=float),
-                                 tuple([t.id for t in tracks]), halves)
+                                 tuple([t.id for t in tracks]),
+                                 np.array(halves, dtype=complex).view(float).reshape(-1, 2)
+                                 if any(halves) else None)
 
     def velocities(self) -> np.ndarray:
         """Filtered velocities (n, 2) [m/s, odom], aligned with :meth:`obstacles`."""
@@ -191,7 +192,8 @@ class ObstacleTracker:
         Tracks are compared at their predicted centre (last centre + velocity × elapsed).
         """
         tracks = self._tracks
-        predicted = [tr.centre + tr.velocity * _elapsed(tr.t, t) for tr in tracks]
+        predicted = [tr.centre + tr.velocity * (t - tr.t) if t is not None and tr.t is not None
+                     and t > tr.t else tr.centre for tr in tracks]
         track_halves = [tr.half_axis for tr in tracks]
         if len(tracks) * len(centres) <= PYTHON_PAIRS:
             candidates = [(row, col) for row in range(len(tracks))
@@ -203,8 +205,11 @@ class ObstacleTracker:
                                                       reach)
         pairs = []
         for row, col in candidates:
-            cost = _shape_distance(predicted[row], track_halves[row], tracks[row].radius,
-                                   centres[col], halves[col], radii[col], gate)
+            if track_halves[row] or halves[col]:
+                cost = _shape_distance(predicted[row], track_halves[row], tracks[row].radius,
+                                       centres[col], halves[col], radii[col], gate)
+            else:                                          # two disks (the usual case)
+                cost = abs(predicted[row] - centres[col])
             if cost <= gate:
                 pairs.append((cost, row, col))
         pairs.sort()
