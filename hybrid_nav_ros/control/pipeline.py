@@ -175,6 +175,7 @@ class ControlPipeline:
         self.params = params
         self.control_params = self._inflated(params)
         self.scan_params = scan_params if scan_params is not None else ScanParams()
+        self.scan_params.check_inflation(perception_inflation(params))
         self.safety = safety if safety is not None else SafetyParams()
         self.tracker = ObstacleTracker(self.scan_params)             # scan detections
         self.pose_array_tracker = ObstacleTracker(self.scan_params)  # PoseArray centres
@@ -231,7 +232,12 @@ class ControlPipeline:
         return inflated_params(params, self.robot.point_offset)
 
     def set_scan_params(self, params: ScanParams) -> None:
-        """Validated perception parameters, used from the next scan on (tracks kept)."""
+        """Validated perception parameters, used from the next scan on (tracks kept).
+
+        Raises :class:`ParameterError` (nothing changes) when a residual tolerance is not
+        below the inflation ρ (:meth:`ScanParams.check_inflation`).
+        """
+        params.check_inflation(perception_inflation(self.params))
         self.scan_params = params
         self.tracker.set_params(params)
         self.pose_array_tracker.set_params(params)

@@ -150,6 +150,24 @@ class ScanParams(LaserMount):
                 'end points, which needs a radius of at least half its length',
                 self.min_segment_length_m)
 
+    def check_inflation(self, inflation: float) -> None:
+        """Reject tolerances that could leave a return outside its capsule (R1).
+
+        A fitted shape may pass up to ``circle_residual_m`` / ``line_residual_m`` inside a
+        return it explains, and its capsule extends ρ beyond it: with a tolerance ≥ ρ the
+        controller could keep less than nothing from a seen surface. Raises
+        :class:`ParameterError` naming the field; ρ = 0 (inflation applied elsewhere, e.g.
+        the shipped sensor's pre-grown disks) is not checked.
+        """
+        if not inflation > 0.0:
+            return
+        for name in ('circle_residual_m', 'line_residual_m'):
+            if not getattr(self, name) < inflation:
+                raise ParameterError(
+                    name, f'must be below the inflation rho = robot radius + margin = '
+                    f'{inflation:g} m: a return may lie this far outside its fitted shape',
+                    getattr(self, name))
+
     def association_radius(self, obstacle_radius: float) -> float:
         """Gate of the tracker: ``association_radius_m``, or 0.5·b_o when it is 0."""
         if self.association_radius_m > 0.0:
@@ -208,11 +226,16 @@ def extract_obstacles(ranges: Sequence[float] | np.ndarray, angle_min: float,
     ρ = robot radius + safety margin [m] (≥ 0), added to every fitted radius. A scan with fewer
     returns than ``min_cluster_points`` (or only +inf) simply has no obstacles; an empty or
     mostly-NaN scan comes back with :attr:`ScanResult.failure` set. Raises :class:`ScanError`
-    for a malformed header, pose or inflation; never returns non-finite shapes.
+    for a malformed header, pose or inflation, or residual tolerances not below ρ
+    (:meth:`ScanParams.check_inflation`); never returns non-finite shapes.
     """
     r = np.asarray(ranges, dtype=float).ravel()
     beams = len(r)
     _check_header(beams, angle_min, angle_increment, range_min, range_max, pose, inflation)
+    try:
+        params.check_inflation(inflation)
+    except ParameterError as err:
+        raise ScanError(str(err)) from None
     if not beams:
         return ScanResult(failure='empty scan: no beams')
     nan_fraction, invalid = 0.0, None

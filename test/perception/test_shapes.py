@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 from hybrid_nav_ros.control.geometry import Obstacles
-from hybrid_nav_ros.perception.scan import ScanParams, extract_obstacles
+from hybrid_nav_ros.errors import ParameterError
+from hybrid_nav_ros.perception.scan import ScanError, ScanParams, extract_obstacles
 from hybrid_nav_ros.perception.tracker import PYTHON_PAIRS, ObstacleTracker
 
 from .lidar import RANGE_MAX, RANGE_MIN, box, cast, circle, increment, segment
@@ -58,6 +59,18 @@ def test_a_circle_larger_than_r_max_is_covered_by_segments_on_its_surface():
     for a, b in zip(res.obstacles.segment_starts, res.obstacles.segment_ends):
         for p in (a, b):
             assert abs(np.hypot(p[0] - 3.0, p[1]) - 1.2) < 0.06
+
+
+def test_tolerances_not_below_rho_are_rejected_with_the_reason():
+    # a return may lie a residual tolerance outside its shape: with a tolerance >= ρ it could
+    # lie outside the capsule, and the controller would keep less than the margin from it
+    params = ScanParams(line_residual_m=0.25)
+    with pytest.raises(ParameterError, match='line_residual_m.*inflation'):
+        params.check_inflation(RHO)
+    with pytest.raises(ScanError, match='line_residual_m'):
+        extract(cast([circle((2.0, 0.0), 0.3)]), params=params)
+    params.check_inflation(0.0)                      # ρ applied elsewhere: nothing to check
+    ScanParams().check_inflation(RHO)
 
 
 def test_every_capsule_holds_the_seen_surface_grown_by_rho():
