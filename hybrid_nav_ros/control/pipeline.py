@@ -211,9 +211,11 @@ class ControlPipeline:
         """Validated controller parameters, used from the next tick on.
 
         Unicycle: the automaton gets them inflated by l; raises :class:`ParameterError`
-        (nothing changes) if the inflated b_o is infeasible (SPEC §3.5).
+        (nothing changes) if the inflated b_o is infeasible (SPEC §3.5) or the perception
+        tolerances are not below the new inflation ρ.
         """
         control_params = self._inflated(params)
+        self.scan_params.check_inflation(perception_inflation(params))
         self.params, self.control_params = params, control_params
         if self.controller is not None:
             self.controller.set_params(control_params)
