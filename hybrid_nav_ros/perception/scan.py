@@ -428,12 +428,17 @@ def _fit_tiles(points: np.ndarray, starts: list[int], sizes: list[int],
                       if det > 1e-12 * m2 * m2 else complex(math.nan, math.nan))
     centre, radius, circle_misfit, circle_rms = _gauss_newton(
         points, index, size_arr, totals, mean, spread, centre)
-    good = [cmath.isfinite(c) and r <= params.r_max_m and ((c - m) * m.conjugate()).real > 0.0
-            for c, r, m in zip(centre, radius, mean)]
+    good, needed = [], []
+    r_max, line_tol, circle_tol = params.r_max_m, params.line_residual_m, params.circle_residual_m
+    for k in range(tiles):
+        c, m = centre[k], mean[k]
+        ok = cmath.isfinite(c) and radius[k] <= r_max and ((c - m) * m.conjugate()).real > 0.0
+        good.append(ok)
+        if line_rms[k] <= line_tol and not (ok and circle_misfit[k] <= circle_tol
+                                            and line_rms[k] > RESOLVED_RATIO * circle_rms[k]
+                                            + 1e-9):
+            needed.append(k)
     line_misfit = [math.inf] * tiles
-    needed = [k for k in range(tiles) if line_rms[k] <= params.line_residual_m and not (
-        good[k] and circle_misfit[k] <= params.circle_residual_m
-        and line_rms[k] > RESOLVED_RATIO * circle_rms[k] + 1e-9)]
     if needed:
         w = points - np.array(mean).repeat(size_arr)
         line = np.abs((w * np.array(direction).conjugate().repeat(size_arr)).imag)
@@ -827,7 +832,7 @@ def _laser_to_odom(shapes: _Shapes, pose: Sequence[float], params: ScanParams,
     centres = [position + heading * c for _, c, _, _ in items]
     halves = [heading * h for _, _, h, _ in items]
     radii = [r for _, _, _, r in items]
-    if not all(map(cmath.isfinite, centres + halves)):
+    if not cmath.isfinite(sum(centres) + sum(halves)):     # NaN and ±inf propagate
         keep = [k for k, (c, h) in enumerate(zip(centres, halves))
                 if cmath.isfinite(c) and cmath.isfinite(h)]
         centres, halves = [centres[k] for k in keep], [halves[k] for k in keep]
