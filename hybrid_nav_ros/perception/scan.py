@@ -238,10 +238,11 @@ def extract_obstacles(ranges: Sequence[float] | np.ndarray, angle_min: float,
         raise ScanError(str(err)) from None
     if not beams:
         return ScanResult(failure='empty scan: no beams')
-    nan_fraction, invalid = 0.0, None
+    nan_fraction, invalid, too_close = 0.0, None, None
     if not r.min() >= range_min:            # some beam is NaN, −inf or below range_min
         nan_fraction = np.count_nonzero(np.isnan(r)) / beams
-        r = np.where(r == -math.inf, range_min, r)       # −inf: a return at range_min
+        too_close = r == -math.inf
+        r = np.where(too_close, range_min, r)           # −inf: a return at range_min
         invalid = (~(r >= range_min)).nonzero()[0]      # NaN, or finite below range_min
     failure = ''
     if nan_fraction > params.max_nan_fraction:
@@ -255,20 +256,41 @@ def extract_obstacles(ranges: Sequence[float] | np.ndarray, angle_min: float,
     if order is not None:
         points = points[order]
     least = params.min_cluster_points
-    kept = [n for n in sizes if n >= least]
-    clusters = len(kept)
+    clusters = len([n for n in sizes if n >= least])
     shapes = _Shapes()
     if clusters:
-        if clusters < len(sizes):            # keep the tiling contiguous: drop small clusters
-            points = points[np.repeat(np.array(sizes) >= least, sizes)]
-            sizes, starts = kept, [0] * clusters
-            for k in range(1, clusters):
-                starts[k] = starts[k - 1] + kept[k - 1]
+        keep = np.repeat(np.array(sizes) >= least, sizes) if clusters < len(sizes) else None
+        if too_close is not None and too_close.any():
+            keep = _fit_returns(too_close[beam_index if order is None else beam_index[order]],
+                                sizes, least, keep)
+        if keep is not None:                 # keep the tiling contiguous
+            sizes = [n for n in np.add.reduceat(keep, np.array(starts)).tolist() if n]
+            points, starts = points[keep], [0] * len(sizes)
+            for k in range(1, len(sizes)):
+                starts[k] = starts[k - 1] + sizes[k - 1]
         shapes = _fit_shapes(points, starts, sizes, abs(float(angle_increment)), params,
                              float(inflation))
     obstacles = _laser_to_odom(shapes, pose, params, float(inflation))
     return ScanResult(obstacles, beams, len(beam_index), clusters, nan_fraction, failure,
                       len(shapes.circles), len(shapes.segments))
+
+
+def _fit_returns(too_close: np.ndarray, sizes: list[int], least: int,
+                 keep: np.ndarray | None) -> np.ndarray:
+    """Which returns the shapes are fitted to, when some are −inf (too close to measure).
+
+    A −inf return only says that the surface is nearer than range_min; placed at range_min,
+    a run of them is an arc around the sensor that no physical shape has (measured on
+    paper_3 at close range: 90 of them turned two disks into circles of 1–1.3 m and flat
+    segments). So a cluster's −inf returns are left out of its fit when it has at least
+    ``least`` other returns (the fit of the real surface extends into that direction);
+    a cluster of nothing but −inf returns keeps them. Returns the mask of kept returns
+    (combined with ``keep``, the mask of kept clusters, if given).
+    """
+    real = ~too_close
+    real_count = np.add.reduceat(real, np.concatenate(((0,), np.cumsum(sizes)[:-1])))
+    mask = real | np.repeat(real_count < least, sizes)
+    return mask if keep is None else mask & keep
 
 
 def _check_header(beams: int, angle_min: float, angle_increment: float, range_min: float,

@@ -258,6 +258,20 @@ def test_minus_inf_is_an_obstacle_at_range_min():
     assert math.hypot(cx, cy) - res.obstacles.radii[0] == pytest.approx(RANGE_MIN, abs=0.01)
 
 
+@pytest.mark.parametrize('gap', [0.04, 0.08])
+def test_minus_inf_returns_beside_real_ones_are_left_out_of_the_fit(gap):
+    # the sensor 4-8 cm from a disk (inside range_min = 0.12): the beams toward the nearest
+    # surface read -inf, an arc at range_min no shape has; the disk is fitted to the others.
+    # Two disks 8 mm apart, the sensor under the first, as on paper_3's path
+    pose = (1.0, 0.5 - B_O - gap, 0.4)
+    ranges = with_too_close(disk_ranges(PAIR, radius=B_O, sensor=pose))
+    assert np.count_nonzero(ranges == -np.inf) >= 5
+    res = extract(ranges, pose=pose)
+    assert res.circles == 2 and res.segments == 0
+    for centre in PAIR:
+        assert nearest_error(res.centres, centre) < 0.02
+
+
 def test_plus_inf_and_out_of_limits_values_are_free_space():
     ranges = np.full(360, np.inf, dtype=np.float32)
     ranges[10:20] = RANGE_MAX + 0.5      # beyond range_max: discarded
