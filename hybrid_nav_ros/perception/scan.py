@@ -449,7 +449,7 @@ def _fit_tiles(points: np.ndarray, starts: list[int], sizes: list[int],
         centre.append(m + (m2 * t - s2 * t.conjugate()) / det
                       if det > 1e-12 * m2 * m2 else complex(math.nan, math.nan))
     centre, radius, circle_misfit, circle_rms = _gauss_newton(
-        points, index, size_arr, totals, mean, spread, centre)
+        points, index, size_arr, totals, mean, spread, centre, params.circle_residual_m)
     good, needed = [], []
     r_max, line_tol, circle_tol = params.r_max_m, params.line_residual_m, params.circle_residual_m
     for k in range(tiles):
@@ -480,7 +480,7 @@ def _stacked(starts: list[int], count: int, blocks: int) -> list[int]:
 
 def _gauss_newton(points: np.ndarray, index: np.ndarray, sizes: np.ndarray,
                   totals: list[complex], means: list[complex], spread: list[float],
-                  centres: list[complex]
+                  centres: list[complex], tolerance: float
                   ) -> tuple[list[complex], list[float], list[float], list[float]]:
     """Gauss–Newton on Σ_i(|p_i − c| − r)² per tile, with r eliminated (r = mean |p_i − c|).
 
@@ -489,33 +489,58 @@ def _gauss_newton(points: np.ndarray, index: np.ndarray, sizes: np.ndarray,
     = Σ p_i − n c − r̄ Σ u_i. In complex numbers the matrix acts as δ ↦ ½(a δ + B δ̄),
     a = n(1 − |ū|²), B = Σ u_i² − n ū², whence δ = 2(a g − B ḡ)/(a² − |B|²). Tiles without
     a circle (NaN centre) start from a point behind their mean and are ignored by the caller.
-    Returns, at the final centre, the centres, radii r̄, largest |f_i| (= max(max d − r̄,
-    r̄ − min d), one reduceat over (d, −d)) and RMS of f_i, which needs no per-point pass:
-    Σ f_i² = Σ|p_i − c|² − n r̄² and Σ|p_i − c|² = Σ|w_i|² + n|mean − c|² (``spread`` =
-    Σ|w_i|²). The per-tile algebra is Python complex arithmetic: for a handful of tiles it
-    is cheaper than numpy calls on arrays of that length. ``index`` holds the reduceat
-    indices of (at least three) concatenated per-return arrays (:func:`_stacked`).
+
+    Returns the final centres, radii r̄, largest |f_i| (max(max d − r̄, r̄ − min d): one
+    reduceat over (d, −d)) and RMS of f_i, which needs no per-point pass: Σ f_i² =
+    Σ|p_i − c|² − n r̄² and Σ|p_i − c|² = Σ|w_i|² + n|mean − c|² (``spread`` = Σ|w_i|²).
+    The residuals come from the last evaluation, before its step δ: every |p_i − c| moves by
+    at most |δ| with the step, r̄ too, so the largest residual after it is within 2|δ| of the
+    one before. When that bound leaves every tile's comparison with ``tolerance`` (the
+    circle test of :func:`_classify`) unchanged and |δ|²/r̄ ≤ 1 mm (the error of the
+    first-order radius r̄ − Re(conj(ū) δ)), the bound and that radius are returned: the same
+    decisions as exact residuals. Otherwise the residuals are evaluated again at the final
+    centre. The per-tile algebra is Python complex arithmetic: for a handful of tiles it is
+    cheaper than numpy calls on arrays of that length. ``index`` holds the reduceat indices
+    of (at least three) concatenated per-return arrays (:func:`_stacked`).
     """
     counts = sizes.tolist()
     tiles = len(counts)
     centres = [c if cmath.isfinite(c) else 2.0 * m for c, m in zip(centres, means)]
-    for _ in range(FIT_ITERATIONS):
+    clear = False
+    for iteration in range(FIT_ITERATIONS):
         offset = points - np.array(centres).repeat(sizes)
         dist = np.abs(offset)
         unit = offset / dist
         sums = np.add.reduceat(np.concatenate((unit, unit * unit, dist)),
                                index[:3 * tiles]).tolist()
+        last = iteration == FIT_ITERATIONS - 1
+        if last:
+            extremes = np.maximum.reduceat(np.concatenate((dist, -dist)),
+                                           index[:2 * tiles]).tolist()
+            mean_dist, misfit, clear = [], [], True
         for k in range(tiles):
             n, c, u, s = counts[k], centres[k], sums[k], sums[tiles + k]
-            g = totals[k] - n * c - (sums[2 * tiles + k].real / n) * u
+            r = sums[2 * tiles + k].real / n
+            g = totals[k] - n * c - r * u
             a, b = n - (u.real * u.real + u.imag * u.imag) / n, s - u * u / n
             den = a * a - (b.real * b.real + b.imag * b.imag) + FIT_DAMPING * n * n
-            centres[k] = c + 2.0 * (a * g - b * g.conjugate()) / den
-    dist = np.abs(points - np.array(centres).repeat(sizes))
-    mean_dist = [d / n for d, n in zip(np.add.reduceat(dist, index[:tiles]).tolist(), counts)]
-    extremes = np.maximum.reduceat(np.concatenate((dist, -dist)), index[:2 * tiles]).tolist()
-    misfit = [max(high - r, r + low)
-              for high, low, r in zip(extremes[:tiles], extremes[tiles:], mean_dist)]
+            step = 2.0 * (a * g - b * g.conjugate()) / den
+            centres[k] = c + step
+            if last:
+                worst, moved = max(extremes[k] - r, r + extremes[tiles + k]), abs(step)
+                bound = worst + 2.0 * moved
+                clear = clear and (bound <= tolerance or worst - 2.0 * moved > tolerance) \
+                    and moved * moved <= 1e-3 * r
+                mean_dist.append(r - (u.conjugate() * step).real / n)
+                misfit.append(bound)
+    if not clear:
+        dist = np.abs(points - np.array(centres).repeat(sizes))
+        mean_dist = [d / n for d, n in zip(np.add.reduceat(dist, index[:tiles]).tolist(),
+                                           counts)]
+        extremes = np.maximum.reduceat(np.concatenate((dist, -dist)),
+                                       index[:2 * tiles]).tolist()
+        misfit = [max(high - r, r + low)
+                  for high, low, r in zip(extremes[:tiles], extremes[tiles:], mean_dist)]
     rms = []
     for w, n, m, c, r in zip(spread, counts, means, centres, mean_dist):
         d = m - c
