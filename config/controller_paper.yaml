@@ -31,15 +31,15 @@
     lam: 0.1
     # k: gradient gain of the steering law kappa = -k grad V_q (eq. 12) [1/s] (0, inf)
     k: 1.0
-    # kappa_B: barrier weight per length scale, k_B = kappa_B * L_b (docs/controller.md §4.2) [m] (0, inf)
+    # kappa_B: barrier weight per length scale, k_B = kappa_B * L_b (controller.md §4.2) [m] (0, inf)
     kappa_b: 1.0
-    # L_b: barrier length scale y = d/L_b; 0 derives L_b = (b_o + c_o)/sqrt(2) - r_s (docs/controller.md §3.5) [m] [0, inf) (read-only)
+    # L_b: barrier length scale y = d/L_b; 0 derives L_b = (b_o + c_o)/sqrt(2) - r_s (controller.md §3.5) [m] [0, inf) (read-only)
     barrier_length: 0.0
     # v_max: speed saturation (keeps the direction of the command) [m/s] (0, inf)
     v_max: 0.5
     # 1/dt: rate of the discrete-time hybrid tick [Hz] (0, 1000] (read-only)
     control_rate_hz: 100.0
-    # beta: discrete-time step guard |u| dt <= beta * d (docs/controller.md §5.2) [1] (0, 1)
+    # beta: discrete-time step guard |u| dt <= beta * d (controller.md §5.2) [1] (0, 1)
     beta: 0.5
     # rho_a: Huber cap on the attractive gradient; 0 = off (paper-faithful) [m] [0, inf)
     attraction_cap: 0.0
@@ -62,20 +62,34 @@
       laser_yaw_rad: 0.0
       # smallest number of consecutive returns that makes an obstacle cluster [1] [1, inf)
       min_cluster_points: 3
-      # largest distance between consecutive returns of one cluster, per beam step (returns with k NaN beams between them may be (k+1) times as far apart) [m] (0, inf)
+      # largest distance between consecutive returns of one cluster, per beam step (returns with k beams between them may be (k+1) times as far apart) [m] (0, inf)
       cluster_gap_m: 0.15
-      # radius of the disk the lidar sees, used by the centre fit; 0 = the physical radius b_o - rho of the controller's b_o (rho = robot_radius + safety_margin): the lidar sees the physical surface, b_o also holds the robot radius and margin [m] [0, inf)
-      fit_radius_m: 0.0
-      # a cluster whose fitted circle misses one of its returns by more than this is taken for several disks and split in two (recursively); about 5x the lidar's range noise sigma (default: sigma <= 2 cm); 0 disables splitting [m] [0, inf)
-      split_residual_m: 0.1
-      # a detection continues a track iff it lies within this distance of it; 0 = 0.5*b_o (docs/controller.md §5.2) [m] [0, inf)
+      # no-return beams (+inf, beyond range_max) between two returns that do not break their cluster (lidar dropouts inside an arc); NaN beams never break one [1] [0, inf)
+      max_dropout_beams: 2
+      # smallest radius of a fitted circle: thinner objects (legs, posts) are grown to it [m] (0, inf)
+      r_min_m: 0.02
+      # largest radius of a fitted circle: a cluster whose circle fit is larger (curved walls) is covered by segments [m] (0, inf)
+      r_max_m: 1.5
+      # a circle explains a cluster iff every return is within this of it; about 5x the lidar's range noise sigma [m] (0, inf)
+      circle_residual_m: 0.05
+      # a cluster is flat (a segment) iff every return is within this of its least-squares line; about 5x the lidar's range noise sigma [m] (0, inf)
+      line_residual_m: 0.05
+      # a flat cluster shorter than this is a small circle (a leg, a post) whose radius the arc does not determine; at most 2*r_max_m [m] [0, inf)
+      min_segment_length_m: 0.3
+      # segments whose directions differ by at most this, that lie on one line (within line_residual_m) and whose capsules overlap, are merged into one [rad] [0, 1.5708]
+      merge_angle_rad: 0.1
+      # a detection continues a track iff the distance between their shapes is within this; 0 = 0.5*b_o (docs/controller.md §5.2) [m] [0, inf)
       association_radius_m: 0.0
       # sensor failure when more than this fraction of the beams is NaN; 1 disables the check [1] [0, 1]
       max_nan_fraction: 0.5
       # a track not seen for more than this many consecutive updates is dropped; until then it is still reported at its last position [1] [0, inf)
       max_missed_scans: 5
-      # low-pass gain of a track centre toward each new detection (docs/controller.md §5.2 allows re-estimating centres only after filtering); 1 = raw detections [1] (0, 1]
+      # alpha of the alpha-beta track filter: gain of a track centre and radius toward each new detection (docs/controller.md §5.2: centres re-estimated only after filtering); 1 = raw detections [1] (0, 1]
       track_gain: 0.5
+      # beta of the alpha-beta track filter: gain of the velocity estimate (about alpha^2/(2-alpha)); 0 = no velocity estimate [1] [0, 1]
+      velocity_gain: 0.15
+      # detections per tracker update; beyond this many the farthest from the robot are ignored (bounds the tracking work) [1] [1, inf)
+      max_detections: 128
     # publish cmd_vel as TwistStamped (header.frame_id = base_frame_id) instead of Twist, as Nav2 enable_stamped_cmd_vel (read-only)
     enable_stamped_cmd_vel: false
     # world frame of odom, goal_pose, obstacles and markers (no tf2: goals in other frames are rejected) (read-only)

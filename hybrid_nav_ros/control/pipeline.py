@@ -29,11 +29,15 @@ point mass (command ``(vx, vy)`` in base_link). With them it is a differential-d
 (:func:`~.unicycle_mapping.control_point`) on the perceived disks grown by l, and its u is
 mapped to ``(v, ω)`` (:func:`~.unicycle_mapping.unicycle_command`); the command is then ``vx =
 v``, ``vy = 0``, ``wz = ω``, checked against the body limits v_max and omega_max. Perception
-(disk fit, tracking, PoseArray radii) keeps the world's b_o: only the automaton sees the grown
-disks. Once the automaton reports REACHED for the controlled point, the
+(shape fit, tracking, PoseArray radii) is not grown by l: only the automaton sees the grown
+capsules. Once the automaton reports REACHED for the controlled point, the
 :class:`~.final_approach.FinalApproach` (mode ``APPROACH``) drives base_link onto the goal
 and, if asked, turns it to the goal's yaw; REACHED then means base_link within
-``goal_tolerance``. The holonomic point mass keeps its yaw, so a goal orientation is ignored."""
+``goal_tolerance``. The holonomic point mass keeps its yaw, so a goal orientation is ignored.
+
+Scan perception fits circles and segments of the surface the lidar sees and grows them by
+ρ = robot radius + margin (``ControllerParams.inflation``); the tracker also estimates each
+obstacle's velocity (``self.tracker.velocities()``, row for row with ``self.scan.value``)."""
 
 from __future__ import annotations
 
@@ -176,6 +180,7 @@ class ControlPipeline:
         self.params = params
         self.control_params = self._inflated(params)
         self.scan_params = scan_params if scan_params is not None else ScanParams()
+        self.scan_params.check_inflation(params.inflation)
         self.safety = safety if safety is not None else SafetyParams()
         self.tracker = ObstacleTracker(self.scan_params)             # scan detections
         self.pose_array_tracker = ObstacleTracker(self.scan_params)  # PoseArray centres
@@ -221,9 +226,11 @@ class ControlPipeline:
         """Validated controller parameters, used from the next tick on.
 
         Unicycle: the automaton gets them inflated by l; raises :class:`ParameterError`
-        (nothing changes) if the inflated b_o is infeasible (controller.md §3.5).
+        (nothing changes) if the inflated b_o is infeasible (controller.md §3.5) or the
+        perception tolerances are not below the new inflation ρ.
         """
         control_params = self._inflated(params)
+        self.scan_params.check_inflation(params.inflation)
         self.params, self.control_params = params, control_params
         if self.approach is not None:
             self.approach.tolerance = params.goal_tolerance
@@ -245,7 +252,12 @@ class ControlPipeline:
         return inflated_params(params, self.robot.point_offset)
 
     def set_scan_params(self, params: ScanParams) -> None:
-        """Validated perception parameters, used from the next scan on (tracks kept)."""
+        """Validated perception parameters, used from the next scan on (tracks kept).
+
+        Raises :class:`ParameterError` (nothing changes) when a residual tolerance is not
+        below the inflation ρ (:meth:`ScanParams.check_inflation`).
+        """
+        params.check_inflation(self.params.inflation)
         self.scan_params = params
         self.tracker.set_params(params)
         self.pose_array_tracker.set_params(params)
@@ -288,13 +300,14 @@ class ControlPipeline:
                 return self._scan_failed(t, f'malformed scan: {count_problem}')
         try:
             result = extract_obstacles(ranges, angle_min, angle_increment, range_min,
-                                       range_max, self.pose.value, self.params.obstacle_radius,
-                                       self.scan_params, self.params.inflation)
+                                       range_max, self.pose.value, self.scan_params,
+                                       inflation=self.params.inflation)
         except ScanError as err:
             return self._scan_failed(t, f'malformed scan: {err}')
         if not result.ok:
             return self._scan_failed(t, result.failure)
-        obstacles = self.tracker.update(result.centres, self.params.obstacle_radius)
+        obstacles = self.tracker.update(result.obstacles, self.params.obstacle_radius, t,
+                                        origin=self.pose.value[:2])
         self.scan, self.scan_failure = _Stamped(t, obstacles), ''
         if self.pose.stamp_ns is not None:
             self.input_stamps['scan_pose'] = self.pose.stamp_ns
@@ -313,7 +326,7 @@ class ControlPipeline:
         points = np.asarray(centres, dtype=float).reshape(-1, 2)
         if not np.isfinite(points).all():
             return 'obstacles rejected: every centre must be finite'
-        obstacles = self.pose_array_tracker.update(points, self.params.obstacle_radius)
+        obstacles = self.pose_array_tracker.update(points, self.params.obstacle_radius, t)
         self.pose_array = _Stamped(t, obstacles)
         return None
 
@@ -571,4 +584,5 @@ def merge_obstacles(known: Obstacles, scanned: Obstacles, same_within: float) ->
     return Obstacles(np.vstack((known.centres, scanned.centres[keep])),
                      np.concatenate((known.radii, scanned.radii[keep])),
                      tuple(POSE_ARRAY_ID_OFFSET + i for i in known.ids)
-                     + tuple(i for i, k in zip(scanned.ids, keep) if k))
+                     + tuple(i for i, k in zip(scanned.ids, keep) if k),
+                     np.vstack((known.half_axes, scanned.half_axes[keep])))
