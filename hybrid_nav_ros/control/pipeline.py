@@ -61,25 +61,70 @@ STOPPED = 'STOPPED'     # the pipeline withheld the tick (inputs missing/stale/i
 IDLE = 'IDLE'           # no goal yet
 
 
+#: Upper bound [s] of every input timeout: beyond it a stale input is not a safety check any
+#: more (0.3 m/s for 5 s is 1.5 m driven blind).
+MAX_TIMEOUT_S = 5.0
+
+
 @dataclass(frozen=True)
 class SafetyParams:
-    """Watchdog settings of the controller: input timeouts and the obstacle source."""
+    """Watchdog settings of the controller: input timeouts, scan validity, caps, the source.
+
+    None of them can switch a check off: every timeout is bounded away from 0 and above by
+    :data:`MAX_TIMEOUT_S` (10 s for the PoseArray), every fraction lies strictly inside
+    (0, 1] and every cap is finite, so a live update cannot disable the watchdog.
+    """
 
     odom_timeout_s: float = param_field(
-        0.5, 's', 'odometry older than this gives a zero command; 0 disables', low=0.0)
+        0.5, 's', 'odometry older than this (ROS time) gives a zero command',
+        low=0.0, low_open=True, high=MAX_TIMEOUT_S)
     scan_timeout_s: float = param_field(
-        0.5, 's', 'a scan older than this gives a zero command; 0 disables', low=0.0)
+        0.5, 's', 'a scan older than this (ROS time) gives a zero command',
+        low=0.0, low_open=True, high=MAX_TIMEOUT_S)
     obstacles_timeout_s: float = param_field(
-        1.0, 's', 'an obstacles PoseArray older than this gives a zero command; 0 disables',
-        low=0.0)
+        1.0, 's', 'an obstacles PoseArray older than this (ROS time) gives a zero command',
+        low=0.0, low_open=True, high=2.0 * MAX_TIMEOUT_S)
+    clock_timeout_s: float = param_field(
+        0.5, 's', 'wall (steady) time without a control tick after which a steady-clock '
+        'watchdog publishes zero: ROS time stopped (/clock lost) or ticks starved',
+        low=0.0, low_open=True, high=MAX_TIMEOUT_S)
+    min_valid_fraction: float = param_field(
+        0.5, '1', 'sensor failure when fewer than this fraction of the beams are valid '
+        'readings (REP-117: a return in [range_min, range_max], +inf no return, -inf too '
+        'close; NaN, 0, negative and other out-of-limits values are invalid)',
+        low=0.0, low_open=True, high=1.0)
+    max_too_close_fraction: float = param_field(
+        0.5, '1', 'blinded (zero command) when more than this fraction of the beams reads -inf '
+        '(an object closer than range_min, REP-117), e.g. a covered sensor',
+        low=0.0, low_open=True, high=1.0, high_open=True)
+    max_scan_beams: int = param_field(
+        4096, '1', 'a scan with more beams is rejected (zero command) unprocessed: bounds the '
+        'work per scan', low=1, high=65536)
+    max_scan_detections: int = param_field(
+        256, '1', 'a scan giving more obstacle detections than this is rejected (zero '
+        'command) before the tracker: bounds the work per scan and per tick', low=1, high=4096)
+    max_pose_array_poses: int = param_field(
+        256, '1', 'an obstacles PoseArray with more poses is rejected (zero command) '
+        'unprocessed: bounds the work per message and per tick', low=1, high=4096)
+    laser_frame_id: str = param_field(
+        'base_link', '', 'frame_id every scan must carry (the laser frame whose mount the '
+        'scan.laser_* parameters give; no tf2): a scan in another frame gives a zero command',
+        dynamic=False)
     obstacle_source: str = param_field(
         'scan', '', "where obstacles come from: 'scan' (LaserScan on scan), 'obstacles' "
-        "(PoseArray of centres on obstacles, ids tracked by position) or 'both' (merged)")
+        "(PoseArray of centres on obstacles, ids tracked by position) or 'both' (merged); "
+        'the topic of an unused source is not subscribed', dynamic=False)
 
     def __post_init__(self) -> None:
         if self.obstacle_source not in OBSTACLE_SOURCES:
             raise ParameterError('obstacle_source', f'must be one of {OBSTACLE_SOURCES}',
                                  self.obstacle_source)
+        for name in ('max_scan_beams', 'max_scan_detections', 'max_pose_array_poses'):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise ParameterError(name, 'expected an integer', value)
+        if not self.laser_frame_id:
+            raise ParameterError('laser_frame_id', 'must not be empty', self.laser_frame_id)
         check_fields(self)
 
     @property
@@ -178,6 +223,7 @@ class ControlPipeline:
         self.pose: _Stamped | None = None            # (x, y, yaw)
         self.scan: _Stamped | None = None            # Obstacles from the tracker
         self.scan_failure = ''                       # reason the latest scan is unusable
+        self.pose_array_failure = ''                 # reason the latest PoseArray is unusable
         self.pose_array: _Stamped | None = None      # Obstacles from a PoseArray
         self.last_event: JumpEvent | None = None
         #: Header stamp [ns] of the latest odom/scan/obstacles message handed to ``on_*``
@@ -252,15 +298,27 @@ class ControlPipeline:
 
     def on_scan(self, t: float, ranges: Sequence[float] | np.ndarray, angle_min: float,
                 angle_increment: float, range_min: float, range_max: float,
-                angle_max: float | None = None, stamp_ns: int | None = None) -> str | None:
+                angle_max: float | None = None, stamp_ns: int | None = None,
+                frame_id: str | None = None) -> str | None:
         """Turn a scan into tracked obstacles (odom frame) using the latest pose.
 
-        A malformed scan (including a ray count that does not fit ``angle_max``, when given)
-        or a sensor failure (REP-117 rules of perception.scan) is recorded so that :meth:`step`
-        stops; a scan that cannot be placed because odometry is missing or stale is ignored.
-        Returns the reason when the scan is not used, else None.
+        Checked in this order, each failure recorded so that :meth:`step` stops until a good
+        scan arrives: the beam cap (``max_scan_beams``, before any per-beam work), the frame
+        (``laser_frame_id``; ``frame_id`` None skips it, e.g. for a bag without frames), the
+        ray count against ``angle_max`` when given, REP-117 validity (:func:`scan_problem`),
+        the perception rules of perception.scan and the detection cap
+        (``max_scan_detections``, before the tracker). A scan that cannot be placed because
+        odometry is missing or stale is ignored. Returns the reason when the scan is not
+        used, else None.
         """
         self._heard('scan', stamp_ns)
+        safety = self.safety
+        if len(ranges) > safety.max_scan_beams:
+            return self._scan_failed(t, f'scan rejected: {len(ranges)} beams > max_scan_beams '
+                                     f'= {safety.max_scan_beams}')
+        if frame_id is not None and frame_id != safety.laser_frame_id:
+            return self._scan_failed(t, f"scan rejected: frame '{frame_id}' is not "
+                                     f"laser_frame_id '{safety.laser_frame_id}'")
         odom_problem = self._odom_problem(t)
         if odom_problem:
             return f'scan ignored: {odom_problem}'
@@ -268,6 +326,11 @@ class ControlPipeline:
             count_problem = ray_count_problem(len(ranges), angle_min, angle_max, angle_increment)
             if count_problem:
                 return self._scan_failed(t, f'malformed scan: {count_problem}')
+        ranges = np.asarray(ranges, dtype=float).ravel()
+        validity = scan_problem(ranges, range_min, range_max, safety)
+        if validity:
+            return self._scan_failed(t, validity)
+        ranges = invalid_as_nan(ranges)
         try:
             result = extract_obstacles(ranges, angle_min, angle_increment, range_min,
                                        range_max, self.pose.value, self.params.obstacle_radius,
@@ -276,6 +339,9 @@ class ControlPipeline:
             return self._scan_failed(t, f'malformed scan: {err}')
         if not result.ok:
             return self._scan_failed(t, result.failure)
+        if len(result.centres) > safety.max_scan_detections:
+            return self._scan_failed(t, f'scan rejected: {len(result.centres)} detections > '
+                                     f'max_scan_detections = {safety.max_scan_detections}')
         obstacles = self.tracker.update(result.centres, self.params.obstacle_radius)
         self.scan, self.scan_failure = _Stamped(t, obstacles), ''
         if self.pose.stamp_ns is not None:
@@ -289,15 +355,38 @@ class ControlPipeline:
         Ids come from :attr:`pose_array_tracker` (association by position, SPEC §5.2
         "Obstacle identity"), not from the array order: a PoseArray that gains, loses or
         reorders obstacles as they enter and leave sensor range keeps every id, so no
-        spurious D1a fires. A rejected array leaves the tracks untouched.
+        spurious D1a fires. A rejected array leaves the tracks untouched; one over
+        ``max_pose_array_poses`` also stops the robot until a good array arrives
+        (:meth:`reject_obstacles`).
         """
         self._heard('obstacles', stamp_ns)
+        if len(centres) > self.safety.max_pose_array_poses:
+            return self.reject_obstacles(t, self.pose_cap_problem(len(centres)))
         points = np.asarray(centres, dtype=float).reshape(-1, 2)
         if not np.isfinite(points).all():
             return 'obstacles rejected: every centre must be finite'
         obstacles = self.pose_array_tracker.update(points, self.params.obstacle_radius)
-        self.pose_array = _Stamped(t, obstacles)
+        self.pose_array, self.pose_array_failure = _Stamped(t, obstacles), ''
         return None
+
+    def pose_cap_problem(self, poses: int, bound: str = '') -> str:
+        """The reason for a PoseArray of ``poses`` poses (``bound``: 'at least ', when the
+        count is a lower bound estimated from the message size), '' within the cap."""
+        cap = self.safety.max_pose_array_poses
+        if poses <= cap:
+            return ''
+        return f'obstacles rejected: {bound}{poses} poses > max_pose_array_poses = {cap}'
+
+    def reject_scan(self, t: float, reason: str) -> str:
+        """Record a scan the node rejected before decoding it (e.g. by size): zero command."""
+        return self._scan_failed(t, reason)
+
+    def reject_obstacles(self, t: float, reason: str) -> str:
+        """Record an unusable PoseArray: :meth:`step` stops until a good one arrives.
+
+        The tracks are kept (a burst of bad arrays does not forget the obstacles)."""
+        self.pose_array_failure = reason
+        return reason
 
     def _heard(self, topic: str, stamp_ns: int | None) -> None:
         """Note the header stamp of the latest message of an input topic."""
@@ -308,6 +397,24 @@ class ControlPipeline:
     def step(self, t: float) -> Command:
         """The command for ROS time ``t`` [s]: a hybrid tick, or zero with the reason."""
         command = self._step(t)
+        self.last_command = command
+        return command
+
+    def watchdog(self, wall_since_tick: float) -> Command | None:
+        """The steady-clock check: zero when no tick ran for ``clock_timeout_s`` wall seconds.
+
+        ``step`` runs on ROS time, so when ROS time stops (``/clock`` lost under
+        ``use_sim_time``) no tick would ever replace the last command. The node calls this
+        from a steady (wall) timer every control period with the wall time since the last
+        :meth:`step`; the zero command (also :attr:`last_command`) follows within
+        clock_timeout_s + one period of the last tick, whatever ROS time does.
+        """
+        timeout = self.safety.clock_timeout_s
+        if not wall_since_tick > timeout:
+            return None
+        command = Command.stop(STOPPED, f'no control tick for {wall_since_tick:.3f} s of wall '
+                               f'time > clock_timeout_s {timeout:g} s (ROS time stopped: no '
+                               '/clock?)')
         self.last_command = command
         return command
 
@@ -383,6 +490,8 @@ class ControlPipeline:
             if problem:
                 return problem
         if safety.uses_pose_array:
+            if self.pose_array_failure:
+                return self.pose_array_failure
             return _age_problem('obstacles', self.pose_array, t, safety.obstacles_timeout_s)
         return ''
 
@@ -438,6 +547,7 @@ class ControlPipeline:
             'events': [event_dict(e) for e in tick_events],
             'last_event': None if event is None else {'kind': event.kind, 't': event.t},
             'scan_failure': self.scan_failure,
+            'obstacles_failure': self.pose_array_failure,
             'input_stamps': dict(self.input_stamps),
             **self._unicycle_state(),
         }
@@ -486,15 +596,54 @@ def event_dict(event: JumpEvent) -> dict:
 
 
 def _age_problem(name: str, stamped: _Stamped | None, t: float, timeout: float) -> str:
-    """'' if ``stamped`` exists and is fresh at t (timeout 0 = no age check), else why not."""
+    """'' if ``stamped`` exists and is at most ``timeout`` old at t, else why not."""
     if stamped is None:
         return f'no {name} received yet'
     age = t - stamped.t
     if age < 0.0:
         return f'{name} received in the future ({-age:.3f} s ahead; clock jumped back?)'
-    if timeout > 0.0 and age > timeout:
+    if age > timeout:
         return f'{name} stale: {age:.3f} s old > timeout {timeout:g} s'
     return ''
+
+
+def scan_problem(ranges: np.ndarray, range_min: float, range_max: float,
+                 safety: SafetyParams) -> str:
+    """'' if a scan's beams may be used, else why it is a sensor failure (REP-117 in full).
+
+    Each beam is one of: a return (finite, ``range_min <= r <= range_max``), no return
+    (+inf: free space along the beam), too close (−inf: an object nearer than range_min) or
+    invalid (NaN, and every other value: 0.0 and negative ranges, which many drivers send
+    for "no reading", finite values below range_min or beyond range_max). Invalid beams say
+    nothing, so they never count as free space: a scan whose valid fraction is below
+    ``min_valid_fraction`` is a failure. −inf beams are kept as returns at range_min by the
+    perception (never free space); a scan with more than ``max_too_close_fraction`` of
+    them is blinded (all −inf: a covered sensor, or a robot pressed against something) and
+    stops the robot. Limits that are not finite with ``0 <= range_min <= range_max`` are
+    left to the perception's header check.
+    """
+    beams = len(ranges)
+    if not beams or not (math.isfinite(range_min) and math.isfinite(range_max)):
+        return ''
+    too_close = int(np.count_nonzero(ranges == -math.inf))
+    valid = int(np.count_nonzero((ranges > 0.0) & (ranges >= range_min) & (ranges <= range_max))
+                + np.count_nonzero(ranges == math.inf)) + too_close
+    if valid < safety.min_valid_fraction * beams:
+        return (f'sensor failure: {valid} of {beams} beams valid ({valid / beams:.0%} < '
+                f'min_valid_fraction = {safety.min_valid_fraction:g}; NaN, 0, negative and '
+                'out-of-limits ranges are invalid, REP-117)')
+    if too_close > safety.max_too_close_fraction * beams:
+        return (f'sensor blinded: {too_close} of {beams} beams read -inf, an object closer '
+                f'than range_min ({too_close / beams:.0%} > max_too_close_fraction = '
+                f'{safety.max_too_close_fraction:g})')
+    return ''
+
+
+def invalid_as_nan(ranges: np.ndarray) -> np.ndarray:
+    """``ranges`` with 0.0 and negative finite values (a driver's "no reading") as NaN, so the
+    perception takes them for invalid beams even with range_min = 0 (a copy if any)."""
+    bad = (ranges <= 0.0) & np.isfinite(ranges)
+    return np.where(bad, math.nan, ranges) if bad.any() else ranges
 
 
 def ray_count_problem(rays: int, angle_min: float, angle_max: float,

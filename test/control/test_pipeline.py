@@ -98,16 +98,11 @@ def test_world_to_body_is_a_rotation_by_minus_yaw():
 
 
 def test_stale_odom_stops_and_fresh_odom_resumes():
-    pipe = _pose_array_pipe(odom_timeout_s=0.5, obstacles_timeout_s=0.0)
+    pipe = _pose_array_pipe(odom_timeout_s=0.5, obstacles_timeout_s=10.0)
     assert pipe.step(0.5).speed > 0.0
     _assert_zero(pipe.step(0.55), 'odometry stale')
     pipe.on_odom(0.6, 0.0, 0.0, 0.0)
     assert pipe.step(0.65).speed > 0.0
-
-
-def test_zero_timeout_disables_the_age_check():
-    pipe = _pose_array_pipe(odom_timeout_s=0.0, obstacles_timeout_s=0.0)
-    assert pipe.step(1000.0).speed > 0.0
 
 
 def test_clock_jumping_back_stops():

@@ -204,7 +204,7 @@ def test_obstacles_in_wrong_frame_rejected(ros):
 def test_stale_odom_stops_within_one_period_and_resumes(ros):
     timeout = 0.3
     rig = Rig(ros, [Parameter('odom_timeout_s', value=timeout),
-                    Parameter('obstacles_timeout_s', value=0.0)])
+                    Parameter('obstacles_timeout_s', value=10.0)])
     rig.start_moving()
     t_odom = rig.ctl.pipeline.pose.t
     samples = []
@@ -473,7 +473,7 @@ def test_sigterm_publishes_a_final_zero_twist(monkeypatch):
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
     cmd = [sys.executable, '-m', 'hybrid_nav_ros.nodes.controller_node', '--ros-args',
            '-p', 'obstacle_source:=obstacles', '-p', 'goal_x:=3.0', '-p', 'goal_y:=0.0',
-           '-p', 'odom_timeout_s:=0.0', '-p', 'obstacles_timeout_s:=0.0']
+           '-p', 'odom_timeout_s:=5.0', '-p', 'obstacles_timeout_s:=10.0']
     proc = subprocess.Popen(cmd, env=env, cwd=ROOT, stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
