@@ -94,8 +94,9 @@ class SafetyParams:
         'close; NaN, 0, negative and other out-of-limits values are invalid)',
         low=0.0, low_open=True, high=1.0)
     max_too_close_fraction: float = param_field(
-        0.5, '1', 'blinded (zero command) when more than this fraction of the beams reads -inf '
-        '(an object closer than range_min, REP-117), e.g. a covered sensor',
+        0.9, '1', 'blinded (zero command) when more than this fraction of the beams reads -inf '
+        '(an object closer than range_min, REP-117), e.g. a covered sensor; a passage '
+        'narrower than 2 range_min legitimately reads -inf on more than half the beams',
         low=0.0, low_open=True, high=1.0, high_open=True)
     max_scan_beams: int = param_field(
         4096, '1', 'a scan with more beams is rejected (zero command) unprocessed: bounds the '

@@ -63,9 +63,9 @@ def test_valid_fraction_threshold_is_the_parameter():
     assert 'min_valid_fraction = 0.5' in scan_problem(ranges, 0.05, 8.0, safety)
     assert scan_problem(ranges, 0.05, 8.0, SafetyParams(min_valid_fraction=0.4)) == ''
     too_close = np.full(BEAMS, math.inf)
-    too_close[: BEAMS // 2] = -math.inf               # exactly half: still usable
+    too_close[: BEAMS * 9 // 10] = -math.inf          # 90 % (a narrow gap): still usable
     assert scan_problem(too_close, 0.05, 8.0, safety) == ''
-    too_close[BEAMS // 2] = -math.inf
+    too_close[BEAMS * 9 // 10] = -math.inf
     assert 'blinded' in scan_problem(too_close, 0.05, 8.0, safety)
 
 
