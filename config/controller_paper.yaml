@@ -41,13 +41,27 @@
     attraction_cap: 0.0
     # tol_goal: stop radius around the target [m] (0, inf)
     goal_tolerance: 0.02
-    # odometry older than this gives a zero command; 0 disables [s] [0, inf)
+    # odometry older than this (ROS time) gives a zero command [s] (0, 5]
     odom_timeout_s: 0.5
-    # a scan older than this gives a zero command; 0 disables [s] [0, inf)
+    # a scan older than this (ROS time) gives a zero command [s] (0, 5]
     scan_timeout_s: 0.5
-    # an obstacles PoseArray older than this gives a zero command; 0 disables [s] [0, inf)
+    # an obstacles PoseArray older than this (ROS time) gives a zero command [s] (0, 10]
     obstacles_timeout_s: 1.0
-    # where obstacles come from: 'scan' (LaserScan on scan), 'obstacles' (PoseArray of centres on obstacles, ids tracked by position) or 'both' (merged)
+    # wall (steady) time without a control tick after which a steady-clock watchdog publishes zero: ROS time stopped (/clock lost) or ticks starved [s] (0, 5]
+    clock_timeout_s: 0.5
+    # sensor failure when fewer than this fraction of the beams are valid readings (REP-117: a return in [range_min, range_max], +inf no return, -inf too close; NaN, 0, negative and other out-of-limits values are invalid) [1] (0, 1]
+    min_valid_fraction: 0.5
+    # blinded (zero command) when more than this fraction of the beams reads -inf (an object closer than range_min, REP-117), e.g. a covered sensor; a passage narrower than 2 range_min legitimately reads -inf on more than half the beams [1] (0, 1)
+    max_too_close_fraction: 0.9
+    # a scan with more beams is rejected (zero command) unprocessed: bounds the work per scan [1] [1, 65536]
+    max_scan_beams: 4096
+    # a scan giving more obstacle detections than this is rejected (zero command) before the tracker: bounds the work per scan and per tick [1] [1, 4096]
+    max_scan_detections: 256
+    # an obstacles PoseArray with more poses is rejected (zero command) unprocessed: bounds the work per message and per tick [1] [1, 4096]
+    max_pose_array_poses: 256
+    # frame_id every scan must carry (the laser frame whose mount the scan.laser_* parameters give; no tf2): a scan in another frame gives a zero command (read-only)
+    laser_frame_id: 'base_link'
+    # where obstacles come from: 'scan' (LaserScan on scan), 'obstacles' (PoseArray of centres on obstacles, ids tracked by position) or 'both' (merged); the topic of an unused source is not subscribed (read-only)
     obstacle_source: 'scan'
     scan:
       # x of the laser frame in base_link (static mount, no tf2) [m] (-inf, inf) (read-only)
@@ -56,19 +70,19 @@
       laser_y_m: 0.0
       # yaw of the laser frame in base_link (static mount, no tf2) [rad] [-3.14159, 3.14159] (read-only)
       laser_yaw_rad: 0.0
-      # smallest number of consecutive returns that makes an obstacle cluster [1] [1, inf)
+      # smallest number of consecutive returns that makes an obstacle cluster [1] [1, 64]
       min_cluster_points: 3
-      # largest distance between consecutive returns of one cluster, per beam step (returns with k NaN beams between them may be (k+1) times as far apart) [m] (0, inf)
+      # largest distance between consecutive returns of one cluster, per beam step (returns with k NaN beams between them may be (k+1) times as far apart) [m] (0, 5]
       cluster_gap_m: 0.15
-      # radius of the disk the lidar sees, used by the centre fit; 0 = the controller's b_o (right for the fake sensor). On a real robot set the physical obstacle radius: b_o also contains the robot radius and margins [m] [0, inf)
+      # radius of the disk the lidar sees, used by the centre fit; 0 = the controller's b_o (right for the fake sensor). On a real robot set the physical obstacle radius: b_o also contains the robot radius and margins [m] [0, 10]
       fit_radius_m: 0.0
-      # a cluster whose fitted circle misses one of its returns by more than this is taken for several disks and split in two (recursively); about 5x the lidar's range noise sigma (default: sigma <= 2 cm); 0 disables splitting [m] [0, inf)
+      # a cluster whose fitted circle misses one of its returns by more than this is taken for several disks and split in two (recursively); about 5x the lidar's range noise sigma (default: sigma <= 2 cm); 0 disables splitting [m] [0, 1]
       split_residual_m: 0.1
-      # a detection continues a track iff it lies within this distance of it; 0 = 0.5*b_o (SPEC §5.2) [m] [0, inf)
+      # a detection continues a track iff it lies within this distance of it; 0 = 0.5*b_o (SPEC §5.2) [m] [0, 5]
       association_radius_m: 0.0
       # sensor failure when more than this fraction of the beams is NaN; 1 disables the check [1] [0, 1]
       max_nan_fraction: 0.5
-      # a track not seen for more than this many consecutive updates is dropped; until then it is still reported at its last position [1] [0, inf)
+      # a track not seen for more than this many consecutive updates is dropped; until then it is still reported at its last position [1] [0, 100]
       max_missed_scans: 5
       # low-pass gain of a track centre toward each new detection (SPEC §5.2 allows re-estimating centres only after filtering); 1 = raw detections [1] (0, 1]
       track_gain: 0.5

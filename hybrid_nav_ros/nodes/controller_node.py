@@ -4,8 +4,13 @@ Everything between messages and the core lives in :class:`~..control.pipeline.Co
 this node only converts messages and parameters (CONVENTIONS §2.1, §3.2):
 
 Subscriptions (relative names): ``odom`` (nav_msgs/Odometry, reliable 10), ``scan``
-(sensor_msgs/LaserScan, sensor-data QoS), ``goal_pose`` (PoseStamped, depth 5, frame must be
-``frame_id``), ``obstacles`` (PoseArray of centres in ``frame_id``).
+(sensor_msgs/LaserScan, sensor-data QoS, frame must be ``laser_frame_id``), ``goal_pose``
+(PoseStamped, depth 5, frame must be ``frame_id``), ``obstacles`` (PoseArray of centres in
+``frame_id``). Only the topics of the configured ``obstacle_source`` are subscribed (a
+PoseArray is never even decoded with ``obstacle_source:=scan``), and scans and PoseArrays
+arrive serialized: one larger than any message within ``max_scan_beams`` /
+``max_pose_array_poses`` is rejected by its size, before decoding (bounded work per message,
+whatever arrives).
 Publications: ``cmd_vel`` (Twist, or TwistStamped in ``base_frame_id`` when
 ``enable_stamped_cmd_vel``), ``~/state`` (std_msgs/String JSON each tick), ``~/markers``
 (MarkerArray in ``frame_id``, only while subscribed), ``/diagnostics`` (about 1 Hz).
@@ -15,8 +20,14 @@ Parameters: ``profile`` (read-only; base values of ControllerParams before overr
 ``unicycle.``), every ControllerParams field, SafetyParams fields, ScanParams fields under
 ``scan.``, ``enable_stamped_cmd_vel``, ``frame_id``, ``base_frame_id`` (read-only) and
 ``goal_x``/``goal_y`` (initial goal, NaN = none). ``control_rate_hz`` is read-only, so the
-timer never needs re-creating. Timers use ROS time, so ``use_sim_time`` works; with sim time and no
-``/clock`` after a few seconds of wall time the node warns.
+timer never needs re-creating.
+
+Time: the control tick runs on ROS time, so ``use_sim_time`` works. A second timer on the
+steady (wall) clock runs every control period whatever ROS time does: when no tick ran for
+``clock_timeout_s`` of wall time (``/clock`` lost or never started) it publishes the zero
+command (:meth:`ControlPipeline.watchdog`), and it keeps the executor waking up, so SIGINT and
+SIGTERM are served even with ``use_sim_time:=true`` and no ``/clock`` at all. With sim time
+and no ``/clock`` after a few seconds of wall time the node also warns.
 """
 
 from __future__ import annotations
@@ -28,7 +39,6 @@ import time
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, PoseArray, PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry
@@ -37,6 +47,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import ColorRGBA, String
 from visualization_msgs.msg import Marker, MarkerArray
@@ -58,6 +69,13 @@ CLOCK_WARN_AFTER_S = 3.0
 #: How long shutdown waits for every reliable cmd_vel subscriber to acknowledge the zero
 #: command: a sample the transport dropped is only resent while the writer lives (§3.3).
 STOP_ACK_TIMEOUT_S = 1.0
+#: Bytes of a serialized message besides its variable-length items: CDR encapsulation,
+#: header stamp, frame_id (up to a few KB: no real frame name is longer) and fixed fields.
+MESSAGE_SLACK_BYTES = 4096
+#: Serialized bytes per beam of a LaserScan: a float32 range and a float32 intensity.
+SCAN_BEAM_BYTES = 8
+#: Serialized bytes per pose of a PoseArray: 3 + 4 float64.
+POSE_BYTES = 56
 #: Modes whose zero command is an error worth an ERROR diagnostic.
 _ERROR_MODES = (Mode.BLOCKED.value, Mode.JUMP_LIMIT.value)
 _OK_MODES = ('IDLE', Mode.REACHED.value)
@@ -115,17 +133,22 @@ class ControllerNode(Node):
         self._marker_pub = self.create_publisher(MarkerArray, '~/markers', 10)
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(Odometry, 'odom', self._on_odom, 10)
-        self.create_subscription(LaserScan, 'scan', self._on_scan, qos_profile_sensor_data)
         self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, 5)
-        self.create_subscription(PoseArray, 'obstacles', self._on_obstacles, 10)
+        safety = self._safety.value
+        if safety.uses_scan:
+            self.create_subscription(LaserScan, 'scan', self._on_scan, qos_profile_sensor_data,
+                                     raw=True)
+        if safety.uses_pose_array:
+            self.create_subscription(PoseArray, 'obstacles', self._on_obstacles, 10, raw=True)
         self._ticks_since_diag = 0
         self._last_diag_t: float | None = None
         self._last_reason = ''
         self._timer = self.create_timer(self._ctl.value.dt, self._on_tick)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
-        self._started_wall = time.monotonic()
-        self._clock_watch = self.create_timer(
-            1.0, self._check_clock, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._started_wall = self._last_tick_wall = time.monotonic()
+        self._clock_checked = False
+        self._watchdog = self.create_timer(
+            self._ctl.value.dt, self._on_watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     # -- parameters -----------------------------------------------------------------------
     def _declare_parameters(self) -> None:
@@ -183,11 +206,18 @@ class ControllerNode(Node):
         self._report(self.pipeline.on_odom(self._now_s(), p.x, p.y, yaw,
                                            stamp_ns=_stamp_ns(msg)))
 
-    def _on_scan(self, msg: LaserScan) -> None:
+    def _on_scan(self, raw: bytes) -> None:
+        limit = MESSAGE_SLACK_BYTES + SCAN_BEAM_BYTES * self.pipeline.safety.max_scan_beams
+        if len(raw) > limit:
+            self._report(self.pipeline.reject_scan(
+                self._now_s(), f'scan rejected undecoded: {len(raw)} bytes, more than any scan '
+                f'of max_scan_beams = {self.pipeline.safety.max_scan_beams} beams'))
+            return
+        msg = deserialize_message(raw, LaserScan)
         reason = self.pipeline.on_scan(
-            self._now_s(), np.asarray(msg.ranges, dtype=float), msg.angle_min,
-            msg.angle_increment, msg.range_min, msg.range_max, angle_max=msg.angle_max,
-            stamp_ns=_stamp_ns(msg))
+            self._now_s(), msg.ranges, msg.angle_min, msg.angle_increment, msg.range_min,
+            msg.range_max, angle_max=msg.angle_max, stamp_ns=_stamp_ns(msg),
+            frame_id=msg.header.frame_id)
         self._report(reason)
 
     def _on_goal(self, msg: PoseStamped) -> None:
@@ -202,7 +232,13 @@ class ControllerNode(Node):
             self.get_logger().info(f'new goal ({p.x:.3f}, {p.y:.3f})')
         self._report(reason)
 
-    def _on_obstacles(self, msg: PoseArray) -> None:
+    def _on_obstacles(self, raw: bytes) -> None:
+        at_least = (len(raw) - MESSAGE_SLACK_BYTES) // POSE_BYTES
+        problem = self.pipeline.pose_cap_problem(at_least, 'at least ')
+        if problem:
+            self._report(self.pipeline.reject_obstacles(self._now_s(), f'{problem} (undecoded)'))
+            return
+        msg = deserialize_message(raw, PoseArray)
         if msg.header.frame_id != self._frame:
             self._report(f"obstacles rejected: frame '{msg.header.frame_id}' is not "
                          f"'{self._frame}'")
@@ -221,15 +257,29 @@ class ControllerNode(Node):
         self._apply_parameter_updates()
         t = self._now_s()
         command = self.pipeline.step(t)
+        self._last_tick_wall = time.monotonic()
         self._publish_command(command)
         self._ticks_since_diag += 1
-        if command.stop_reason != self._last_reason:
-            if command.stop_reason:
-                self.get_logger().info(f'zero command: {command.stop_reason}')
-            self._last_reason = command.stop_reason
+        self._log_reason(command.stop_reason)
         self._state_pub.publish(String(data=json.dumps(self.pipeline.state_dict(t))))
         if self._marker_pub.get_subscription_count() > 0:
             self._publish_markers()
+
+    def _on_watchdog(self) -> None:
+        """Steady timer: zero command while ticks have stopped (module docstring, Time)."""
+        self._check_clock()
+        command = self.pipeline.watchdog(time.monotonic() - self._last_tick_wall)
+        if command is None:
+            return
+        self._publish_command(command)
+        self._log_reason('no control tick (ROS time stopped)', command.stop_reason)
+
+    def _log_reason(self, reason: str, text: str | None = None) -> None:
+        """Log the zero command's reason when it changes (``text``: what to log, if longer)."""
+        if reason != self._last_reason:
+            if reason:
+                self.get_logger().info(f'zero command: {text or reason}')
+            self._last_reason = reason
 
     def _publish_command(self, command: Command) -> None:
         twist = Twist()
@@ -325,13 +375,13 @@ class ControllerNode(Node):
 
     def _check_clock(self) -> None:
         """Warn once if use_sim_time is set and /clock has not arrived (CONVENTIONS §2.6)."""
-        if time.monotonic() - self._started_wall < CLOCK_WARN_AFTER_S:
+        if self._clock_checked or time.monotonic() - self._started_wall < CLOCK_WARN_AFTER_S:
             return
-        self._clock_watch.cancel()
+        self._clock_checked = True
         if self.get_parameter('use_sim_time').value and self.get_clock().now().nanoseconds == 0:
             self.get_logger().warning(
                 f'use_sim_time is true but no /clock arrived in {CLOCK_WARN_AFTER_S:g} s: '
-                'the controller is frozen until a clock source (simulator, bag player) runs')
+                'the controller publishes zero until a clock source (simulator, bag player) runs')
 
 
 def _stamp_ns(msg: Odometry | LaserScan | PoseArray) -> int:

@@ -85,28 +85,29 @@ class ScanParams(LaserMount):
 
     min_cluster_points: int = param_field(
         3, '1', 'smallest number of consecutive returns that makes an obstacle cluster',
-        low=1)
+        low=1, high=64)
     cluster_gap_m: float = param_field(
         0.15, 'm', 'largest distance between consecutive returns of one cluster, per beam '
         'step (returns with k NaN beams between them may be (k+1) times as far apart)',
-        low=0.0, low_open=True)
+        low=0.0, low_open=True, high=5.0)
     fit_radius_m: float = param_field(
         0.0, 'm', 'radius of the disk the lidar sees, used by the centre fit; 0 = the '
         "controller's b_o (right for the fake sensor). On a real robot set the physical "
-        'obstacle radius: b_o also contains the robot radius and margins', low=0.0)
+        'obstacle radius: b_o also contains the robot radius and margins', low=0.0, high=10.0)
     split_residual_m: float = param_field(
         SPLIT_RESIDUAL_M, 'm', 'a cluster whose fitted circle misses one of its returns by more '
         'than this is taken for several disks and split in two (recursively); about 5x the '
-        "lidar's range noise sigma (default: sigma <= 2 cm); 0 disables splitting", low=0.0)
+        "lidar's range noise sigma (default: sigma <= 2 cm); 0 disables splitting", low=0.0,
+        high=1.0)
     association_radius_m: float = param_field(
         0.0, 'm', 'a detection continues a track iff it lies within this distance of it; '
-        '0 = 0.5*b_o (SPEC §5.2)', low=0.0)
+        '0 = 0.5*b_o (SPEC §5.2)', low=0.0, high=5.0)
     max_nan_fraction: float = param_field(
         0.5, '1', 'sensor failure when more than this fraction of the beams is NaN; '
         '1 disables the check', low=0.0, high=1.0)
     max_missed_scans: int = param_field(
         5, '1', 'a track not seen for more than this many consecutive updates is dropped; '
-        'until then it is still reported at its last position', low=0)
+        'until then it is still reported at its last position', low=0, high=100)
     track_gain: float = param_field(
         0.5, '1', 'low-pass gain of a track centre toward each new detection (SPEC §5.2 allows '
         're-estimating centres only after filtering); 1 = raw detections',

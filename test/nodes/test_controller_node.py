@@ -47,8 +47,11 @@ class Rig:
 
     def __init__(self, ros: RosHarness, overrides=(), cli_args=None, stamped=False,
                  source='obstacles') -> None:
+        # the test drives ROS time; a slow setup must not look like a lost /clock
         params = [sim_time_override(), Parameter('obstacle_source', value=source),
                   Parameter('enable_stamped_cmd_vel', value=stamped), *overrides]
+        if not any(p.name == 'clock_timeout_s' for p in overrides):
+            params.append(Parameter('clock_timeout_s', value=5.0))
         self.ros = ros
         self.ctl = ros.add(ControllerNode(context=ros.context, parameter_overrides=params,
                                           cli_args=cli_args))
@@ -301,7 +304,17 @@ def test_diagnostics_report_rate_ages_and_rejections(ros):
     ('v_max', -0.1, "'v_max': must lie in (0, inf)"),
     ('beta', 1.0, "'beta': must lie in (0, 1)"),
     ('scan.track_gain', 0.0, "'scan.track_gain'"),
-    ('obstacle_source', 'lidar', "'obstacle_source'"),
+    ('obstacle_source', 'both', 'read-only'),
+    # safety cannot be switched off at run time (issue 11), absurd perception values neither
+    ('odom_timeout_s', 0.0, "'odom_timeout_s': must lie in (0, 5]"),
+    ('scan_timeout_s', 0.0, "'scan_timeout_s': must lie in (0, 5]"),
+    ('obstacles_timeout_s', 0.0, "'obstacles_timeout_s': must lie in (0, 10]"),
+    ('clock_timeout_s', 1e6, 'clock_timeout_s out of range'),   # ROS range text
+    ('min_valid_fraction', 0.0, "'min_valid_fraction'"),
+    ('max_scan_beams', 2 ** 62, 'max_scan_beams out of range'),
+    ('max_pose_array_poses', 0, 'max_pose_array_poses out of range'),
+    ('scan.min_cluster_points', 2 ** 62, 'scan.min_cluster_points out of range'),
+    ('laser_frame_id', 'laser', 'read-only'),
     ('c0', 0.1, 'read-only'),
     ('control_rate_hz', 50.0, 'read-only'),
     ('enable_stamped_cmd_vel', True, 'read-only'),
