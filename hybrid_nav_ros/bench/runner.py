@@ -200,14 +200,29 @@ def run_many(specs: Sequence[RunSpec], label: str, workers: int | None = None
             out[k] = run_one(spec)
             progress.step()
     else:
-        ctx = multiprocessing.get_context('fork' if sys.platform != 'win32' else 'spawn')
-        with ctx.Pool(workers) as pool:
+        with pool_context().Pool(workers) as pool:
             chunk = max(1, min(16, total // (workers * 8)))
             for k, record in pool.imap_unordered(_indexed, enumerate(specs), chunksize=chunk):
                 out[k] = record
                 progress.step()
     progress.done()
     return [r for r in out if r is not None]
+
+
+def pool_context() -> multiprocessing.context.BaseContext:
+    """The start method of the worker pools: never ``fork``.
+
+    A forked worker inherits every lock of the parent in whatever state another thread left
+    it; after rclpy or DDS threads exist (the ROS tests, bench/latency.py) a fork-context
+    worker once sat on the task-queue lock forever and ignored SIGTERM. ``forkserver`` forks
+    workers from a clean single-threaded server process with this module preloaded (fast
+    start), ``spawn`` where there is no forkserver.
+    """
+    if 'forkserver' not in multiprocessing.get_all_start_methods():
+        return multiprocessing.get_context('spawn')
+    ctx = multiprocessing.get_context('forkserver')
+    ctx.set_forkserver_preload([__name__])
+    return ctx
 
 
 def _indexed(item: tuple[int, RunSpec]) -> tuple[int, RunRecord]:

@@ -32,7 +32,8 @@ from std_msgs.msg import String, UInt32
 from hybrid_nav_ros.nodes.simulator_node import LATCHED
 from hybrid_nav_ros.sim.worlds import load_world
 
-pytestmark = pytest.mark.multiprocess
+#: Up to RUN_WALL_S per run plus start-up and SIGTERM waits, beyond setup.cfg's timeout.
+pytestmark = [pytest.mark.multiprocess, pytest.mark.timeout(400)]
 
 BIN = Path(sys.executable).parent
 WORLD = 'robot_1_single'
