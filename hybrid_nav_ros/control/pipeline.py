@@ -14,6 +14,14 @@ failed or malformed scan, BLOCKED, REACHED and JUMP_LIMIT all give a zero comman
 reason; non-finite inputs are rejected with a reason and the last good value is kept; the
 returned command is always finite with speed ≤ v_max, checked on every tick.
 
+Hardening (:class:`SafetyParams`, none of which can switch a check off): the work per message
+is bounded before it is done, a scan over ``max_scan_beams`` beams, a scan giving more than
+``max_scan_detections`` detections (before the tracker) and a PoseArray over
+``max_pose_array_poses`` poses are rejected with a zero command; a scan must carry
+``laser_frame_id``; :func:`scan_problem` applies REP-117 in full before perception (invalid
+beams are never free space, a mostly −inf scan is a blinded sensor); :meth:`watchdog` is the
+steady-clock check the node runs when ROS time stops.
+
 Obstacle identity (SPEC §5.2): scan detections and PoseArray centres each go through their own
 :class:`~..perception.tracker.ObstacleTracker`, so ids follow obstacles by position whatever
 the input order. In ``both`` mode the two track sets stay separate (a PoseArray and a scan of

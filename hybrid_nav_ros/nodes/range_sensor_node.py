@@ -14,7 +14,10 @@ Topics (relative names):
 Timing: a ROS-time timer at ``scan_rate_hz``, so with ``use_sim_time:=true`` it follows the
 simulator's ``/clock``. A scan is cast only from a pose received since the previous scan, and
 stamped with that pose's stamp (the instant it describes); if odometry stops, scans stop and
-the controller's scan watchdog takes over instead of it seeing a frozen world.
+the controller's scan watchdog takes over instead of it seeing a frozen world. The node owns
+no time and commands nothing: when ``/clock`` stops its scans stop, and SIGINT/SIGTERM are
+still served (``node_main.spin`` never waits in rcl longer than 0.1 s, so a node with only a
+ROS-time timer and no ``/clock`` at all can be stopped).
 """
 
 from __future__ import annotations
