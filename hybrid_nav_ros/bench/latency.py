@@ -47,10 +47,15 @@ OBSTACLE = (2.5, 0.3)
 
 
 def controller_overrides(rate: float) -> dict[str, Any]:
-    """Controller node parameters for the measurement."""
+    """Controller node parameters for the measurement.
+
+    The bench drives ROS time sample by sample, so the input timeouts and the steady-clock
+    watchdog get their largest values (they cannot be switched off): a pause between samples
+    must not stop the robot or put a watchdog zero among the replies.
+    """
     return {'use_sim_time': True, 'control_rate_hz': rate, 'goal_x': GOAL[0],
-            'goal_y': GOAL[1], 'obstacle_source': 'obstacles', 'odom_timeout_s': 0.0,
-            'obstacles_timeout_s': 0.0}
+            'goal_y': GOAL[1], 'obstacle_source': 'obstacles', 'odom_timeout_s': 5.0,
+            'obstacles_timeout_s': 10.0, 'clock_timeout_s': 5.0}
 
 
 def run_latency(quick: bool) -> tuple[list[dict], str]:
