@@ -229,3 +229,17 @@ def test_hostile_input_keeps_cmd_vel_within_two_periods(kind, source, evidence):
             stop([hostile])
         stop([proc])
         feeder.close()
+
+
+def test_range_sensor_without_any_clock_stops_on_sigterm():
+    """Its only timer runs on ROS time; with no /clock rclpy's wait used to never return."""
+    args = [str(BIN / 'range_sensor'), '--ros-args', '-p', 'use_sim_time:=true']
+    proc = subprocess.Popen(args, env=child_env(75), stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, start_new_session=True)
+    try:
+        time.sleep(4.0)                                      # past the old 3 s trap
+        assert proc.poll() is None, _stderr(proc)
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=10.0) == 0
+    finally:
+        stop([proc])
