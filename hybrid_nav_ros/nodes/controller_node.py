@@ -275,10 +275,15 @@ class ControllerNode(Node):
         self._log_reason('no control tick (ROS time stopped)', command.stop_reason)
 
     def _log_reason(self, reason: str, text: str | None = None) -> None:
-        """Log the zero command's reason when it changes (``text``: what to log, if longer)."""
+        """Log the zero command's reason when it changes (``text``: what to log, if longer).
+
+        At most one line a second: inputs that alternate good and bad (a hostile publisher)
+        must not flood the log; ``~/state`` carries every tick's reason.
+        """
         if reason != self._last_reason:
             if reason:
-                self.get_logger().info(f'zero command: {text or reason}')
+                self.get_logger().info(f'zero command: {text or reason}',
+                                       throttle_duration_sec=1.0)
             self._last_reason = reason
 
     def _publish_command(self, command: Command) -> None:
