@@ -45,13 +45,27 @@
     attraction_cap: 0.0
     # tol_goal: stop radius around the target [m] (0, inf)
     goal_tolerance: 0.05
-    # odometry older than this gives a zero command; 0 disables [s] [0, inf)
+    # odometry older than this (ROS time) gives a zero command [s] (0, 5]
     odom_timeout_s: 0.5
-    # a scan older than this gives a zero command; 0 disables [s] [0, inf)
+    # a scan older than this (ROS time) gives a zero command [s] (0, 5]
     scan_timeout_s: 0.5
-    # an obstacles PoseArray older than this gives a zero command; 0 disables [s] [0, inf)
+    # an obstacles PoseArray older than this (ROS time) gives a zero command [s] (0, 10]
     obstacles_timeout_s: 1.0
-    # where obstacles come from: 'scan' (LaserScan on scan), 'obstacles' (PoseArray of centres on obstacles, ids tracked by position) or 'both' (merged)
+    # wall (steady) time without a control tick after which a steady-clock watchdog publishes zero: ROS time stopped (/clock lost) or ticks starved [s] (0, 5]
+    clock_timeout_s: 0.5
+    # sensor failure when fewer than this fraction of the beams are valid readings (REP-117: a return in [range_min, range_max], +inf no return, -inf too close; NaN, 0, negative and other out-of-limits values are invalid) [1] (0, 1]
+    min_valid_fraction: 0.5
+    # blinded (zero command) when more than this fraction of the beams reads -inf (an object closer than range_min, REP-117), e.g. a covered sensor; a passage narrower than 2 range_min legitimately reads -inf on more than half the beams [1] (0, 1)
+    max_too_close_fraction: 0.9
+    # a scan with more beams is rejected (zero command) unprocessed: bounds the work per scan [1] [1, 65536]
+    max_scan_beams: 4096
+    # a scan giving more obstacle detections than this is rejected (zero command) before the tracker: bounds the work per scan and per tick [1] [1, 4096]
+    max_scan_detections: 256
+    # an obstacles PoseArray with more poses is rejected (zero command) unprocessed: bounds the work per message and per tick [1] [1, 4096]
+    max_pose_array_poses: 256
+    # frame_id every scan must carry (the laser frame whose mount the scan.laser_* parameters give; no tf2): a scan in another frame gives a zero command (read-only)
+    laser_frame_id: 'base_link'
+    # where obstacles come from: 'scan' (LaserScan on scan), 'obstacles' (PoseArray of centres on obstacles, ids tracked by position) or 'both' (merged); the topic of an unused source is not subscribed (read-only)
     obstacle_source: 'scan'
     scan:
       # x of the laser frame in base_link (static mount, no tf2) [m] (-inf, inf) (read-only)
@@ -60,29 +74,29 @@
       laser_y_m: 0.0
       # yaw of the laser frame in base_link (static mount, no tf2) [rad] [-3.14159, 3.14159] (read-only)
       laser_yaw_rad: 0.0
-      # smallest number of consecutive returns that makes an obstacle cluster [1] [1, inf)
+      # smallest number of consecutive returns that makes an obstacle cluster [1] [1, 64]
       min_cluster_points: 3
-      # largest distance between consecutive returns of one cluster, per beam step (returns with k beams between them may be (k+1) times as far apart) [m] (0, inf)
+      # largest distance between consecutive returns of one cluster, per beam step (returns with k beams between them may be (k+1) times as far apart) [m] (0, 5]
       cluster_gap_m: 0.15
-      # no-return beams (+inf, beyond range_max) between two returns that do not break their cluster (lidar dropouts inside an arc); NaN beams never break one [1] [0, inf)
+      # no-return beams (+inf, beyond range_max) between two returns that do not break their cluster (lidar dropouts inside an arc); NaN beams never break one [1] [0, 16]
       max_dropout_beams: 2
-      # smallest radius of a fitted circle: thinner objects (legs, posts) are grown to it [m] (0, inf)
+      # smallest radius of a fitted circle: thinner objects (legs, posts) are grown to it [m] (0, 1]
       r_min_m: 0.02
-      # largest radius of a fitted circle: a cluster whose circle fit is larger (curved walls) is covered by segments [m] (0, inf)
+      # largest radius of a fitted circle: a cluster whose circle fit is larger (curved walls) is covered by segments [m] (0, 10]
       r_max_m: 1.5
-      # a circle explains a cluster iff every return is within this of it; about 5x the lidar's range noise sigma [m] (0, inf)
+      # a circle explains a cluster iff every return is within this of it; about 5x the lidar's range noise sigma [m] (0, 1]
       circle_residual_m: 0.05
-      # a cluster is flat (a segment) iff every return is within this of its least-squares line; about 5x the lidar's range noise sigma [m] (0, inf)
+      # a cluster is flat (a segment) iff every return is within this of its least-squares line; about 5x the lidar's range noise sigma [m] (0, 1]
       line_residual_m: 0.05
-      # a flat cluster shorter than this is a small circle (a leg, a post) whose radius the arc does not determine; at most 2*r_max_m [m] [0, inf)
+      # a flat cluster shorter than this is a small circle (a leg, a post) whose radius the arc does not determine; at most 2*r_max_m [m] [0, 20]
       min_segment_length_m: 0.3
       # segments whose directions differ by at most this, that lie on one line (within line_residual_m) and whose capsules overlap, are merged into one [rad] [0, 1.5708]
       merge_angle_rad: 0.1
-      # a detection continues a track iff the distance between their shapes is within this; 0 = 0.5*b_o (docs/controller.md §5.2) [m] [0, inf)
+      # a detection continues a track iff the distance between their shapes is within this; 0 = 0.5*b_o (docs/controller.md §5.2) [m] [0, 5]
       association_radius_m: 0.0
       # sensor failure when more than this fraction of the beams is NaN; 1 disables the check [1] [0, 1]
       max_nan_fraction: 0.5
-      # a track not seen for more than this many consecutive updates is dropped; until then it is still reported at its last position [1] [0, inf)
+      # a track not seen for more than this many consecutive updates is dropped; until then it is still reported at its last position [1] [0, 100]
       max_missed_scans: 5
       # alpha of the alpha-beta track filter: gain of a track centre and radius toward each new detection (docs/controller.md §5.2: centres re-estimated only after filtering); 1 = raw detections [1] (0, 1]
       track_gain: 0.5

@@ -85,43 +85,44 @@ class ScanParams(LaserMount):
 
     min_cluster_points: int = param_field(
         3, '1', 'smallest number of consecutive returns that makes an obstacle cluster',
-        low=1)
+        low=1, high=64)
     cluster_gap_m: float = param_field(
         0.15, 'm', 'largest distance between consecutive returns of one cluster, per beam '
         'step (returns with k beams between them may be (k+1) times as far apart)',
-        low=0.0, low_open=True)
+        low=0.0, low_open=True, high=5.0)
     max_dropout_beams: int = param_field(
         2, '1', 'no-return beams (+inf, beyond range_max) between two returns that do not '
         'break their cluster (lidar dropouts inside an arc); NaN beams never break one',
-        low=0)
+        low=0, high=16)
     r_min_m: float = param_field(
         0.02, 'm', 'smallest radius of a fitted circle: thinner objects (legs, posts) are '
-        'grown to it', low=0.0, low_open=True)
+        'grown to it', low=0.0, low_open=True, high=1.0)
     r_max_m: float = param_field(
         1.5, 'm', 'largest radius of a fitted circle: a cluster whose circle fit is larger '
-        '(curved walls) is covered by segments', low=0.0, low_open=True)
+        '(curved walls) is covered by segments', low=0.0, low_open=True, high=10.0)
     circle_residual_m: float = param_field(
         0.05, 'm', 'a circle explains a cluster iff every return is within this of it; '
-        "about 5x the lidar's range noise sigma", low=0.0, low_open=True)
+        "about 5x the lidar's range noise sigma", low=0.0, low_open=True, high=1.0)
     line_residual_m: float = param_field(
         0.05, 'm', 'a cluster is flat (a segment) iff every return is within this of its '
-        "least-squares line; about 5x the lidar's range noise sigma", low=0.0, low_open=True)
+        "least-squares line; about 5x the lidar's range noise sigma", low=0.0, low_open=True,
+        high=1.0)
     min_segment_length_m: float = param_field(
         0.3, 'm', 'a flat cluster shorter than this is a small circle (a leg, a post) whose '
-        'radius the arc does not determine; at most 2*r_max_m', low=0.0)
+        'radius the arc does not determine; at most 2*r_max_m', low=0.0, high=20.0)
     merge_angle_rad: float = param_field(
         0.1, 'rad', 'segments whose directions differ by at most this, that lie on one line '
         '(within line_residual_m) and whose capsules overlap, are merged into one',
         low=0.0, high=0.5 * math.pi)
     association_radius_m: float = param_field(
         0.0, 'm', 'a detection continues a track iff the distance between their shapes is '
-        'within this; 0 = 0.5*b_o (docs/controller.md §5.2)', low=0.0)
+        'within this; 0 = 0.5*b_o (docs/controller.md §5.2)', low=0.0, high=5.0)
     max_nan_fraction: float = param_field(
         0.5, '1', 'sensor failure when more than this fraction of the beams is NaN; '
         '1 disables the check', low=0.0, high=1.0)
     max_missed_scans: int = param_field(
         5, '1', 'a track not seen for more than this many consecutive updates is dropped; '
-        'until then it is still reported at its last position', low=0)
+        'until then it is still reported at its last position', low=0, high=100)
     track_gain: float = param_field(
         0.5, '1', 'alpha of the alpha-beta track filter: gain of a track centre and radius '
         'toward each new detection (docs/controller.md §5.2: centres re-estimated only after '

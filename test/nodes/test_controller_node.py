@@ -47,8 +47,11 @@ class Rig:
 
     def __init__(self, ros: RosHarness, overrides=(), cli_args=None, stamped=False,
                  source='obstacles') -> None:
+        # the test drives ROS time; a slow setup must not look like a lost /clock
         params = [sim_time_override(), Parameter('obstacle_source', value=source),
                   Parameter('enable_stamped_cmd_vel', value=stamped), *overrides]
+        if not any(p.name == 'clock_timeout_s' for p in overrides):
+            params.append(Parameter('clock_timeout_s', value=5.0))
         self.ros = ros
         self.ctl = ros.add(ControllerNode(context=ros.context, parameter_overrides=params,
                                           cli_args=cli_args))
@@ -204,7 +207,7 @@ def test_obstacles_in_wrong_frame_rejected(ros):
 def test_stale_odom_stops_within_one_period_and_resumes(ros):
     timeout = 0.3
     rig = Rig(ros, [Parameter('odom_timeout_s', value=timeout),
-                    Parameter('obstacles_timeout_s', value=0.0)])
+                    Parameter('obstacles_timeout_s', value=10.0)])
     rig.start_moving()
     t_odom = rig.ctl.pipeline.pose.t
     samples = []
@@ -301,7 +304,17 @@ def test_diagnostics_report_rate_ages_and_rejections(ros):
     ('v_max', -0.1, "'v_max': must lie in (0, inf)"),
     ('beta', 1.0, "'beta': must lie in (0, 1)"),
     ('scan.track_gain', 0.0, "'scan.track_gain'"),
-    ('obstacle_source', 'lidar', "'obstacle_source'"),
+    ('obstacle_source', 'both', 'read-only'),
+    # safety cannot be switched off at run time (issue 11), absurd perception values neither
+    ('odom_timeout_s', 0.0, "'odom_timeout_s': must lie in (0, 5]"),
+    ('scan_timeout_s', 0.0, "'scan_timeout_s': must lie in (0, 5]"),
+    ('obstacles_timeout_s', 0.0, "'obstacles_timeout_s': must lie in (0, 10]"),
+    ('clock_timeout_s', 1e6, 'clock_timeout_s out of range'),   # ROS range text
+    ('min_valid_fraction', 0.0, "'min_valid_fraction'"),
+    ('max_scan_beams', 2 ** 62, 'max_scan_beams out of range'),
+    ('max_pose_array_poses', 0, 'max_pose_array_poses out of range'),
+    ('scan.min_cluster_points', 2 ** 62, 'scan.min_cluster_points out of range'),
+    ('laser_frame_id', 'laser', 'read-only'),
     ('c0', 0.1, 'read-only'),
     ('control_rate_hz', 50.0, 'read-only'),
     ('enable_stamped_cmd_vel', True, 'read-only'),
@@ -474,7 +487,7 @@ def test_sigterm_publishes_a_final_zero_twist(monkeypatch):
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
     cmd = [sys.executable, '-m', 'hybrid_nav_ros.nodes.controller_node', '--ros-args',
            '-p', 'obstacle_source:=obstacles', '-p', 'goal_x:=3.0', '-p', 'goal_y:=0.0',
-           '-p', 'odom_timeout_s:=0.0', '-p', 'obstacles_timeout_s:=0.0']
+           '-p', 'odom_timeout_s:=5.0', '-p', 'obstacles_timeout_s:=10.0']
     proc = subprocess.Popen(cmd, env=env, cwd=ROOT, stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
