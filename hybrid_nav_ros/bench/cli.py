@@ -1,4 +1,4 @@
-"""``hybrid-nav bench all|scenarios|montecarlo|hysteresis|compute|latency|unicycle``.
+"""``hybrid-nav bench all|scenarios|montecarlo|hysteresis|compute|latency|unicycle|realworld``.
 
 Runs the chosen suites, prints the headline figures, and writes ``<out>/benchmarks.md``
 with the plots ``<out>/bench_*.png`` (default ``docs/``). ``--quick`` is the CI smoke test:
@@ -13,13 +13,15 @@ import time
 from pathlib import Path
 
 from .compute import run_compute
+from .realworld import run_realworld, summary_rows
 from .report import BenchResults, write_report
 from .suites import group, summarize
 from .unicycle import run_unicycle
 from ..bench import suites
 from ..tools.cli_input import MAX_SEED, bounded_int, output_error
 
-SUITES = ('scenarios', 'montecarlo', 'hysteresis', 'compute', 'latency', 'unicycle')
+SUITES = ('scenarios', 'montecarlo', 'hysteresis', 'compute', 'latency', 'unicycle',
+          'realworld')
 DEFAULT_N = 1000
 DEFAULT_SEEDS = 20
 QUICK_N = 10
@@ -93,6 +95,8 @@ def _run_suite(suite: str, results: BenchResults, n: int, seeds: int,
         results.compute = run_compute(args.quick)
     elif suite == 'unicycle':
         results.unicycle = run_unicycle(seeds, args.quick)
+    elif suite == 'realworld':
+        results.realworld = run_realworld(seeds, args.quick, args.workers)
     else:
         from .latency import run_latency
         results.latency, results.latency_note = run_latency(args.quick)
@@ -116,6 +120,10 @@ def _print_headline(results: BenchResults) -> None:
         print(f'unicycle: {row["world"]} {row["mapping"]} σ={row["noise_m"]:g} success '
               f'{row["success_rate"]:.0%} body clearance {row["min_body_clearance_m"]:.3f} m '
               f'time {row["time_to_goal_s"]:.2f} s')
+    for row in summary_rows(results.realworld or ()):
+        if row['controller'] == 'hybrid':
+            print(f'realworld: {row["world"]} {row["model"]} reached {row["reached"]:.0%} '
+                  f'contacts {row["contacts"]} clearance {row["min_body_clearance_m"]:.3f} m')
     if results.latency:
         for row in results.latency:
             print('latency: ' + ', '.join(f'{k}={v:.3g}' if isinstance(v, float) else

@@ -12,6 +12,7 @@ import numpy as np
 from .compute import GOAL_US, NOISY_SIGMA_M, Timing
 from .runner import STALL_FRACTION, STALL_WINDOW_S, RunRecord
 from .suites import Stats, group, summarize
+from .realworld import SceneRecord, realworld_section
 from .unicycle import unicycle_section
 from ..baselines import CONTROLLERS
 from ..bench import suites
@@ -31,6 +32,7 @@ class BenchResults:
     latency: list[dict] | None = None
     latency_note: str = ''
     unicycle: list[dict] | None = None
+    realworld: list[SceneRecord] | None = None
     durations: dict[str, float] = field(default_factory=dict)
 
 
@@ -64,6 +66,8 @@ def write_report(results: BenchResults, out_dir: Path) -> Path:
         lines += _latency_section(results.latency, results.latency_note, out_dir)
     if results.unicycle is not None:
         lines += unicycle_section(results.unicycle)
+    if results.realworld is not None:
+        lines += realworld_section(results.realworld, out_dir, _plot_realworld)
     path = out_dir / 'benchmarks.md'
     path.write_text('\n'.join(lines) + '\n')
     return path
@@ -331,4 +335,28 @@ def _plot_compute(timings: list[Timing], path: Path) -> None:
     ax.set_ylabel('µs per call')
     ax.set_xticks(range(len(timings)), labels, fontsize=6, rotation=90)
     ax.legend(fontsize=8)
+    _save(fig, path)
+
+
+def _plot_realworld(rows: list[dict], path: Path) -> None:
+    """Reached fraction per scene (rows) × controller/model (columns); contacts marked ×."""
+    plt = _pyplot()
+    worlds = list(dict.fromkeys(r['world'] for r in rows))
+    columns = list(dict.fromkeys((r['controller'], r['model']) for r in rows))
+    cell = {(r['world'], r['controller'], r['model']): r for r in rows}
+    reached = np.full((len(worlds), len(columns)), np.nan)
+    fig, ax = plt.subplots(figsize=(2.0 + 0.55 * len(columns), 1.5 + 0.32 * len(worlds)))
+    for i, w in enumerate(worlds):
+        for j, (c, m) in enumerate(columns):
+            r = cell.get((w, c, m))
+            if r is None:
+                continue
+            reached[i, j] = r['reached']
+            if r['contacts']:
+                ax.text(j, i, '×', ha='center', va='center', color='red', fontsize=11)
+    image = ax.imshow(reached, vmin=0.0, vmax=1.0, cmap='viridis', aspect='auto')
+    ax.set_xticks(range(len(columns)), [f'{c}\n{m[:3]}' for c, m in columns], fontsize=7)
+    ax.set_yticks(range(len(worlds)), worlds, fontsize=7)
+    ax.set_title('reached fraction through the scan (× = contact)', fontsize=9)
+    fig.colorbar(image, ax=ax, fraction=0.03)
     _save(fig, path)

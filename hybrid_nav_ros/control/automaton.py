@@ -48,6 +48,9 @@ class Mode(str, enum.Enum):
 
 
 JUMP_KINDS = ('D1a', 'D1b', 'D2', 'D3')
+#: A capsule reported for the stored id that sticks out of ℓ by more than this [m] grows ℓ
+#: (about 3σ of a lidar's range noise, so noise alone does not refresh it every scan).
+CAPSULE_COVER_TOL_M = 0.03
 
 
 @dataclass(frozen=True)
@@ -184,6 +187,12 @@ class HybridController:
                 centre, radius, half_axis = scene.obstacle(i_star)
                 after = dataclasses.replace(st, ell_id=i_star, ell=centre, ell_radius=radius,
                                             ell_half_axis=half_axis, p=1)
+                return JumpEvent('D1a', t, st, after)
+            grown = _grown_capsule(st, *scene.obstacle(i_star))        # D1a: ℓ seen longer
+            if grown is not None:
+                centre, radius, half_axis = grown
+                after = dataclasses.replace(st, ell=centre, ell_radius=radius,
+                                            ell_half_axis=half_axis)
                 return JumpEvent('D1a', t, st, after)
             stored = self._stored_at(st)                               # D2
             v_q = self._potential(scene, stored, st.q)
@@ -499,6 +508,41 @@ class _Scene:
                 wedge_distance(self.x, stored.frame, q, stored.r_s) if stored.disk
                 else stored.wedge.distance(self.x, q))
         return value
+
+
+def _grown_capsule(st: HybridState, centre: Vec, radius: float, half_axis: Vec
+                   ) -> tuple[Vec, float, Vec] | None:
+    """What perception now reports for the stored id, when it sticks out of the stored capsule
+    ℓ by more than :data:`CAPSULE_COVER_TOL_M` (else None: ℓ stays).
+
+    A wall seen from afar ends where its last return is; as the robot comes closer more of it
+    appears. ℓ is frozen at D1a (controller.md §5.2), so without this the flow would avoid the
+    shorter wall it first saw and cut its real end (measured: a 4 m wall at 30°, body inside
+    the wall by 0.09–0.18 m in every run). ℓ is replaced by the current capsule rather than
+    by the union of the two: the union keeps the largest noisy end of every scan and grows a
+    wall by several cm per end, enough to make a target just behind it infeasible. Disks are
+    left as they are (the paper's ℓ).
+    """
+    stored_h, stored_c = st.ell_half_axis, st.ell
+    if stored_h == (0.0, 0.0) and half_axis == (0.0, 0.0):
+        return None
+    a = (stored_c[0] - stored_h[0], stored_c[1] - stored_h[1])
+    b = (stored_c[0] + stored_h[0], stored_c[1] + stored_h[1])
+    ends = ((centre[0] - half_axis[0], centre[1] - half_axis[1]),
+            (centre[0] + half_axis[0], centre[1] + half_axis[1]))
+    sticks_out = max(_point_segment(e, a, b) for e in ends) > CAPSULE_COVER_TOL_M
+    if not sticks_out and radius <= st.ell_radius + CAPSULE_COVER_TOL_M:
+        return None
+    return centre, radius, half_axis
+
+
+def _point_segment(p: Vec, a: Vec, b: Vec) -> float:
+    """Distance from p to the segment [a, b]."""
+    abx, aby = b[0] - a[0], b[1] - a[1]
+    length2 = abx * abx + aby * aby
+    along = (p[0] - a[0]) * abx + (p[1] - a[1]) * aby
+    s = 0.0 if length2 == 0.0 else max(0.0, min(1.0, along / length2))
+    return math.hypot(p[0] - a[0] - s * abx, p[1] - a[1] - s * aby)
 
 
 def saturate(u: Vec, v_max: float) -> Vec:

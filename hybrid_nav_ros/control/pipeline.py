@@ -52,7 +52,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -67,6 +67,9 @@ from .unicycle_mapping import (UnicycleParams, control_point, inflated_obstacles
                                unicycle_command)
 
 OBSTACLE_SOURCES = ('scan', 'obstacles', 'both')
+#: Builds the tick law from (parameters, target): the hybrid automaton on the robot; the
+#: offline benchmarks pass a baseline of the same tick interface to run it through the scan.
+ControllerFactory = Callable[[ControllerParams, Sequence[float]], Any]
 #: Robot models of the ROS loop: the point mass ẋ = u, or a differential-drive base (§7).
 ROBOT_MODELS = ('holonomic', 'unicycle')
 #: Ids of PoseArray obstacles in ``both`` mode start here, clear of the scan tracker's ids.
@@ -225,12 +228,16 @@ class ControlPipeline:
     ``robot`` = None drives a holonomic point mass; :class:`UnicycleParams` drive a
     differential-drive base (module docstring). ``params`` are the world's (perception's)
     parameters; :attr:`control_params` are what the automaton runs with.
+    ``controller_factory`` builds the tick law on each new goal: the hybrid automaton (the
+    node's, always), or a baseline of the same ``tick`` interface for offline comparisons.
     """
 
     def __init__(self, params: ControllerParams, scan_params: ScanParams | None = None,
                  safety: SafetyParams | None = None,
-                 robot: UnicycleParams | None = None) -> None:
+                 robot: UnicycleParams | None = None,
+                 controller_factory: ControllerFactory = HybridController) -> None:
         self.robot = robot
+        self.controller_factory = controller_factory
         self.params = params
         self.control_params = self._inflated(params)
         self.scan_params = scan_params if scan_params is not None else ScanParams()
@@ -238,7 +245,7 @@ class ControlPipeline:
         self.safety = safety if safety is not None else SafetyParams()
         self.tracker = ObstacleTracker(self.scan_params)             # scan detections
         self.pose_array_tracker = ObstacleTracker(self.scan_params)  # PoseArray centres
-        self.controller: HybridController | None = None
+        self.controller: Any = None          # the hybrid automaton (or a baseline, offline)
         self.goal_yaw: float | None = None               # orientation of the goal pose
         self.approach = (None if robot is None
                          else FinalApproach(robot, params.goal_tolerance))
@@ -272,7 +279,7 @@ class ControlPipeline:
         if self.approach is not None:
             self.approach.reset()
         if self.controller is None:
-            self.controller = HybridController(self.control_params, (x, y))
+            self.controller = self.controller_factory(self.control_params, (x, y))
         else:
             self.controller.set_target((x, y))
         return None

@@ -205,3 +205,27 @@ def test_stored_wedge_gives_the_boundary_of_the_capsule_wedge():
     assert wedge.half_axis == pytest.approx((0.0, 1.0))
     for p in wedge.boundary(1, arm_length=2.0):
         assert wedge.distance(p, 1)[0] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_a_wall_seen_longer_for_the_stored_id_grows_the_stored_capsule():
+    """ℓ is frozen at D1a, but a wall's far end appears as the robot comes closer: when the
+    capsule reported for the stored id sticks out of ℓ, ℓ takes it (a D1a jump, q kept)."""
+    from hybrid_nav_ros.control.automaton import CAPSULE_COVER_TOL_M, HybridController
+    from hybrid_nav_ros.control.geometry import Obstacles
+    from hybrid_nav_ros.control.params import profile
+    params = profile('turtlebot')
+    short = Obstacles.from_segments([[2.0, -1.0]], [[2.0, 0.5]], [0.23], ids=(4,))
+    longer = Obstacles.from_segments([[2.0, -1.0]], [[2.0, 1.5]], [0.23], ids=(4,))
+    noisy = Obstacles.from_segments([[2.0, -1.0]], [[2.0, 0.5 + CAPSULE_COVER_TOL_M / 2]],
+                                    [0.23], ids=(4,))
+    ctl = HybridController(params, (4.5, 0.0))
+    x = (1.0, 0.0)
+    first = ctl.tick(x, short)
+    assert first.events[0].kind == 'D1a' and ctl.state.ell_half_axis[1] == 0.75
+    q = ctl.state.q
+    assert 'D1a' not in [e.kind for e in ctl.tick(x, noisy).events]   # within the tolerance
+    grown = ctl.tick(x, longer)
+    assert [e.kind for e in grown.events][:1] == ['D1a']
+    assert ctl.state.ell_half_axis[1] == pytest.approx(1.25)
+    assert grown.events[0].after.q == q                       # the growth keeps q
+    assert ctl.state.ell == pytest.approx((2.0, 0.25))

@@ -1,77 +1,96 @@
-"""Physical shapes through the controller's real scan path, with the shipped TurtleBot setup.
+"""Physical shapes through the controller's real scan path (sim/scan_loop.py).
 
 The fake sensor casts the physical surfaces (REAL_WORLD R1); the ControlPipeline is driven as
-the controller node drives it (odom at the control rate, a scan every second tick, then a
-step), with the ``turtlebot`` profile, default ScanParams and UnicycleParams (exactly the values
-of ``config/controller_turtlebot.yaml``), σ = 1 cm range noise. The body clearance is measured
-against the physical shapes, exactly over each arc.
+the controller node drives it, with the ``turtlebot`` profile and default ScanParams and
+UnicycleParams (the values of ``config/controller_turtlebot.yaml``), σ = 1 cm range noise and
+5 % dropouts. The body clearance is measured against the physical shapes over every step.
 """
 
 import math
 
-import numpy as np
 import pytest
 
-from hybrid_nav_ros.control.pipeline import ControlPipeline
+from hybrid_nav_ros.baselines import CONTROLLERS
+from hybrid_nav_ros.control.geometry import Vec
 from hybrid_nav_ros.control.unicycle_mapping import UnicycleParams
-from hybrid_nav_ros.perception.scan import ScanParams
-from hybrid_nav_ros.sim.raycast import RangeSensorParams, cast_scan
-from hybrid_nav_ros.sim.unicycle_model import UnicycleModel, arc_sagitta
-from hybrid_nav_ros.sim.worlds import load_world
+from hybrid_nav_ros.sim.scan_loop import ScanLoopSettings, run_scan_loop
+from hybrid_nav_ros.sim.worlds import load_world, world_from_dict
 
 ROBOT = UnicycleParams()
-SENSOR = RangeSensorParams(range_noise_sigma_m=0.01)
-
-
-def scan_loop(name: str, seed: int) -> tuple[str, float]:
-    """Final mode and least body clearance of one scan-driven run (stops at contact)."""
-    world = load_world(name)
-    pipe = ControlPipeline(world.params, ScanParams(), robot=ROBOT)
-    pipe.set_goal(*world.target)
-    theta0 = math.atan2(world.target[1] - world.start[1], world.target[0] - world.start[0])
-    model = UnicycleModel(ROBOT, (*world.start, theta0))
-    rng = np.random.default_rng(seed)
-    dt = world.params.dt
-    clearance, mode = math.inf, ''
-    for k in range(int(world.max_time_s / dt)):
-        t = k * dt
-        pipe.on_odom(t, *model.pose)
-        if k % 2 == 0:
-            scan = cast_scan(model.pose, world.shapes_at(t), SENSOR, rng)
-            pipe.on_scan(t, scan.ranges, scan.angle_min, scan.angle_increment,
-                         SENSOR.range_min_m, SENSOR.range_max_m)
-        cmd = pipe.step(t)
-        mode = cmd.mode
-        if mode in ('REACHED', 'BLOCKED'):
-            break
-        before = model.pose
-        model.step(cmd.vx, cmd.wz, dt)
-        clearance = min(clearance, world.scene.sweep_clearance(
-            before[:2], model.pose[:2], t, t + dt, ROBOT.robot_radius_m)
-            - arc_sagitta(model.v, model.omega, dt))
-        if clearance < 0.0:
-            break
-    return mode, clearance
+MARGIN = 0.05                   # turtlebot profile safety_margin
 
 
 @pytest.mark.parametrize('name', ['tb_phys_1_single', 'tb_phys_2_two', 'tb_phys_3_four_down'])
 def test_profile_radius_worlds_keep_the_margin_through_the_scan(name):
-    """Where the obstacles have about the profile's radius (b_o − ρ = 0.2 m; tb_phys_2_two
-    also has a 0.3 m circle, fitted as 0.2 m: its centre lands nearer, the safe side), the
-    look-ahead guarantee (body clearance ≥ margin) survives the real scan."""
+    """The look-ahead guarantee (body clearance ≥ margin) survives the real scan."""
     for seed in range(2):
-        mode, clearance = scan_loop(name, seed)
-        assert mode == 'REACHED'
-        assert clearance > ROBOT.safety_margin_m - 0.01          # σ = 1 cm range noise
+        res = run_scan_loop(load_world(name), robot=ROBOT, seed=seed)
+        assert res.outcome == 'reached'
+        assert res.contacts == 0
+        assert res.min_body_clearance_m > MARGIN - 0.01          # σ = 1 cm range noise
 
 
-@pytest.mark.xfail(strict=False, reason='needs the perception branch')
 def test_physical_disks_of_mixed_radii_keep_the_designed_clearance():
-    """REAL_WORLD R1/R3: legs (0.1 m), a bin (0.3 m) and a pillar (0.8 m) through one fixed
-    fit radius (0.2 m): the pillar becomes a fan of small disks and the robot stops BLOCKED
-    (measured on the fixed-radius fit); reaching with the designed clearance (body ≥ margin)
-    needs a radius per object."""
+    """REAL_WORLD R1/R3: legs (0.1 m), a bin (0.3 m) and a pillar (0.8 m), a radius fitted per
+    object: the holonomic robot reaches with the designed clearance; the unicycle (disks grown
+    by its look-ahead) never touches them, reached or stopped."""
+    world = load_world('tb_mixed_radii')
     for seed in range(2):
-        mode, clearance = scan_loop('tb_mixed_radii', seed)
-        assert mode == 'REACHED'
-        assert clearance > ROBOT.safety_margin_m - 0.01
+        res = run_scan_loop(world, seed=seed)
+        assert res.outcome == 'reached' and res.contacts == 0
+        assert res.min_body_clearance_m > MARGIN - 0.01
+        uni = run_scan_loop(world, robot=ROBOT, seed=seed)
+        assert uni.contacts == 0 and uni.min_body_clearance_m > 0.0
+
+
+@pytest.mark.parametrize('name', ['tb_wall_4m_30deg', 'tb_wall_2m', 'tb_corridor_turn'])
+def test_walls_seen_from_afar_are_passed_without_contact(name):
+    """A wall's far end appears as the robot comes closer; ℓ follows it (automaton
+    ``_grown_capsule``), so the robot never cuts the real end (before: body 0.09–0.18 m
+    inside a 4 m wall at 30° in every run)."""
+    for robot in (None, ROBOT):
+        res = run_scan_loop(load_world(name), robot=robot, seed=0)
+        assert res.outcome == 'reached', (robot, res.outcome, res.modes)
+        assert res.contacts == 0 and res.min_body_clearance_m > 0.0
+
+
+def _corridor(start: Vec, target: Vec) -> dict:
+    """A straight 1 m corridor along x with a wall across its end at x = 3."""
+    return {'profile': 'turtlebot', 'start': list(start), 'target': list(target),
+            'max_time_s': 20,
+            'shapes': [{'segment': {'a': [-1, 0.5], 'b': [4, 0.5]}},
+                       {'segment': {'a': [-1, -0.5], 'b': [4, -0.5]}},
+                       {'segment': {'a': [3, -0.5], 'b': [3, 0.5]}}]}
+
+
+def test_contacts_are_counted_and_the_run_ends_collided():
+    """A law that drives straight at the goal through a wall: the harness sees the contact."""
+    class Straight:
+        def __init__(self, params, target):
+            self.params, self.target = params, target
+
+        def tick(self, x, obstacles, t=0.0):
+            from hybrid_nav_ros.control.automaton import HybridState, Mode, TickResult
+            dx, dy = self.target[0] - x[0], self.target[1] - x[1]
+            n = math.hypot(dx, dy)
+            u = (0.0, 0.0) if n < 0.05 else (0.2 * dx / n, 0.2 * dy / n)
+            return TickResult(u, Mode.GO_TO_GOAL if n >= 0.05 else Mode.REACHED, HybridState())
+
+    world = world_from_dict(_corridor((0.0, 0.0), (3.8, 0.0)))
+    res = run_scan_loop(world, controller=Straight, seed=0,
+                        settings=ScanLoopSettings(max_time_s=30.0))
+    assert res.contacts >= 1 and res.outcome == 'collided'
+    assert res.min_body_clearance_m < 0.0
+
+
+def test_a_stopped_robot_is_reported_blocked_and_a_baseline_runs_through_the_scan():
+    """A goal just behind a 6 m wall is infeasible: the hybrid rests (INFEASIBLE), the
+    harness calls it blocked or stuck (it never got closer), nothing is touched."""
+    world = world_from_dict({'profile': 'turtlebot', 'start': [0, 0], 'target': [2.6, 0],
+                             'max_time_s': 40,
+                             'shapes': [{'segment': {'a': [2, -3], 'b': [2, 3]}}]})
+    res = run_scan_loop(world, seed=0, settings=ScanLoopSettings(stall_s=2.0))
+    assert res.outcome in ('blocked', 'stuck') and res.contacts == 0
+    assert res.modes.get('INFEASIBLE', 0) > 0
+    apf = run_scan_loop(load_world('tb_phys_1_single'), controller=CONTROLLERS['apf'], seed=0)
+    assert apf.time_s > 0.0 and apf.path_length_m > 0.5
