@@ -12,8 +12,9 @@ here flatters the controller — it sees only the scan.
 
 Outcomes: ``reached``; ``collided`` (the body touched a physical shape, whether or not it
 reached the goal afterwards: the run goes on, so the contact count is reported); ``blocked``
-(the command stayed zero for ``stall_s`` while the goal was not reached: BLOCKED, INFEASIBLE, a stop for good); ``stuck`` (the robot moved less
-than ``stuck_progress_m`` toward the goal over ``stuck_window_s``); ``timeout``.
+(the command stayed zero for ``stall_s`` while the goal was not reached: BLOCKED, INFEASIBLE,
+a stop for good); ``stuck`` (the robot moved less than ``stuck_progress_m`` toward the goal
+over ``stuck_window_s``); ``timeout``.
 """
 
 from __future__ import annotations

@@ -128,3 +128,19 @@ def test_quick_latency_bench_reports_a_ratio_against_the_echo_node(tmp_path):
     cells = dict(zip([h.strip() for h in header.strip('|').split('|')], rows[0]))
     assert float(cells['ratio (median)']) > 0.0
     assert float(cells['controller median [ms]']) > 0.0
+
+
+def test_quick_realworld_suite_runs_the_scenes_through_the_scan_and_reports(tmp_path):
+    from hybrid_nav_ros.bench.realworld import run_realworld, summary_rows
+    from hybrid_nav_ros.bench.report import BenchResults, write_report
+    records = run_realworld(1, quick=True, workers=1)
+    rows = summary_rows(records)
+    assert {r['world'] for r in rows} == {'tb_phys_2_two', 'tb_wall_2m'}
+    assert {(r['controller'], r['model']) for r in rows} >= {('hybrid', 'holonomic'),
+                                                             ('hybrid', 'unicycle')}
+    hybrid = [r for r in rows if r['controller'] == 'hybrid']
+    assert all(r['reached'] == 1.0 and r['contacts'] == 0 for r in hybrid)
+    path = write_report(BenchResults('test', {}, realworld=records), tmp_path)
+    text = path.read_text()
+    assert 'Suite 7' in text and '| tb_wall_2m | hybrid | unicycle | 100% | 0 |' in text
+    assert (tmp_path / 'bench_realworld.png').stat().st_size > 1000
