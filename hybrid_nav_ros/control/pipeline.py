@@ -60,6 +60,7 @@ from .automaton import HybridController, JumpEvent, Mode, TickResult
 from ..errors import HybridNavError, ParameterError
 from .final_approach import APPROACH, ApproachCommand, FinalApproach
 from .geometry import ObstacleFrame, Obstacles, Vec, wedge_boundary
+from .merging import merge_overlapping
 from .params import ControllerParams, check_fields, param_field
 from ..perception.tracker import ObstacleTracker
 from ..perception.scan import ScanError, ScanParams, extract_obstacles
@@ -495,11 +496,13 @@ class ControlPipeline:
         return control_point((x, y, yaw), self.robot)
 
     def _tick_obstacles(self) -> Obstacles:
-        """The automaton's obstacles: the perceived ones, grown by l for a unicycle (§7a)."""
+        """The automaton's obstacles: the perceived ones, grown by l for a unicycle (§7a),
+        with every group that overlaps once grown merged into one capsule
+        (:func:`~.merging.merge_overlapping`: D1b could never separate them)."""
         obstacles = self._obstacles()
-        if self.robot is None or self.robot.point_offset == 0.0:
-            return obstacles
-        return inflated_obstacles(obstacles, self.robot.point_offset)
+        if self.robot is not None and self.robot.point_offset != 0.0:
+            obstacles = inflated_obstacles(obstacles, self.robot.point_offset)
+        return merge_overlapping(obstacles)
 
     def _checked(self, tick: TickResult, yaw: float) -> Command:
         """Body-frame command; a non-finite or over-limit command (a bug) becomes zero."""

@@ -1,0 +1,46 @@
+"""Overlapping inflated obstacles become one capsule (control/merging.py)."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from hybrid_nav_ros.control.geometry import Obstacles
+from hybrid_nav_ros.control.merging import merge_overlapping
+
+
+def test_separated_obstacles_are_returned_unchanged():
+    disks = Obstacles.from_points([(0.0, 0.0), (2.0, 0.0)], 0.5)
+    assert merge_overlapping(disks) is disks
+
+
+def test_two_overlapping_legs_become_one_capsule_across_them():
+    legs = Obstacles([[1.6, 0.45], [1.6, -0.35]], [0.48, 0.48], ids=(7, 3))
+    merged = merge_overlapping(legs)
+    assert len(merged) == 1 and merged.ids == (3,)
+    np.testing.assert_allclose(sorted(merged.segment_starts[0][1:] + merged.segment_ends[0][1:]),
+                               [0.1], atol=1e-9)
+    assert merged.radii[0] == pytest.approx(0.48)
+    assert abs(merged.half_axes[0][1]) == pytest.approx(0.4)
+
+
+def test_a_loose_group_is_left_alone():
+    """Two parallel walls joined through a box between them: one cover would swallow the
+    corridor, so nothing merges."""
+    corridor = Obstacles.from_segments([[0, 0.75], [0, -0.75], [2, -0.5]],
+                                       [[5, 0.75], [5, -0.75], [2, 0.5]], [0.23, 0.23, 0.23])
+    assert merge_overlapping(corridor) is corridor
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.floats(-1, 1), st.floats(-1, 1), st.floats(0.2, 0.5)),
+                min_size=2, max_size=5), st.integers(0, 10_000))
+def test_the_cover_contains_every_merged_member(disks, seed):
+    obstacles = Obstacles([d[:2] for d in disks], [d[2] for d in disks])
+    merged = merge_overlapping(obstacles)
+    rng = np.random.default_rng(seed)
+    for (x, y, r) in disks:
+        angles = rng.uniform(0, 2 * np.pi, 20)
+        radii = r * np.sqrt(rng.uniform(0, 1, 20))
+        for p in np.column_stack((x + radii * np.cos(angles), y + radii * np.sin(angles))):
+            assert merged.distances(p).min() <= 1e-9
