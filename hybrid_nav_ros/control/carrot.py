@@ -1,0 +1,276 @@
+"""Following a global plan: a carrot on the path that the hybrid controller takes as its target.
+
+A plan is a polyline in the odom frame (a nav_msgs/Path from the ``planner`` node or Nav2's
+planner). :class:`CarrotTracker` projects the robot onto it (monotonically: the projection's
+arc length never decreases, so a robot pushed back by an obstacle does not re-aim behind
+itself) and offers the point ``lookahead_m`` further along as the target x_t.
+
+Target feasibility (the wedge construction generalised to capsules): for a capsule
+``Ō = S ⊕ ρ·B̄`` with ``r_s = ρ + δ``, the target lies outside both forbidden sets H_1, H_2
+iff the angular interval that ``S ⊕ r_s·B̄`` subtends at x_t is narrower than 90°; for a disk
+iff ``|x_t − o| > √2·r_s``. The carrot must moreover keep a clearance ``D_min`` to
+H_1 ∪ H_2; for a disk that is ``|x_t − o| ≥ √2·(r_s + D_min)``, i.e. the same angular test
+with r_s + D_min. :func:`subtended_angle` implements the test for every capsule (the disk
+formula is its special case); we use it with r_s + D_min for capsules too (exact for disks; for
+a segment it is the feasibility test of the capsule grown by D_min).
+
+Hysteresis: the carrot is piecewise constant. It moves only when the robot has come within
+``reach_radius_m`` of it, has passed it along the path, or it became infeasible for the
+current obstacles (a new obstacle seen); each move resets the hybrid state as a new target
+does, so :attr:`CarrotTracker.changes` counts them. The final goal is the path's last point;
+once it is the carrot it stays (the automaton's goal handling applies as for goal_pose).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from ..errors import HybridNavError
+from .geometry import Obstacles, Vec, segment_distances
+from .params import check_fields, param_field
+
+HALF_PI = 0.5 * math.pi
+
+
+@dataclass(frozen=True)
+class CarrotParams:
+    """Settings of the carrot on a global plan (all live-tunable)."""
+
+    lookahead_m: float = param_field(
+        1.2, 'm', 'arc length from the robot\'s projection on the plan to the carrot',
+        low=0.05, high=20.0)
+    reach_radius_m: float = param_field(
+        0.35, 'm', 'the carrot moves on when the robot is this close to it (< lookahead_m)',
+        low=0.0, low_open=True, high=10.0)
+    min_target_clearance_m: float = param_field(
+        0.05, 'm', 'D_min: clearance the carrot keeps from every obstacle\'s forbidden sets '
+        'H_1 and H_2', low=0.0, high=1.0)
+    search_step_m: float = param_field(
+        0.05, 'm', 'arc-length step of the search for a feasible carrot', low=0.005, high=1.0)
+    projection_window_m: float = param_field(
+        3.0, 'm', 'the projection searches this far ahead of its last arc length (monotone)',
+        low=0.1, high=100.0)
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+        if not self.reach_radius_m < self.lookahead_m:
+            raise HybridNavError(f'reach_radius_m: must be < lookahead_m = {self.lookahead_m:g}'
+                                 f', got {self.reach_radius_m!r}')
+
+
+def subtended_angle(p: Sequence[float], a: np.ndarray, b: np.ndarray,
+                    radius: np.ndarray) -> np.ndarray:
+    """Width [rad] of the angular interval that each ``[a_i, b_i] ⊕ radius_i·B̄`` subtends at p.
+
+    The set is the convex hull of the disks at a_i and b_i, so its interval is the hull of the
+    two disks' intervals ``θ ± asin(r/|·|)``; π when p lies inside the set.
+    """
+    p = np.asarray(p, dtype=float)
+    da, db = a - p, b - p
+    na, nb = np.hypot(*da.T), np.hypot(*db.T)
+    inside = segment_distances(p, a, b) <= radius
+    half_a = np.arcsin(np.clip(radius / np.maximum(na, 1e-300), 0.0, 1.0))
+    half_b = np.arcsin(np.clip(radius / np.maximum(nb, 1e-300), 0.0, 1.0))
+    theta_a = np.arctan2(da[:, 1], da[:, 0])
+    delta = (np.arctan2(db[:, 1], db[:, 0]) - theta_a + math.pi) % (2.0 * math.pi) - math.pi
+    lo = np.minimum(-half_a, delta - half_b)
+    hi = np.maximum(half_a, delta + half_b)
+    return np.where(inside, math.pi, hi - lo)
+
+
+def feasible(target: Sequence[float], obstacles: Obstacles, delta: float,
+             d_min: float) -> tuple[bool, float]:
+    """Is ``target`` feasible for every obstacle (with clearance d_min)? And the worst margin.
+
+    Margin = 90° − the widest subtended angle of ``S_i ⊕ (ρ_i + δ + d_min)·B̄`` [rad];
+    feasible iff it is > 0 (+π/2 without obstacles).
+    """
+    if not len(obstacles):
+        return True, HALF_PI
+    widths = subtended_angle(target, obstacles.segment_starts, obstacles.segment_ends,
+                             obstacles.radii + delta + d_min)
+    margin = HALF_PI - float(widths.max())
+    return margin > 0.0, margin
+
+
+class CarrotTracker:
+    """The carrot on the current plan (see the module docstring)."""
+
+    def __init__(self, params: CarrotParams | None = None) -> None:
+        self.params = params if params is not None else CarrotParams()
+        self.points: np.ndarray | None = None
+        self._s: np.ndarray = np.zeros(0)          # arc length at each plan point
+        self.s_projection = 0.0
+        self.s_carrot = 0.0
+        self.carrot: Vec | None = None
+        self.changes = 0                           # carrot moves, the first one included
+        self.feasible = True
+        self.changed = False                       # did the last update move the carrot?
+
+    # -- the plan ------------------------------------------------------------------------
+    def set_params(self, params: CarrotParams) -> None:
+        """New validated settings, used from the next update on."""
+        self.params = params
+
+    def set_plan(self, points: Sequence[Sequence[float]] | np.ndarray) -> str | None:
+        """A new plan (odom frame); returns a reason if rejected (the old plan is kept).
+
+        An empty plan clears the plan (no carrot). Non-finite points are rejected.
+        Consecutive duplicate points are dropped.
+        """
+        pts = np.asarray(points, dtype=float).reshape(-1, 2) if len(points) else \
+            np.zeros((0, 2))
+        if not np.isfinite(pts).all():
+            return 'plan rejected: every point must be finite'
+        if not len(pts):
+            self.clear()
+            return None
+        keep = np.concatenate(([True], np.hypot(*np.diff(pts, axis=0).T) > 1e-9))
+        pts = pts[keep]
+        self.points = pts
+        self._s = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))))
+        self.s_projection = self.s_carrot = 0.0
+        self.carrot = None
+        return None
+
+    def clear(self) -> None:
+        """No plan any more."""
+        self.points, self._s, self.carrot = None, np.zeros(0), None
+        self.s_projection = self.s_carrot = 0.0
+
+    @property
+    def active(self) -> bool:
+        """True while a plan is followed."""
+        return self.points is not None
+
+    @property
+    def goal(self) -> Vec | None:
+        """The final goal: the plan's last point."""
+        return None if self.points is None else _vec(self.points[-1])
+
+    @property
+    def length(self) -> float:
+        """Arc length of the plan [m]."""
+        return float(self._s[-1]) if len(self._s) else 0.0
+
+    @property
+    def at_goal(self) -> bool:
+        """True when the carrot is the final goal."""
+        return self.carrot is not None and self.s_carrot >= self.length
+
+    # -- per tick ------------------------------------------------------------------------
+    def update(self, x: Sequence[float], obstacles: Obstacles, delta: float) -> Vec | None:
+        """The carrot for robot position x (None without a plan); sets :attr:`changed`."""
+        self.changed = False
+        if self.points is None:
+            return None
+        self.s_projection = self._project(x)
+        if self.carrot is not None and not self._must_move(x, obstacles, delta):
+            return self.carrot
+        return self._choose(obstacles, delta)
+
+    def advance(self, obstacles: Obstacles, delta: float) -> Vec | None:
+        """Move the carrot one look-ahead beyond the current one (a recovery's request)."""
+        if self.points is None:
+            return None
+        self.s_projection = max(self.s_projection, self.s_carrot)
+        return self._choose(obstacles, delta)
+
+    def _must_move(self, x: Sequence[float], obstacles: Obstacles, delta: float) -> bool:
+        if self.at_goal:
+            return False
+        if math.dist(x, self.carrot) <= self.params.reach_radius_m:
+            return True
+        if self.s_projection >= self.s_carrot:
+            return True
+        ok, _ = feasible(self.carrot, obstacles, delta, self.params.min_target_clearance_m)
+        if ok:
+            self.feasible = True
+            return False
+        return self._feasible_alternative(obstacles, delta)
+
+    def _feasible_alternative(self, obstacles: Obstacles, delta: float) -> bool:
+        """True if some candidate is feasible (else keep the infeasible carrot, no chatter)."""
+        d_min = self.params.min_target_clearance_m
+        self.feasible = any(feasible(self.point_at(s), obstacles, delta, d_min)[0]
+                            for s in self._candidates())
+        return self.feasible
+
+    def _choose(self, obstacles: Obstacles, delta: float) -> Vec:
+        """The first feasible candidate, else the one of largest margin; counts a change."""
+        d_min = self.params.min_target_clearance_m
+        best_s, best_margin = None, -math.inf
+        for s in self._candidates():
+            ok, margin = feasible(self.point_at(s), obstacles, delta, d_min)
+            if ok:
+                best_s, best_margin = s, margin
+                break
+            if margin > best_margin:
+                best_s, best_margin = s, margin
+        self.feasible = best_margin > 0.0
+        carrot = self.point_at(best_s)
+        if carrot != self.carrot:
+            self.changes += 1
+            self.changed = True
+        self.carrot, self.s_carrot = carrot, best_s
+        return carrot
+
+    def _candidates(self) -> list[float]:
+        """Arc lengths to try: the nominal look-ahead, nearer ones, then farther ones.
+
+        The final goal is never passed; it is the nominal carrot once within a look-ahead.
+        """
+        prm, end = self.params, self.length
+        nominal = min(self.s_projection + prm.lookahead_m, end)
+        if nominal >= end:
+            return [end]
+        nearest = self.s_projection + prm.reach_radius_m
+        back = np.arange(nominal, nearest, -prm.search_step_m)
+        ahead = np.arange(nominal + prm.search_step_m,
+                          min(end, nominal + prm.lookahead_m), prm.search_step_m)
+        return [float(s) for s in back] + [float(s) for s in ahead] + [end]
+
+    def point_at(self, s: float) -> Vec:
+        """The plan point at arc length s (clamped to the plan)."""
+        s = min(max(s, 0.0), self.length)
+        k = int(np.searchsorted(self._s, s, side='right')) - 1
+        k = min(max(k, 0), len(self.points) - 2) if len(self.points) > 1 else 0
+        if len(self.points) == 1:
+            return _vec(self.points[0])
+        seg = self._s[k + 1] - self._s[k]
+        f = 0.0 if seg <= 0.0 else (s - self._s[k]) / seg
+        return _vec(self.points[k] + f * (self.points[k + 1] - self.points[k]))
+
+    def _project(self, x: Sequence[float]) -> float:
+        """Arc length of the nearest plan point within the window ahead (never decreases).
+
+        The first projection on a new plan searches the whole plan.
+        """
+        pts, s = self.points, self._s
+        if len(pts) == 1:
+            return 0.0
+        lo = self.s_projection
+        hi = lo + self.params.projection_window_m if self.carrot is not None else self.length
+        a, b = pts[:-1], pts[1:]
+        ab = b - a
+        length2 = np.einsum('ij,ij->i', ab, ab)
+        p = np.asarray(x, dtype=float)
+        f = np.clip(np.einsum('ij,ij->i', p - a, ab) / np.where(length2 > 0, length2, 1.0),
+                    0.0, 1.0)
+        # Each segment's nearest point, clamped into the window, then the nearest of them.
+        s_on = np.clip(s[:-1] + f * np.sqrt(length2), lo, hi)
+        seg_lo, seg_hi = s[:-1], s[1:]
+        valid = (seg_hi >= lo) & (seg_lo <= hi)
+        s_on = np.clip(s_on, seg_lo, seg_hi)
+        span = np.where(seg_hi > seg_lo, seg_hi - seg_lo, 1.0)
+        near = a + ((s_on - seg_lo) / span)[:, None] * ab
+        dist = np.where(valid, np.hypot(*(near - p).T), np.inf)
+        return max(self.s_projection, float(s_on[int(np.argmin(dist))]))
+
+
+def _vec(p: np.ndarray) -> Vec:
+    return (float(p[0]), float(p[1]))

@@ -1,0 +1,130 @@
+"""The carrot on a global plan: look-ahead, monotone projection, feasibility, hysteresis."""
+
+import math
+
+import numpy as np
+import pytest
+
+from hybrid_nav_ros.control.carrot import CarrotParams, CarrotTracker, feasible, subtended_angle
+from hybrid_nav_ros.control.geometry import Obstacles
+from hybrid_nav_ros.errors import HybridNavError
+
+DELTA = 0.05
+STRAIGHT = [(0.0, 0.0), (10.0, 0.0)]
+
+
+def tracker(**kw):
+    t = CarrotTracker(CarrotParams(**kw))
+    assert t.set_plan(STRAIGHT) is None
+    return t
+
+
+def test_disk_angle_is_twice_asin_and_feasibility_is_sqrt2_rs():
+    o = Obstacles(np.array([[0.0, 0.0]]), np.array([0.5]))
+    r_s = 0.5 + DELTA
+    for dist in (0.8, 1.0, 2.0):
+        w = subtended_angle((dist, 0.0), o.segment_starts, o.segment_ends, o.radii + DELTA)
+        assert w[0] == pytest.approx(2.0 * math.asin(r_s / dist))
+    edge = math.sqrt(2.0) * r_s
+    assert feasible((edge + 1e-6, 0.0), o, DELTA, 0.0)[0]
+    assert not feasible((edge - 1e-6, 0.0), o, DELTA, 0.0)[0]
+    # D_min: the same test with r_s + D_min.
+    assert not feasible((edge + 0.01, 0.0), o, DELTA, 0.05)[0]
+    assert feasible((math.sqrt(2.0) * (r_s + 0.05) + 1e-6, 0.0), o, DELTA, 0.05)[0]
+
+
+def test_wall_in_front_of_the_target_subtends_its_hull():
+    wall = Obstacles.from_segments(np.array([[1.0, -2.0]]), np.array([[1.0, 2.0]]),
+                                   np.array([0.23]))
+    w = subtended_angle((0.0, 0.0), wall.segment_starts, wall.segment_ends, wall.radii)
+    expected = 2.0 * (math.atan2(2.0, 1.0) + math.asin(0.23 / math.hypot(1.0, 2.0)))
+    assert w[0] == pytest.approx(expected)
+    assert subtended_angle((1.0, 0.1), wall.segment_starts, wall.segment_ends,
+                           wall.radii)[0] == pytest.approx(math.pi)
+
+
+def test_carrot_is_a_lookahead_ahead_of_the_projection():
+    t = tracker(lookahead_m=1.0, reach_radius_m=0.3)
+    assert t.update((2.0, 0.5), Obstacles(), DELTA) == pytest.approx((3.0, 0.0))
+    assert t.changes == 1 and t.changed
+
+
+def test_carrot_holds_until_reached_or_passed():
+    t = tracker(lookahead_m=1.0, reach_radius_m=0.3)
+    t.update((0.0, 0.0), Obstacles(), DELTA)
+    assert t.carrot == pytest.approx((1.0, 0.0))
+    for x in (0.2, 0.4, 0.6):                      # moving on: the carrot stays
+        assert t.update((x, 0.0), Obstacles(), DELTA) == pytest.approx((1.0, 0.0))
+        assert not t.changed
+    t.update((0.75, 0.0), Obstacles(), DELTA)      # within reach_radius: moves on
+    assert t.changed and t.carrot == pytest.approx((1.75, 0.0))
+    t.update((1.8, 0.4), Obstacles(), DELTA)       # passed along the path (off to the side)
+    assert t.changed and t.carrot == pytest.approx((2.8, 0.0))
+    assert t.changes == 3
+
+
+def test_projection_is_monotone_along_the_path():
+    # A hairpin: back along y = 1. Standing near the start again must not re-aim behind.
+    t = CarrotTracker(CarrotParams(lookahead_m=1.0, reach_radius_m=0.3))
+    t.set_plan([(0.0, 0.0), (3.0, 0.0), (3.0, 1.0), (0.0, 1.0)])
+    for x in np.linspace(0.0, 3.0, 31):
+        t.update((x, 0.0), Obstacles(), DELTA)
+    s = t.s_projection
+    t.update((0.5, 0.1), Obstacles(), DELTA)
+    assert t.s_projection >= s
+
+
+def test_infeasible_carrot_is_replaced_by_a_feasible_one():
+    t = tracker(lookahead_m=2.0, reach_radius_m=0.3, min_target_clearance_m=0.05)
+    t.update((0.0, 0.0), Obstacles(), DELTA)
+    assert t.carrot == pytest.approx((2.0, 0.0))
+    disk = Obstacles(np.array([[2.3, 0.0]]), np.array([0.4]))   # seen now, near the carrot
+    carrot = t.update((0.1, 0.0), disk, DELTA)
+    assert t.changed and t.feasible
+    assert feasible(carrot, disk, DELTA, 0.05)[0]
+    assert math.dist(carrot, (2.3, 0.0)) > math.sqrt(2.0) * (0.4 + DELTA + 0.05)
+
+
+def test_no_feasible_candidate_keeps_the_carrot_and_says_so():
+    t = tracker(lookahead_m=1.0, reach_radius_m=0.3)
+    t.update((0.0, 0.0), Obstacles(), DELTA)
+    wall = Obstacles.from_segments(np.array([[0.0, 0.6]]), np.array([[10.0, 0.6]]),
+                                   np.array([0.5]))          # a wall along the whole path
+    t.update((0.1, 0.0), wall, DELTA)
+    assert not t.changed and not t.feasible
+    assert t.carrot == pytest.approx((1.0, 0.0))
+
+
+def test_the_goal_is_the_last_carrot_and_stays():
+    t = tracker(lookahead_m=1.0, reach_radius_m=0.3)
+    t.update((9.5, 0.0), Obstacles(), DELTA)
+    assert t.carrot == pytest.approx((10.0, 0.0)) and t.at_goal
+    t.update((9.9, 0.0), Obstacles(), DELTA)
+    assert not t.changed and t.goal == (10.0, 0.0)
+
+
+def test_advance_moves_the_carrot_beyond_the_current_one():
+    t = tracker(lookahead_m=1.0, reach_radius_m=0.3)
+    t.update((0.0, 0.0), Obstacles(), DELTA)
+    assert t.advance(Obstacles(), DELTA) == pytest.approx((2.0, 0.0))
+    assert t.changes == 2
+
+
+def test_empty_plan_clears_and_non_finite_plan_is_rejected():
+    t = tracker()
+    t.update((0.0, 0.0), Obstacles(), DELTA)
+    assert 'finite' in t.set_plan([(0.0, 0.0), (math.nan, 1.0)])
+    assert t.active                                # rejected: the old plan is kept
+    assert t.set_plan([]) is None
+    assert not t.active and t.update((0.0, 0.0), Obstacles(), DELTA) is None
+
+
+def test_single_point_plan_is_the_goal():
+    t = CarrotTracker()
+    t.set_plan([(2.0, 1.0)])
+    assert t.update((0.0, 0.0), Obstacles(), DELTA) == (2.0, 1.0)
+
+
+def test_reach_radius_must_be_below_the_lookahead():
+    with pytest.raises(HybridNavError, match='reach_radius_m'):
+        CarrotParams(lookahead_m=0.5, reach_radius_m=0.6)
