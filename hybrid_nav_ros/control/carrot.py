@@ -29,7 +29,7 @@ from typing import Sequence
 
 import numpy as np
 
-from ..errors import HybridNavError
+from ..errors import ParameterError
 from .geometry import Obstacles, Vec, segment_distances
 from .params import check_fields, param_field
 
@@ -58,8 +58,8 @@ class CarrotParams:
     def __post_init__(self) -> None:
         check_fields(self)
         if not self.reach_radius_m < self.lookahead_m:
-            raise HybridNavError(f'reach_radius_m: must be < lookahead_m = {self.lookahead_m:g}'
-                                 f', got {self.reach_radius_m!r}')
+            raise ParameterError('reach_radius_m', f'must be < lookahead_m = '
+                                 f'{self.lookahead_m:g}', self.reach_radius_m)
 
 
 def subtended_angle(p: Sequence[float], a: np.ndarray, b: np.ndarray,
@@ -95,6 +95,45 @@ def feasible(target: Sequence[float], obstacles: Obstacles, delta: float,
                              obstacles.radii + delta + d_min)
     margin = HALF_PI - float(widths.max())
     return margin > 0.0, margin
+
+
+def in_sight(x: Sequence[float], target: Sequence[float], obstacles: Obstacles) -> bool:
+    """True if the segment from x to the target enters no obstacle Ō_i."""
+    if not len(obstacles):
+        return True
+    a, b = obstacles.segment_starts, obstacles.segment_ends
+    gap = _segment_segment_distances(np.asarray(x, float), np.asarray(target, float), a, b)
+    return bool(np.all(gap >= obstacles.radii))
+
+
+def _segment_segment_distances(p: np.ndarray, q: np.ndarray, a: np.ndarray,
+                               b: np.ndarray) -> np.ndarray:
+    """Distance between the segment [p, q] and each segment [a_i, b_i].
+
+    Two segments that do not cross are closest at an end point of one of them; crossing
+    ones are at distance 0.
+    """
+    d = np.minimum.reduce([segment_distances(p, a, b), segment_distances(q, a, b),
+                           _point_segment(a, p, q), _point_segment(b, p, q)])
+    return np.where(_crossing(p, q, a, b), 0.0, d)
+
+
+def _point_segment(points: np.ndarray, p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Distance from each point to the one segment [p, q]."""
+    pq = q - p
+    n2 = float(pq @ pq)
+    f = np.clip((points - p) @ pq / n2, 0.0, 1.0) if n2 > 0 else np.zeros(len(points))
+    return np.hypot(*(points - (p + f[:, None] * pq)).T)
+
+
+def _crossing(p: np.ndarray, q: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """True where [p, q] and [a_i, b_i] cross properly (strict sign changes)."""
+    def orient(u, v, w):
+        return (v[..., 0] - u[..., 0]) * (w[..., 1] - u[..., 1]) - \
+            (v[..., 1] - u[..., 1]) * (w[..., 0] - u[..., 0])
+    o1, o2 = orient(p, q, a), orient(p, q, b)
+    o3, o4 = orient(a, b, p), orient(a, b, q)
+    return (o1 * o2 < 0) & (o3 * o4 < 0)
 
 
 class CarrotTracker:
@@ -171,14 +210,14 @@ class CarrotTracker:
         self.s_projection = self._project(x)
         if self.carrot is not None and not self._must_move(x, obstacles, delta):
             return self.carrot
-        return self._choose(obstacles, delta)
+        return self._choose(x, obstacles, delta)
 
-    def advance(self, obstacles: Obstacles, delta: float) -> Vec | None:
+    def advance(self, x: Sequence[float], obstacles: Obstacles, delta: float) -> Vec | None:
         """Move the carrot one look-ahead beyond the current one (a recovery's request)."""
         if self.points is None:
             return None
         self.s_projection = max(self.s_projection, self.s_carrot)
-        return self._choose(obstacles, delta)
+        return self._choose(x, obstacles, delta)
 
     def _must_move(self, x: Sequence[float], obstacles: Obstacles, delta: float) -> bool:
         if self.at_goal:
@@ -191,26 +230,31 @@ class CarrotTracker:
         if ok:
             self.feasible = True
             return False
-        return self._feasible_alternative(obstacles, delta)
+        return self._feasible_alternative(x, obstacles, delta)
 
-    def _feasible_alternative(self, obstacles: Obstacles, delta: float) -> bool:
-        """True if some candidate is feasible (else keep the infeasible carrot, no chatter)."""
+    def _feasible_alternative(self, x: Sequence[float], obstacles: Obstacles,
+                              delta: float) -> bool:
+        """True if some candidate in sight is feasible (else keep the carrot: no chatter)."""
         d_min = self.params.min_target_clearance_m
-        self.feasible = any(feasible(self.point_at(s), obstacles, delta, d_min)[0]
-                            for s in self._candidates())
+        self.feasible = any(feasible(p, obstacles, delta, d_min)[0] and in_sight(x, p, obstacles)
+                            for p in map(self.point_at, self._candidates()))
         return self.feasible
 
-    def _choose(self, obstacles: Obstacles, delta: float) -> Vec:
-        """The first feasible candidate, else the one of largest margin; counts a change."""
+    def _choose(self, x: Sequence[float], obstacles: Obstacles, delta: float) -> Vec:
+        """The first feasible candidate in sight of x, else the candidate in sight (then any)
+        of largest margin; counts a change."""
         d_min = self.params.min_target_clearance_m
-        best_s, best_margin = None, -math.inf
+        best_s, best_key = None, (False, -math.inf)
         for s in self._candidates():
-            ok, margin = feasible(self.point_at(s), obstacles, delta, d_min)
-            if ok:
-                best_s, best_margin = s, margin
+            point = self.point_at(s)
+            ok, margin = feasible(point, obstacles, delta, d_min)
+            seen = in_sight(x, point, obstacles)
+            if ok and seen:
+                best_s, best_key = s, (True, margin)
                 break
-            if margin > best_margin:
-                best_s, best_margin = s, margin
+            if (seen, margin) > best_key:
+                best_s, best_key = s, (seen, margin)
+        best_margin = best_key[1]
         self.feasible = best_margin > 0.0
         carrot = self.point_at(best_s)
         if carrot != self.carrot:

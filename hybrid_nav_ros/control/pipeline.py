@@ -29,7 +29,14 @@ point mass (command ``(vx, vy)`` in base_link). With them it is a differential-d
 mapped to ``(v, ω)`` (:func:`~.unicycle_mapping.unicycle_command`); the command is then ``vx =
 v``, ``vy = 0``, ``wz = ω``, checked against the body limits v_max and omega_max. Perception
 (disk fit, tracking, PoseArray radii) keeps the world's b_o: only the automaton sees the grown
-disks."""
+disks.
+
+Plans, STUCK and recovery: every tick goes through a :class:`~.supervisor.Supervisor` around
+the automaton (created with it). :meth:`ControlPipeline.set_plan` hands it a global plan (a
+polyline in the odom frame; another frame is rejected with the reason), whose carrot becomes
+the automaton's target; :meth:`ControlPipeline.status_dict` is the machine-readable status
+(``~/status``), and :meth:`ControlPipeline.take_replan_request` tells the node to ask the
+planner for a new plan after a recovery."""
 
 from __future__ import annotations
 
@@ -41,11 +48,15 @@ from typing import Sequence
 import numpy as np
 
 from .automaton import HybridController, JumpEvent, Mode, TickResult
+from .carrot import CarrotParams
 from ..errors import HybridNavError, ParameterError
 from .geometry import ObstacleFrame, Obstacles, Vec, wedge_boundary
 from .params import ControllerParams, check_fields, param_field
 from ..perception.tracker import ObstacleTracker
 from ..perception.scan import ScanError, ScanParams, extract_obstacles
+from .progress import ProgressParams
+from .recovery import RecoveryParams, Status
+from .supervisor import Supervision, Supervisor
 from .unicycle_mapping import (UnicycleParams, control_point, inflated_obstacles, inflated_params,
                                unicycle_command)
 
@@ -59,6 +70,8 @@ SPEED_SLACK = 1e-9
 
 STOPPED = 'STOPPED'     # the pipeline withheld the tick (inputs missing/stale/invalid)
 IDLE = 'IDLE'           # no goal yet
+RECOVERING = Status.RECOVERING.value     # backing off (a Command mode)
+FAILED = Status.FAILED.value             # recoveries exhausted: stopped (a Command mode)
 
 
 @dataclass(frozen=True)
@@ -91,6 +104,15 @@ class SafetyParams:
     def uses_pose_array(self) -> bool:
         """True when PoseArray obstacles feed the controller."""
         return self.obstacle_source in ('obstacles', 'both')
+
+
+@dataclass(frozen=True)
+class SupervisionParams:
+    """The settings of plan following, the progress watchdog and recovery, together."""
+
+    carrot: CarrotParams = dataclasses.field(default_factory=CarrotParams)
+    progress: ProgressParams = dataclasses.field(default_factory=ProgressParams)
+    recovery: RecoveryParams = dataclasses.field(default_factory=RecoveryParams)
 
 
 @dataclass(frozen=True)
@@ -185,6 +207,10 @@ class ControlPipeline:
         #: placed with: which inputs a tick had, in which order, where log order cannot tell.
         self.input_stamps: dict[str, int] = {}
         self.last_command: Command | None = None
+        self.supervisor: Supervisor | None = None
+        self.supervision = SupervisionParams()
+        self.last_supervision: Supervision | None = None
+        self._replan_requested = False
 
     # -- configuration ------------------------------------------------------------------
     @property
@@ -197,10 +223,46 @@ class ControlPipeline:
         if not (math.isfinite(x) and math.isfinite(y)):
             return f'goal rejected: must be finite, got ({x}, {y})'
         if self.controller is None:
-            self.controller = HybridController(self.control_params, (x, y))
+            self._create_controller((x, y))
         else:
-            self.controller.set_target((x, y))
+            self.supervisor.set_goal((x, y))
         return None
+
+    def _create_controller(self, target: Vec) -> None:
+        self.controller = HybridController(self.control_params, target)
+        sup = self.supervision
+        self.supervisor = Supervisor(self.controller, sup.carrot, sup.progress, sup.recovery)
+
+    def set_plan(self, points: Sequence[Sequence[float]] | np.ndarray, frame: str,
+                 odom_frame: str = 'odom') -> str | None:
+        """Follow a global plan (``frame`` must be ``odom_frame``); a reason if rejected.
+
+        An empty plan stops plan following (the last final goal stays the target); before any
+        goal it is ignored. A plan also sets the final goal (its last point).
+        """
+        if frame != odom_frame:
+            return f"plan rejected: frame '{frame}' is not '{odom_frame}'"
+        points = np.asarray(points, dtype=float).reshape(-1, 2)
+        if not np.isfinite(points).all():
+            return 'plan rejected: every point must be finite'
+        if self.controller is None:
+            if not len(points):
+                return None
+            self._create_controller((float(points[-1, 0]), float(points[-1, 1])))
+        return self.supervisor.set_plan(points)
+
+    def set_supervision(self, supervision: 'SupervisionParams') -> None:
+        """Carrot, progress and recovery settings, used from the next tick on."""
+        self.supervision = supervision
+        if self.supervisor is not None:
+            self.supervisor.tracker.set_params(supervision.carrot)
+            self.supervisor.watchdog.set_params(supervision.progress)
+            self.supervisor.recovery.set_params(supervision.recovery)
+
+    def take_replan_request(self) -> bool:
+        """True once after a recovery asked for a new plan (the node then publishes it)."""
+        requested, self._replan_requested = self._replan_requested, False
+        return requested
 
     def set_params(self, params: ControllerParams) -> None:
         """Validated controller parameters, used from the next tick on.
@@ -319,11 +381,21 @@ class ControlPipeline:
             return Command.stop(STOPPED, problem)
         yaw = self.pose.value[2]
         try:
-            tick = self.controller.tick(self.control_point(), self._tick_obstacles(), t)
+            sup = self.supervisor.tick(self.control_point(), self._tick_obstacles(), t)
         except HybridNavError as err:
             return Command.stop(STOPPED, f'controller rejected its input: {err}')
+        self.last_supervision = sup
+        self._replan_requested |= sup.replan
+        tick = sup.tick
+        if tick is None:                       # backing off, or recoveries exhausted
+            if sup.status is Status.FAILED:
+                return Command.stop(FAILED, sup.reason)
+            backoff = TickResult(sup.u, Mode.ESCAPE, self.controller.state)
+            return dataclasses.replace(self._checked(backoff, yaw), mode=RECOVERING)
         if tick.events:
             self.last_event = tick.events[-1]
+        if sup.status is Status.FAILED:
+            return Command.stop(FAILED, sup.reason, tick)
         if tick.mode in (Mode.BLOCKED, Mode.REACHED, Mode.JUMP_LIMIT):
             return Command.stop(tick.mode.value, _STOP_TEXT[tick.mode], tick)
         return self._checked(tick, yaw)
@@ -440,6 +512,35 @@ class ControlPipeline:
             'scan_failure': self.scan_failure,
             'input_stamps': dict(self.input_stamps),
             **self._unicycle_state(),
+        }
+
+    def status_dict(self, t: float) -> dict:
+        """The machine-readable navigation status for ``~/status`` (JSON) and diagnostics.
+
+        ``status`` is one of IDLE, NAVIGATING, REACHED, BLOCKED, STUCK, INFEASIBLE,
+        RECOVERING, FAILED (:class:`~.recovery.Status`), or STOPPED when the pipeline withheld
+        the tick (inputs missing or stale; ``reason`` says why). ``goal`` is the final goal,
+        ``target`` the automaton's (the carrot while a plan is followed).
+        """
+        sup, cmd = self.supervisor, self.last_command
+        if sup is None:
+            return {'t': t, 'status': Status.IDLE.value, 'reason': 'no goal', 'mode': None,
+                    'goal': None, 'target': None, 'plan': False, 'recoveries': 0,
+                    'max_recoveries': self.supervision.recovery.max_recoveries,
+                    'carrot_changes': 0, 'replans_requested': 0}
+        stopped = cmd is not None and cmd.mode == STOPPED
+        status = STOPPED if stopped else sup.status.value
+        return {
+            't': t, 'status': status,
+            'reason': cmd.stop_reason if stopped else sup.reason,
+            'mode': None if cmd is None else cmd.mode,
+            'goal': list(sup.goal), 'target': list(self.controller.target),
+            'plan': sup.tracker.active, 'carrot_feasible': sup.tracker.feasible,
+            'recoveries': sup.recovery.count,
+            'max_recoveries': sup.recovery.params.max_recoveries,
+            'carrot_changes': sup.tracker.changes,
+            'replans_requested': sup.replans_requested,
+            'seconds_since_progress': sup.watchdog.age(t),
         }
 
     def _unicycle_state(self) -> dict:

@@ -106,7 +106,7 @@ def test_the_goal_is_the_last_carrot_and_stays():
 def test_advance_moves_the_carrot_beyond_the_current_one():
     t = tracker(lookahead_m=1.0, reach_radius_m=0.3)
     t.update((0.0, 0.0), Obstacles(), DELTA)
-    assert t.advance(Obstacles(), DELTA) == pytest.approx((2.0, 0.0))
+    assert t.advance((0.0, 0.0), Obstacles(), DELTA) == pytest.approx((2.0, 0.0))
     assert t.changes == 2
 
 
