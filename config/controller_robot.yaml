@@ -78,3 +78,32 @@
     frame_id: 'odom'
     # body frame of cmd_vel (read-only)
     base_frame_id: 'base_link'
+    carrot:
+      # arc length from the robot's projection on the plan to the carrot [m] [0.05, 20]
+      lookahead_m: 1.2
+      # the carrot moves on when the robot is this close to it (< lookahead_m) [m] (0, 10]
+      reach_radius_m: 0.35
+      # D_min: clearance the carrot keeps from every obstacle's forbidden sets H_1 and H_2 [m] [0, 1]
+      min_target_clearance_m: 0.05
+      # arc-length step of the search for a feasible carrot [m] [0.005, 1]
+      search_step_m: 0.05
+      # the projection searches this far ahead of its last arc length (monotone) [m] [0.1, 100]
+      projection_window_m: 3.0
+    progress:
+      # STUCK when the distance to the carrot/goal has not decreased by min_progress_m for this long; 0 disables the watchdog [s] [0, 600]
+      window_s: 10.0
+      # decrease of the distance to the carrot/goal that counts as progress [m] (0, 10]
+      min_progress_m: 0.2
+      # STUCK also after this many ESCAPE episodes without progress (dithering); 0 disables [1] [0, 10000]
+      max_escapes: 10
+    recovery:
+      # recoveries per goal; the next STUCK/BLOCKED stops with status FAILED; 0 disables recovery (STUCK/BLOCKED are reported only) [1] [0, 100]
+      max_recoveries: 3
+      # distance backed off along the escape normal [m] [0, 5]
+      backoff_m: 0.3
+      # speed of the back-off (capped at v_max) [m/s] (0, 5]
+      backoff_speed_mps: 0.15
+      # the back-off ends after this long even if short of backoff_m [s] (0, 60]
+      backoff_timeout_s: 4.0
+      # the back-off ends rather than bring an obstacle closer than this [m] [0, 1]
+      backoff_min_clearance_m: 0.02

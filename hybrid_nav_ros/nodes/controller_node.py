@@ -9,6 +9,14 @@ Subscriptions (relative names): ``odom`` (nav_msgs/Odometry, reliable 10), ``sca
 Publications: ``cmd_vel`` (Twist, or TwistStamped in ``base_frame_id`` when
 ``enable_stamped_cmd_vel``), ``~/state`` (std_msgs/String JSON each tick), ``~/markers``
 (MarkerArray in ``frame_id``, only while subscribed), ``/diagnostics`` (about 1 Hz).
+Global plan (issue 15): subscribes ``plan`` (nav_msgs/Path in ``frame_id``, reliable,
+transient local: the planner's latched plan; another frame is rejected with the reason),
+publishes ``~/status`` (std_msgs/String JSON each tick, transient local depth 1: status
+NAVIGATING | REACHED | BLOCKED | STUCK | INFEASIBLE | RECOVERING | FAILED | IDLE | STOPPED,
+reason, recoveries, carrot changes, ...; see ControlPipeline.status_dict) and ``replan``
+(std_msgs/Empty, once per recovery while a plan is followed: the planner node replans).
+Their parameters are CarrotParams under ``carrot.``, ProgressParams under ``progress.`` and
+RecoveryParams under ``recovery.`` (all live).
 Parameters: ``profile`` (read-only; base values of ControllerParams before overrides),
 ``robot_model`` (read-only: ``holonomic`` point mass, cmd_vel linear.x/linear.y; or
 ``unicycle``, SPEC §7, cmd_vel linear.x/angular.z only, with UnicycleParams under
@@ -31,22 +39,25 @@ from typing import Any
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, PoseArray, PoseStamped, Twist, TwistStamped
-from nav_msgs.msg import Odometry
+from nav_msgs.msg import Odometry, Path
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
-from rclpy.qos import qos_profile_sensor_data
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import LaserScan
-from std_msgs.msg import ColorRGBA, String
+from std_msgs.msg import ColorRGBA, Empty, String
 from visualization_msgs.msg import Marker, MarkerArray
 
 from .node_main import run_node
 from .ros_params import DataclassParameters
 from ..control.automaton import Mode
+from ..control.carrot import CarrotParams
 from ..control.params import PROFILES, param_field, profile
-from ..control.pipeline import (ROBOT_MODELS, Command, ControlPipeline, SafetyParams,
-                                yaw_from_quaternion)
+from ..control.pipeline import (FAILED, ROBOT_MODELS, Command, ControlPipeline, SafetyParams,
+                                SupervisionParams, yaw_from_quaternion)
+from ..control.progress import ProgressParams
+from ..control.recovery import RecoveryParams
 from ..control.unicycle_mapping import UnicycleParams, feasibility_warnings
 from ..errors import ParameterError
 from ..perception.scan import ScanParams
@@ -59,7 +70,12 @@ CLOCK_WARN_AFTER_S = 3.0
 #: command: a sample the transport dropped is only resent while the writer lives (§3.3).
 STOP_ACK_TIMEOUT_S = 1.0
 #: Modes whose zero command is an error worth an ERROR diagnostic.
-_ERROR_MODES = (Mode.BLOCKED.value, Mode.JUMP_LIMIT.value)
+_ERROR_MODES = (Mode.BLOCKED.value, Mode.JUMP_LIMIT.value, FAILED)
+#: ``~/status`` values that are worth a WARN diagnostic.
+_WARN_STATUSES = ('STUCK', 'BLOCKED', 'INFEASIBLE', 'RECOVERING')
+#: Latched (transient local) depth-1 QoS of ``plan`` and ``~/status``.
+LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
 _OK_MODES = ('IDLE', Mode.REACHED.value)
 
 
@@ -85,7 +101,8 @@ def parameter_sets(profile_name: str, robot_model: str = 'holonomic'
     generated YAML files (tools.param_files).
     """
     sets = [('', profile(profile_name)), ('', SafetyParams()), ('scan.', ScanParams()),
-            ('', NodeSettings())]
+            ('', NodeSettings()), ('carrot.', CarrotParams()), ('progress.', ProgressParams()),
+            ('recovery.', RecoveryParams())]
     if check_robot_model(robot_model) == 'unicycle':
         sets.append(('unicycle.', UnicycleParams()))
     return sets
@@ -107,6 +124,7 @@ class ControllerNode(Node):
         self.pipeline = ControlPipeline(
             self._ctl.value, self._scan_params.value, self._safety.value,
             None if self._unicycle is None else self._unicycle.value)
+        self.pipeline.set_supervision(SupervisionParams(*(b.value for b in self._supervision)))
         self._warn_feasibility()
         self._set_initial_goal()
         self._cmd_pub = self.create_publisher(TwistStamped if self._stamped else Twist,
@@ -114,6 +132,9 @@ class ControllerNode(Node):
         self._state_pub = self.create_publisher(String, '~/state', 10)
         self._marker_pub = self.create_publisher(MarkerArray, '~/markers', 10)
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self._status_pub = self.create_publisher(String, '~/status', LATCHED_QOS)
+        self._replan_pub = self.create_publisher(Empty, 'replan', 10)
+        self.create_subscription(Path, 'plan', self._on_plan, LATCHED_QOS)
         self.create_subscription(Odometry, 'odom', self._on_odom, 10)
         self.create_subscription(LaserScan, 'scan', self._on_scan, qos_profile_sensor_data)
         self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, 5)
@@ -142,7 +163,8 @@ class ControllerNode(Node):
         bindings = [self._params.declare(defaults, prefix)
                     for prefix, defaults in parameter_sets(name, robot_model)]
         self._ctl, self._safety, self._scan_params, settings = bindings[:4]
-        self._unicycle = bindings[4] if robot_model == 'unicycle' else None
+        self._supervision = bindings[4:7]                   # carrot, progress, recovery
+        self._unicycle = bindings[7] if robot_model == 'unicycle' else None
         self._stamped = settings.value.enable_stamped_cmd_vel
         self._frame = settings.value.frame_id
         self._base_frame = settings.value.base_frame_id
@@ -172,6 +194,10 @@ class ControllerNode(Node):
             update = binding.take_update()
             if update is not None:
                 setter(update)
+        updates = [b.take_update() for b in self._supervision]
+        if any(u is not None for u in updates):
+            self.pipeline.set_supervision(SupervisionParams(*(
+                u if u is not None else b.value for u, b in zip(updates, self._supervision))))
 
     # -- inputs ---------------------------------------------------------------------------
     def _now_s(self) -> float:
@@ -202,6 +228,13 @@ class ControllerNode(Node):
             self.get_logger().info(f'new goal ({p.x:.3f}, {p.y:.3f})')
         self._report(reason)
 
+    def _on_plan(self, msg: Path) -> None:
+        points = [(p.pose.position.x, p.pose.position.y) for p in msg.poses]
+        reason = self.pipeline.set_plan(points, msg.header.frame_id, self._frame)
+        if reason is None:
+            self.get_logger().info(f'plan of {len(points)} poses')
+        self._report(reason)
+
     def _on_obstacles(self, msg: PoseArray) -> None:
         if msg.header.frame_id != self._frame:
             self._report(f"obstacles rejected: frame '{msg.header.frame_id}' is not "
@@ -228,6 +261,9 @@ class ControllerNode(Node):
                 self.get_logger().info(f'zero command: {command.stop_reason}')
             self._last_reason = command.stop_reason
         self._state_pub.publish(String(data=json.dumps(self.pipeline.state_dict(t))))
+        self._status_pub.publish(String(data=json.dumps(self.pipeline.status_dict(t))))
+        if self.pipeline.take_replan_request():
+            self._replan_pub.publish(Empty())
         if self._marker_pub.get_subscription_count() > 0:
             self._publish_markers()
 
@@ -304,7 +340,9 @@ class ControllerNode(Node):
         command = self.pipeline.last_command
         mode = 'NONE' if command is None else command.mode
         reason = '' if command is None else command.stop_reason
+        nav = self.pipeline.status_dict(t)
         level = (DiagnosticStatus.ERROR if mode in _ERROR_MODES
+                 else DiagnosticStatus.WARN if nav['status'] in _WARN_STATUSES
                  else DiagnosticStatus.OK if not reason or mode in _OK_MODES
                  else DiagnosticStatus.WARN)
         ages = self.pipeline.ages(t)
@@ -314,6 +352,8 @@ class ControllerNode(Node):
             **{f'{k}_age_s': _fmt(v) for k, v in ages.items()},
             'mode': mode, 'stop_reason': reason,
             'last_rejected_parameter_update': self._params.last_rejection or '',
+            'status': nav['status'], 'status_reason': nav['reason'] or '',
+            'recoveries': str(nav['recoveries']), 'carrot_changes': str(nav['carrot_changes']),
         }
         status = DiagnosticStatus(
             level=level, name=f'{self.get_name()}: hybrid controller',

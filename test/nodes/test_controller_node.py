@@ -386,7 +386,7 @@ def test_param_file_keys_match_declared_parameters(ros, name):
     node = ros.add(ControllerNode(context=ros.context, parameter_overrides=[
         Parameter('robot_model', value=robot_model_of(name))]))
     data = yaml.safe_load(render(name))['/**/controller']['ros__parameters']
-    keys = {f'{section}.{k}' for section in ('scan', 'unicycle')
+    keys = {f'{section}.{k}' for section in ('scan', 'unicycle', 'carrot', 'progress', 'recovery')
             for k in data.pop(section, {})} | set(data)
     declared = set(node.list_parameters([], 0).names) - {
         'use_sim_time', 'start_type_description_service', 'goal_x', 'goal_y'}
