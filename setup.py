@@ -30,6 +30,7 @@ setup(
             'simulator = hybrid_nav_ros.nodes.simulator_node:main',
             'range_sensor = hybrid_nav_ros.nodes.range_sensor_node:main',
             'bringup = hybrid_nav_ros.nodes.bringup:main',
+            'planner = hybrid_nav_ros.nodes.planner_node:main',
             'recorder = hybrid_nav_ros.nodes.recorder_node:main',
             'player = hybrid_nav_ros.nodes.player_node:main',
             'hybrid-nav = hybrid_nav_ros.cli:main',

@@ -70,7 +70,13 @@ class Supervisor:
         return self._final
 
     def set_goal(self, target: Sequence[float]) -> None:
-        """A goal without a plan: the automaton's target; the plan (if any) is dropped."""
+        """A goal without a plan: the automaton's target; the plan (if any) is dropped.
+
+        The goal of the plan being followed (a planner's plan can arrive before the goal it
+        answers) keeps the plan.
+        """
+        if self.tracker.active and math.dist(self.tracker.goal, target) <= 1e-6:
+            return
         self.tracker.clear()
         self.controller.set_target(target)
         self._final = self.controller.target

@@ -5,7 +5,11 @@ Usage::
     bringup WORLD [--profile NAME] [--set NAME=VALUE ...] [--source scan|obstacles]
             [--timeout S] [--real-time-factor F] [--stamped] [--plot PATH] [--json]
             [--robot-model holonomic|unicycle] [--mapping lookahead|heading]
-            [--ros-args ...]
+            [--planner] [--ros-args ...]
+
+``--planner`` adds the ``planner`` node (:mod:`.planner_node`) on the same world: it answers the
+goal with a global plan (nav_msgs/Path on ``plan``) that the controller follows with its
+carrot, and replans on the controller's ``replan`` requests.
 
 Robot model: the point mass (``holonomic``), or a differential-drive base (``unicycle``,
 SPEC §7) whose controller maps u to (v, ω) by ``--mapping``; the simulator then checks body
@@ -54,6 +58,7 @@ from rclpy.utilities import remove_ros_args
 from std_msgs.msg import String, UInt32
 
 from .controller_node import ControllerNode
+from .planner_node import PlannerNode
 from .node_main import init_ros
 from .range_sensor_node import RangeSensorNode
 from .recorder_node import recorder_factory, replay_hint
@@ -61,7 +66,7 @@ from .simulator_node import LATCHED, SimulatorNode
 from ..bags import timestamped_bag_path
 from ..control.automaton import JUMP_KINDS, HybridState, JumpEvent, Mode, TickResult
 from ..control.params import describe, robot_model_of
-from ..control.pipeline import ROBOT_MODELS
+from ..control.pipeline import FAILED, ROBOT_MODELS
 from ..control.unicycle_mapping import MAPPINGS
 from ..errors import HybridNavError
 from ..sim.closed_loop import RunResult, Trajectory, count_q_changes
@@ -71,7 +76,7 @@ from ..tools.offline import add_parameter_options, parse_overrides, summary_line
 from ..tools.plotting import plot_run
 
 #: Modes of ``~/state`` that end a run.
-TERMINAL_MODES = (Mode.REACHED.value, Mode.BLOCKED.value, Mode.JUMP_LIMIT.value)
+TERMINAL_MODES = (Mode.REACHED.value, Mode.BLOCKED.value, Mode.JUMP_LIMIT.value, FAILED)
 #: Modes the controller reports before it has a goal (not part of the run's trajectory).
 NO_GOAL_MODES = (None, 'IDLE')
 #: Modes of a tick in which the automaton ran (not STOPPED/IDLE).
@@ -115,6 +120,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--record', default='bags', metavar='DIR',
                         help='record the run to DIR/<world>_<date>_<time> (default: bags)')
     parser.add_argument('--no-record', action='store_true', help='do not record a bag')
+    parser.add_argument('--planner', action='store_true',
+                        help='add the planner node: the controller follows its global plan')
     return parser
 
 
@@ -128,6 +135,7 @@ class RunOptions:
     stamped: bool = False
     robot_model: str | None = None       # None: the world profile's (robot_model_of)
     mapping: str = 'lookahead'           # unicycle only
+    planner: bool = False                # add the planner node (global plan)
 
     def __post_init__(self) -> None:
         if self.source not in ('scan', 'obstacles'):
@@ -316,7 +324,10 @@ def make_nodes(context: Context, world: World, options: RunOptions) -> list[Node
         world_file, sim_time, Parameter('scan_rate_hz', value=scan_rate_hz(world))])
     controller = ControllerNode(context=context,
                                 parameter_overrides=controller_overrides(world, options))
-    return [simulator, sensor, controller]
+    nodes = [simulator, sensor, controller]
+    if options.planner:
+        nodes.append(PlannerNode(context=context, parameter_overrides=[world_file, sim_time]))
+    return nodes
 
 
 def run(world: World, options: RunOptions, context: Context, *,
@@ -390,7 +401,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(remove_ros_args(['bringup', *argv])[1:])
     try:
         options = RunOptions(args.source, args.timeout, args.real_time_factor, args.stamped,
-                             args.robot_model, args.mapping)
+                             args.robot_model, args.mapping, args.planner)
         world = load_world(args.world, args.profile, parse_overrides(args.overrides))
     except HybridNavError as err:
         print(f'bringup: {err}', file=sys.stderr)
