@@ -194,6 +194,8 @@ class HybridController:
                 st = dataclasses.replace(st, q=3 - st.q)
                 self.state = st
                 d, g = scene.wedge(frame, st.q, r_s)
+            if st.c < prm.c0:                     # entered at a reduced c (issue 15 dithering)
+                g = tangential_escape(g, radial, n)
             u = (prm.v_max * g[0], prm.v_max * g[1])
             return TickResult(u, Mode.ESCAPE, st, events, math.inf, detected)
         length = prm.barrier_scale(st.ell_radius)
@@ -283,6 +285,25 @@ class _Scene:
         if value is None:
             value = self._wedges[key] = wedge_distance(self.x, frame, q, r_s)
         return value
+
+
+def tangential_escape(g: Vec, radial: Vec, n: float) -> Vec:
+    """The ESCAPE direction after a reduction of c: ∇d̃_q without its component along x − ℓ.
+
+    At c < c0 the detection circle |x − ℓ| = b_o + c lies partly inside H_1 ∩ H_2 (the
+    diamond of half-extent √2·r_s along ±e1), so an obstacle met from behind or in front is
+    entered there. ∇d̃_q points 45° away from ℓ: it leaves the detection band before H_q, the
+    hold drops, GO_TO_GOAL pulls x back in, and ESCAPE ↔ GO_TO_GOAL alternate (dithering).
+    Moving along the circle instead (the tangential part of ∇d̃_q, toward the side q passes)
+    keeps ℓ detected until x reaches W_q, where the wedge flow takes over; |x − ℓ| never
+    decreases along it (a tangent step grows it to second order). Where ∇d̃_q is radial
+    (x within r_s of ℓ) it is kept.
+    """
+    ux, uy = radial[0] / n, radial[1] / n
+    along = g[0] * ux + g[1] * uy
+    tx, ty = g[0] - along * ux, g[1] - along * uy
+    m = math.hypot(tx, ty)
+    return (tx / m, ty / m) if m > 1e-6 else g
 
 
 def saturate(u: Vec, v_max: float) -> Vec:

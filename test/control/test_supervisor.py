@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from hybrid_nav_ros.control import automaton
 from hybrid_nav_ros.control.automaton import HybridController
 from hybrid_nav_ros.control.carrot import CarrotParams
 from hybrid_nav_ros.control.geometry import Obstacles
@@ -64,7 +65,10 @@ def test_zero_window_disables_the_watchdog():
     assert not any(dog.update(float(t), 1.0) for t in range(100))
 
 
-def test_dense_065_dithering_is_stuck_within_the_window():
+def test_dense_065_dithering_is_stuck_within_the_window(monkeypatch):
+    # The ESCAPE of ∇d̃_q alone (before the tangential ESCAPE at a reduced c) dithers here
+    # from t ≈ 22 s for 90 s: 590 ESCAPE episodes while moving, inside a 0.4 × 0.1 m box.
+    monkeypatch.setattr(automaton, 'tangential_escape', lambda g, radial, n: g)
     world = world_from_dict(DENSE_065)
     progress = ProgressParams(window_s=10.0, min_progress_m=0.2)
     ctl = SupervisedController(world.params, world.target, progress=progress,
@@ -73,6 +77,17 @@ def test_dense_065_dithering_is_stuck_within_the_window():
     stuck = ctl.first(Status.STUCK)
     assert stuck is not None
     assert DITHER_START_S < stuck <= DITHER_START_S + progress.window_s + 1.0
+
+
+def test_dense_065_is_crossed_without_dithering():
+    # With the tangential ESCAPE at a reduced c (automaton.tangential_escape).
+    world = world_from_dict(DENSE_065)
+    run = simulate(world)
+    assert run.reached and not run.collided
+    assert run.time_s < 40.0 and run.escapes <= 5
+    for seed in range(3):
+        noisy = simulate(world, noise_sigma=0.01, seed=seed)
+        assert noisy.reached and not noisy.collided and noisy.time_s < 45.0
 
 
 # -- recovery --------------------------------------------------------------------------------

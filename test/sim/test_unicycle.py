@@ -257,11 +257,12 @@ def test_heading_mapping_reaches_without_contact(name: str) -> None:
     assert_run_within_limits(run, TB)
 
 
-def test_heading_mapping_does_not_transfer_the_descent_of_v_q() -> None:
-    """Measured: with the heading law the axle lags u, and V_q rises on some flow ticks of
-    robot_code_5_four_obstacles (19 ticks, up to 0.015), never with the look-ahead map."""
+def test_lookahead_mapping_keeps_the_descent_of_v_q() -> None:
+    """The look-ahead map never lets V_q rise on a flow tick. (Measured before the tangential
+    ESCAPE at a reduced c, the heading law's lagging axle let V_q rise on 19 flow ticks of
+    robot_code_5_four_obstacles, all next to ESCAPE ↔ GO_TO_GOAL alternations; with it, on
+    none of the shipped worlds. Nothing guarantees that for the heading law, SPEC §7b.)"""
     world = load_world('robot_code_5_four_obstacles')
-    assert len(flow_increases(simulate_unicycle(world, TB, 'heading'))) > 5
     assert flow_increases(simulate_unicycle(world, TB, 'lookahead')) == []
 
 
