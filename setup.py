@@ -16,6 +16,7 @@ setup(
         ('share/' + package_name, ['package.xml']),
         (os.path.join('share', package_name, 'config'), glob('config/*.yaml')),
         (os.path.join('share', package_name, 'config', 'worlds'), glob('config/worlds/*.yaml')),
+        (os.path.join('share', package_name, 'config', 'rooms'), glob('config/rooms/*.yaml')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,

@@ -195,7 +195,9 @@ class HybridController:
                 self.state = st
                 d, g = scene.wedge(frame, st.q, r_s)
             if st.c < prm.c0:                     # entered at a reduced c (issue 15 dithering)
-                g = tangential_escape(g, radial, n)
+                t = tangential_escape(g, radial, n)
+                reach = st.c + 2.0 * prm.v_max * prm.dt
+                g = g if scene.approaches(t, st.ell_id, reach) else t
             u = (prm.v_max * g[0], prm.v_max * g[1])
             return TickResult(u, Mode.ESCAPE, st, events, math.inf, detected)
         length = prm.barrier_scale(st.ell_radius)
@@ -270,6 +272,17 @@ class _Scene:
             found = self._detections[key] = self._detect(st, cc, holds)
         return found
 
+    def approaches(self, direction: Vec, ell_id: int | None, reach: float) -> bool:
+        """True if moving along ``direction`` brings x nearer any obstacle but ℓ whose disk is
+        within ``reach`` of x."""
+        x0, x1 = self.x
+        for (a, b), d, r, i in zip(self._obstacles.centres.tolist(), self._dist, self._radii,
+                                   self._ids):
+            if i != ell_id and d - r <= reach and \
+                    direction[0] * (x0 - a) + direction[1] * (x1 - b) < 0.0:
+                return True
+        return False
+
     def _detect(self, st: HybridState, cc: float, holds: bool) -> tuple[int, ...]:
         found = [i for i, d, r in zip(self._ids, self._dist, self._radii) if d <= r + cc]
         if holds and st.ell_id not in found and st.ell_id in self._ids:
@@ -297,7 +310,9 @@ def tangential_escape(g: Vec, radial: Vec, n: float) -> Vec:
     Moving along the circle instead (the tangential part of ∇d̃_q, toward the side q passes)
     keeps ℓ detected until x reaches W_q, where the wedge flow takes over; |x − ℓ| never
     decreases along it (a tangent step grows it to second order). Where ∇d̃_q is radial
-    (x within r_s of ℓ) it is kept.
+    (x within r_s of ℓ) it is kept; the caller also keeps it when the tangent would approach
+    another obstacle within c + 2·v_max·Δt (two steps: one of them the loop's latency), since
+    the tangent runs along ℓ, possibly into a close neighbour.
     """
     ux, uy = radial[0] / n, radial[1] / n
     along = g[0] * ux + g[1] * uy

@@ -264,19 +264,18 @@ class CarrotTracker:
         return carrot
 
     def _candidates(self) -> list[float]:
-        """Arc lengths to try: the nominal look-ahead, nearer ones, then farther ones.
-
-        The final goal is never passed; it is the nominal carrot once within a look-ahead.
-        """
+        """Arc lengths to try: the nominal look-ahead, nearer ones, then farther ones (up to
+        one more look-ahead; the final goal when that reaches it). Never past the goal."""
         prm, end = self.params, self.length
         nominal = min(self.s_projection + prm.lookahead_m, end)
         if nominal >= end:
             return [end]
         nearest = self.s_projection + prm.reach_radius_m
         back = np.arange(nominal, nearest, -prm.search_step_m)
-        ahead = np.arange(nominal + prm.search_step_m,
-                          min(end, nominal + prm.lookahead_m), prm.search_step_m)
-        return [float(s) for s in back] + [float(s) for s in ahead] + [end]
+        farthest = nominal + prm.lookahead_m
+        ahead = np.arange(nominal + prm.search_step_m, min(end, farthest), prm.search_step_m)
+        tail = [end] if farthest >= end else []
+        return [float(s) for s in back] + [float(s) for s in ahead] + tail
 
     def point_at(self, s: float) -> Vec:
         """The plan point at arc length s (clamped to the plan)."""
