@@ -159,7 +159,8 @@ class CarrotTracker:
         """A new plan (odom frame); returns a reason if rejected (the old plan is kept).
 
         An empty plan clears the plan (no carrot). Non-finite points are rejected.
-        Consecutive duplicate points are dropped.
+        Consecutive duplicate points are dropped. The plan being followed, sent again (a
+        planner that republishes), changes nothing: carrot and projection are kept.
         """
         pts = np.asarray(points, dtype=float).reshape(-1, 2) if len(points) else \
             np.zeros((0, 2))
@@ -170,6 +171,8 @@ class CarrotTracker:
             return None
         keep = np.concatenate(([True], np.hypot(*np.diff(pts, axis=0).T) > 1e-9))
         pts = pts[keep]
+        if self.points is not None and np.array_equal(pts, self.points):
+            return None
         self.points = pts
         self._s = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))))
         self.s_projection = self.s_carrot = 0.0

@@ -88,10 +88,12 @@ class Supervisor:
         A plan to a different final goal is a new goal (the recovery count restarts); a
         replanned path to the same goal keeps the count.
         """
-        had_plan = self.tracker.active
+        had_plan, before = self.tracker.active, self.tracker.points
         problem = self.tracker.set_plan(points)
         if problem:
             return problem
+        if had_plan and self.tracker.points is before:      # the same plan again
+            return None
         if not self.tracker.active:
             if had_plan:                             # back to the final goal alone
                 self.controller.set_target(self._final)

@@ -9,8 +9,9 @@ Subscriptions (relative names): ``odom`` (nav_msgs/Odometry, reliable 10), ``sca
 Publications: ``cmd_vel`` (Twist, or TwistStamped in ``base_frame_id`` when
 ``enable_stamped_cmd_vel``), ``~/state`` (std_msgs/String JSON each tick), ``~/markers``
 (MarkerArray in ``frame_id``, only while subscribed), ``/diagnostics`` (about 1 Hz).
-Global plan (issue 15): subscribes ``plan`` (nav_msgs/Path in ``frame_id``, reliable,
-transient local: the planner's latched plan; another frame is rejected with the reason),
+Global plan (issue 15): subscribes ``plan`` (nav_msgs/Path in ``frame_id``, reliable and
+volatile, so it matches both Nav2's volatile ``plan`` and the planner node's latched one;
+another frame is rejected with the reason),
 publishes ``~/status`` (std_msgs/String JSON each tick, transient local depth 1: status
 NAVIGATING | REACHED | BLOCKED | STUCK | INFEASIBLE | RECOVERING | FAILED | IDLE | STOPPED,
 reason, recoveries, carrot changes, ...; see ControlPipeline.status_dict) and ``replan``
@@ -73,9 +74,13 @@ STOP_ACK_TIMEOUT_S = 1.0
 _ERROR_MODES = (Mode.BLOCKED.value, Mode.JUMP_LIMIT.value, FAILED)
 #: ``~/status`` values that are worth a WARN diagnostic.
 _WARN_STATUSES = ('STUCK', 'BLOCKED', 'INFEASIBLE', 'RECOVERING')
-#: Latched (transient local) depth-1 QoS of ``plan`` and ``~/status``.
+#: Latched (transient local) depth-1 QoS of ``~/status`` and of the planner node's ``plan``.
 LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: The controller's ``plan`` subscription: reliable and volatile, compatible with volatile
+#: (Nav2 planner_server) and transient-local (planner node) publishers alike.
+PLAN_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
 _OK_MODES = ('IDLE', Mode.REACHED.value)
 
 
@@ -134,7 +139,7 @@ class ControllerNode(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self._status_pub = self.create_publisher(String, '~/status', LATCHED_QOS)
         self._replan_pub = self.create_publisher(Empty, 'replan', 10)
-        self.create_subscription(Path, 'plan', self._on_plan, LATCHED_QOS)
+        self.create_subscription(Path, 'plan', self._on_plan, PLAN_QOS)
         self.create_subscription(Odometry, 'odom', self._on_odom, 10)
         self.create_subscription(LaserScan, 'scan', self._on_scan, qos_profile_sensor_data)
         self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, 5)

@@ -8,12 +8,13 @@ A real robot runs Nav2's ``planner_server`` instead (README "Following a global 
 Topics (relative names): ``goal_pose`` ← geometry_msgs/PoseStamped (frame ``frame_id``),
 ``odom`` ← nav_msgs/Odometry, ``replan`` ← std_msgs/Empty (the controller's request after a
 recovery: plan again from where the robot is now to the last goal), ``plan`` →
-nav_msgs/Path in ``frame_id`` (reliable, transient local depth 1: a controller that starts
-later still gets the latest plan). A goal inside an obstacle, or one that cannot be reached,
-is logged as an error and publishes nothing.
+nav_msgs/Path in ``frame_id`` (reliable, transient local depth 1), published again every
+``republish_period_s`` so a controller whose (volatile) subscription matched late still gets
+it; the controller ignores a plan it already follows. A goal inside an obstacle, or one that
+cannot be reached, is logged as an error and publishes nothing.
 
-Parameters: ``world`` and ``frame_id`` (read-only), and PlannerParams (``clearance_m``,
-``quad_segs``; live).
+Parameters: ``world``, ``frame_id`` and ``republish_period_s`` (read-only), and PlannerParams
+(``clearance_m``, ``quad_segs``; live).
 """
 
 from __future__ import annotations
@@ -46,6 +47,9 @@ class PlannerNodeSettings:
         dynamic=False)
     frame_id: str = param_field(
         'odom', '', 'frame of goal_pose and of the published plan', dynamic=False)
+    republish_period_s: float = param_field(
+        1.0, 's', 'the latest plan is published again this often (ROS time); 0 = never',
+        low=0.0, high=60.0, dynamic=False)
 
 
 class PlannerNode(Node):
@@ -66,6 +70,9 @@ class PlannerNode(Node):
         self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, 5)
         self.create_subscription(Odometry, 'odom', self._on_odom, 10)
         self.create_subscription(Empty, 'replan', self._on_replan, 10)
+        self._last_path: Path | None = None
+        if settings.republish_period_s > 0.0:
+            self.create_timer(settings.republish_period_s, self._republish)
         self.get_logger().info(f'planning on world {self.world.name!r}: '
                                f'{len(self.world.obstacles)} obstacles')
 
@@ -97,9 +104,14 @@ class PlannerNode(Node):
             return
         self.last_plan = plan
         self.plans += 1
-        self._plan_pub.publish(self.path_message(plan.points))
+        self._last_path = self.path_message(plan.points)
+        self._plan_pub.publish(self._last_path)
         self.get_logger().info(f'{why}: plan of {len(plan.points)} points, {plan.length:.2f} m, '
                                f'clearance {plan.clearance_m:g} m')
+
+    def _republish(self) -> None:
+        if self._last_path is not None:
+            self._plan_pub.publish(self._last_path)
 
     def path_message(self, points: Sequence[Sequence[float]]) -> Path:
         """nav_msgs/Path in ``frame_id``, stamped now, identity orientations."""

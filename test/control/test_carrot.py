@@ -128,3 +128,11 @@ def test_single_point_plan_is_the_goal():
 def test_reach_radius_must_be_below_the_lookahead():
     with pytest.raises(HybridNavError, match='reach_radius_m'):
         CarrotParams(lookahead_m=0.5, reach_radius_m=0.6)
+
+
+def test_the_same_plan_again_keeps_carrot_and_projection():
+    t = tracker(lookahead_m=1.0, reach_radius_m=0.3)
+    t.update((2.0, 0.0), Obstacles(), DELTA)
+    carrot, s = t.carrot, t.s_projection
+    assert t.set_plan(list(STRAIGHT)) is None
+    assert t.carrot == carrot and t.s_projection == s and t.changes == 1

@@ -241,3 +241,13 @@ def test_goal_pose_alone_still_works_and_drops_a_plan():
     assert command.vx < 0.0
     status = pipe.status_dict(0.05)
     assert status['plan'] is False and status['goal'] == [-2.0, 0.0]
+
+
+def test_a_republished_plan_does_not_reset_the_automaton():
+    sup = _supervisor()
+    sup.set_plan([(0.0, 0.0), (3.0, 0.0)])
+    sup.tick((0.0, 0.0), Obstacles(), 0.0)
+    sup.recovery.count = 1
+    sup.set_plan([(0.0, 0.0), (3.0, 0.0)])
+    sup.tick((0.1, 0.0), Obstacles(), 0.05)
+    assert sup.tracker.changes == 1 and sup.recovery.count == 1

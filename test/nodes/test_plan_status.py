@@ -38,6 +38,7 @@ class PlanRig(Rig):
                                        LATCHED_QOS)
 
     def plan(self, points, frame='odom') -> None:
+        assert self.ros.spin_until(lambda: self.plan_pub.get_subscription_count() > 0)
         self.plan_pub.publish(_path(points, frame))
 
 
