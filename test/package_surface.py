@@ -49,6 +49,11 @@ def _player_sets() -> list[tuple[str, Any]]:
     return [('', player_node.PlayerParams())]
 
 
+def _planner_sets() -> list[tuple[str, Any]]:
+    from hybrid_nav_ros.nodes import planner_node
+    return [('', planner_node.PlannerNodeSettings()), ('', planner_node.PlannerParams())]
+
+
 def _recorder_sets() -> list[tuple[str, Any]]:
     from hybrid_nav_ros.nodes import recorder_node
     return [('', recorder_node.RecorderParams())]
@@ -61,6 +66,7 @@ PARAMETER_SETS: dict[str, Callable[[], list[tuple[str, Any]]]] = {
     'range_sensor': _range_sensor_sets,
     'player': _player_sets,
     'recorder': _recorder_sets,
+    'planner': _planner_sets,
 }
 #: Names declared with ``declare_parameter`` directly (the controller's goal is an f-string,
 #: ``goal_{axis}``; the literal names are also found by :func:`_literal_declarations`).

@@ -13,7 +13,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..control.automaton import HybridState, Mode, TickResult, finite_point, saturate
-from ..control.geometry import Obstacles, Vec
+from ..control.geometry import Obstacles, Vec, nearest_on_segments
 from ..control.params import ControllerParams, check_fields, describe, param_field
 from ..errors import HybridNavError
 
@@ -95,6 +95,11 @@ class PointBaseline(abc.ABC):
         self.target: Vec = finite_point(target, 'target')
         self.side_switches = 0
 
+    @property
+    def state(self) -> HybridState:
+        """The hybrid state a baseline reports: it has none of its own (q = 1, c = c0)."""
+        return HybridState(c=self.params.c0)
+
     def reset(self) -> None:
         """Forget per-run memory (side choices and their flip count)."""
         self.side_switches = 0
@@ -113,7 +118,7 @@ class PointBaseline(abc.ABC):
         x = finite_point(x, 'position')
         if not obstacles.is_finite():
             raise HybridNavError('obstacles: centres and radii must be finite')
-        state = HybridState(c=self.params.c0)
+        state = self.state
         if math.dist(x, self.target) <= self.params.goal_tolerance:
             return TickResult((0.0, 0.0), Mode.REACHED, state)
         u, influenced = self._command(np.array(x), obstacles)
@@ -139,10 +144,7 @@ def nearest_points(x: np.ndarray, obstacles: Obstacles) -> np.ndarray:
     """
     if not obstacles.has_segments():
         return obstacles.centres
-    a, ab = obstacles.segment_starts, 2.0 * obstacles.half_axes
-    length2 = np.einsum('ij,ij->i', ab, ab)
-    s = np.einsum('ij,ij->i', x - a, ab) / np.where(length2 > 0.0, length2, 1.0)
-    return a + np.clip(s, 0.0, 1.0)[:, None] * ab
+    return nearest_on_segments(x, obstacles.segment_starts, obstacles.segment_ends)
 
 
 def surface_geometry(x: np.ndarray, obstacles: Obstacles) -> tuple[np.ndarray, np.ndarray]:

@@ -30,7 +30,8 @@ from typing import Sequence
 
 from ..errors import HybridNavError
 from .geometry import (CapsuleWedge, Obstacles, Vec, capsule_extra_margin, capsule_frame,
-                       nearest_on_segment, segment_distances, wedge_distance)
+                       nearest_on_segment, nearest_on_segments, segment_distances,
+                       wedge_distance)
 from .params import ControllerParams
 from .potentials import attraction, attraction_gradient, barrier_slope, barrier_term
 
@@ -238,6 +239,10 @@ class HybridController:
                     g = g_r
                 else:                                                  # capsule: in both sweeps
                     g = stored.along(radial, n, near, st.q)
+            if st.c < prm.c0:                     # entered at a reduced c (dithering, issue 15)
+                t = tangential_escape(g, radial, n)
+                reach = st.c + 2.0 * prm.v_max * prm.dt
+                g = g if scene.approaches(t, st.ell_id, reach) else t
             u = (prm.v_max * g[0], prm.v_max * g[1])
             if stored.feasible:
                 return TickResult(u, Mode.ESCAPE, st, events, math.inf, detected)
@@ -475,6 +480,20 @@ class _Scene:
             found = self._detections[key] = self._detect(st, cc, holds)
         return found
 
+    def approaches(self, direction: Vec, ell_id: int | None, reach: float) -> bool:
+        """True if moving along ``direction`` brings x nearer any obstacle but ℓ whose surface
+        is within ``reach`` of x (for a capsule: nearer the closest point of its segment)."""
+        x0, x1 = self.x
+        obstacles = self._obstacles
+        near = (obstacles.centres if self._extras is None
+                else nearest_on_segments(self.x, obstacles.segment_starts,
+                                         obstacles.segment_ends))
+        for (a, b), d, r, i in zip(near.tolist(), self._dist, self._radii, self._ids):
+            if i != ell_id and d - r <= reach and \
+                    direction[0] * (x0 - a) + direction[1] * (x1 - b) < 0.0:
+                return True
+        return False
+
     def _detect(self, st: HybridState, cc: float, holds: bool) -> tuple[int, ...]:
         extras = self._extras
         if extras is None:
@@ -543,6 +562,27 @@ def _point_segment(p: Vec, a: Vec, b: Vec) -> float:
     along = (p[0] - a[0]) * abx + (p[1] - a[1]) * aby
     s = 0.0 if length2 == 0.0 else max(0.0, min(1.0, along / length2))
     return math.hypot(p[0] - a[0] - s * abx, p[1] - a[1] - s * aby)
+
+
+def tangential_escape(g: Vec, radial: Vec, n: float) -> Vec:
+    """The ESCAPE direction after a reduction of c: ∇d̃_q without its component along x − ℓ.
+
+    At c < c0 the detection circle |x − ℓ| = b_o + c lies partly inside H_1 ∩ H_2 (the
+    diamond of half-extent √2·r_s along ±e1), so an obstacle met from behind or in front is
+    entered there. ∇d̃_q points 45° away from ℓ: it leaves the detection band before H_q, the
+    hold drops, GO_TO_GOAL pulls x back in, and ESCAPE ↔ GO_TO_GOAL alternate (dithering).
+    Moving along the circle instead (the tangential part of ∇d̃_q, toward the side q passes)
+    keeps ℓ detected until x reaches W_q, where the wedge flow takes over; |x − ℓ| never
+    decreases along it (a tangent step grows it to second order). Where ∇d̃_q is radial
+    (x within r_s of ℓ) it is kept; the caller also keeps it when the tangent would approach
+    another obstacle within c + 2·v_max·Δt (two steps: one of them the loop's latency), since
+    the tangent runs along ℓ, possibly into a close neighbour.
+    """
+    ux, uy = radial[0] / n, radial[1] / n
+    along = g[0] * ux + g[1] * uy
+    tx, ty = g[0] - along * ux, g[1] - along * uy
+    m = math.hypot(tx, ty)
+    return (tx / m, ty / m) if m > 1e-6 else g
 
 
 def saturate(u: Vec, v_max: float) -> Vec:

@@ -148,11 +148,17 @@ class Obstacles:
 def segment_distances(x: Sequence[float], a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Euclidean distance from point x to each segment [a_i, b_i] (a_i = b_i: to the point)."""
     p = np.asarray(x, dtype=float)[:2]
+    nearest = nearest_on_segments(p, a, b)
+    return np.hypot(p[0] - nearest[:, 0], p[1] - nearest[:, 1])
+
+
+def nearest_on_segments(x: Sequence[float], a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The point of each segment [a_i, b_i] nearest to x, shape (n, 2)."""
+    p = np.asarray(x, dtype=float)[:2]
     ab = b - a
     length2 = np.einsum('ij,ij->i', ab, ab)
     s = np.einsum('ij,ij->i', p - a, ab) / np.where(length2 > 0.0, length2, 1.0)
-    nearest = a + np.clip(s, 0.0, 1.0)[:, None] * ab
-    return np.hypot(p[0] - nearest[:, 0], p[1] - nearest[:, 1])
+    return a + np.clip(s, 0.0, 1.0)[:, None] * ab
 
 
 @dataclass(frozen=True)
