@@ -45,7 +45,17 @@ and, if asked, turns it to the goal's yaw; REACHED then means base_link within
 
 Scan perception fits circles and segments of the surface the lidar sees and grows them by
 ρ = robot radius + margin (``ControllerParams.inflation``); the tracker also estimates each
-obstacle's velocity (``self.tracker.velocities()``, row for row with ``self.scan.value``)."""
+obstacle's velocity (``self.tracker.velocities()``, row for row with ``self.scan.value``).
+
+Moving obstacles and the collision gate (REAL_WORLD R5): the automaton sees each moving scan
+disk grown by min(τ·|v_i|, Δρ_max) (:mod:`~.moving`, :class:`~.moving.MovingParams`). The
+last stage of :meth:`ControlPipeline.step`, after the hybrid tick, the unicycle mapping and the
+final approach, is the collision gate (:mod:`~.gate`) on the valid returns of the latest
+accepted scan: kept in odom with the pose the scan was placed with and brought into the
+current base_link at each tick, so the robot's motion since the scan is accounted for. It
+scales (or stops) the translation, counts its interventions and reports them in the
+:class:`Command` (``gate_reason``, ``gate_scale``); the mode stays the automaton's. With
+``obstacle_source`` ``obstacles`` there is no scan, so the gate has no points and passes."""
 
 from __future__ import annotations
 
@@ -59,7 +69,9 @@ import numpy as np
 from .automaton import HybridController, JumpEvent, Mode, TickResult
 from ..errors import HybridNavError, ParameterError
 from .final_approach import APPROACH, ApproachCommand, FinalApproach
-from .geometry import ObstacleFrame, Obstacles, Vec, wedge_boundary
+from .gate import GateParams, GateResult, gate_command, returns_in_base
+from .geometry import Obstacles, Vec
+from .moving import MovingParams, inflate_moving
 from .params import ControllerParams, check_fields, param_field
 from ..perception.tracker import ObstacleTracker
 from ..perception.scan import ScanError, ScanParams, extract_obstacles
@@ -172,6 +184,8 @@ class Command:
     mode: str
     tick: TickResult | None
     stop_reason: str
+    gate_reason: str = ''          # what the collision gate did ('' = passed unchanged)
+    gate_scale: float = 1.0        # the gate's scale s of the translation
 
     @classmethod
     def stop(cls, mode: str, reason: str, tick: TickResult | None = None) -> 'Command':
@@ -194,6 +208,8 @@ class Overlay:
     ell: Vec | None                          # stored obstacle centre ℓ
     wedge: np.ndarray | None                 # boundary polyline of the active H_q
     u: Vec                                   # commanded world velocity
+    obstacles: Obstacles | None = None       # what the automaton ticked on (capsules)
+    velocities: np.ndarray | None = None     # tracked velocity of each, row for row [m/s]
 
 
 @dataclass(frozen=True)
@@ -213,6 +229,28 @@ def yaw_from_quaternion(x: float, y: float, z: float, w: float) -> float:
     return math.atan2(2.0 * (w * z + x * y), w * w + x * x - y * y - z * z)
 
 
+def default_gate(params: ControllerParams) -> GateParams:
+    """The gate's defaults for a profile: the stop margin no larger than the controller's
+    margin (:func:`check_gate_margin`; the point-robot ``paper`` profile has none)."""
+    defaults = GateParams()
+    return dataclasses.replace(defaults, stop_margin_m=min(defaults.stop_margin_m,
+                                                           params.safety_margin))
+
+
+def check_gate_margin(gate: GateParams, params: ControllerParams) -> None:
+    """Reject a gate stop margin above the controller's safety margin (ParameterError).
+
+    The hybrid law keeps the body ``safety_margin`` from every perceived surface; a larger
+    stop margin would make the gate fight the law on every pass (it would brake where the
+    law is designed to drive), instead of acting only on what perception missed.
+    """
+    if gate.stop_margin_m > params.safety_margin:
+        raise ParameterError('gate.stop_margin_m', f'must not exceed the controller\'s '
+                             f'safety_margin = {params.safety_margin:g} m (the gate acts only '
+                             'where the hybrid law could not keep its margin)',
+                             gate.stop_margin_m)
+
+
 def world_to_body(u: Sequence[float], yaw: float) -> Vec:
     """Rotate a world-frame vector by −yaw into base_link."""
     c, s = math.cos(yaw), math.sin(yaw)
@@ -229,7 +267,8 @@ class ControlPipeline:
 
     def __init__(self, params: ControllerParams, scan_params: ScanParams | None = None,
                  safety: SafetyParams | None = None,
-                 robot: UnicycleParams | None = None) -> None:
+                 robot: UnicycleParams | None = None, gate: GateParams | None = None,
+                 moving: MovingParams | None = None) -> None:
         self.robot = robot
         self.params = params
         self.control_params = self._inflated(params)
@@ -253,6 +292,16 @@ class ControlPipeline:
         #: placed with: which inputs a tick had, in which order, where log order cannot tell.
         self.input_stamps: dict[str, int] = {}
         self.last_command: Command | None = None
+        self.gate_params = gate if gate is not None else default_gate(params)
+        check_gate_margin(self.gate_params, params)
+        self.moving = moving if moving is not None else MovingParams()
+        #: Valid returns of the latest accepted scan in odom (the gate's points) and the
+        #: tracked velocities row for row with ``self.scan.value``.
+        self.gate_points = np.zeros((0, 2))
+        self.scan_velocities = np.zeros((0, 2))
+        self.gate_interventions = 0                  # ticks the gate changed the command
+        self.last_gate: GateResult | None = None     # the gate's result of the latest tick
+        self._tick_seen: Obstacles | None = None     # what the latest automaton tick saw
 
     # -- configuration ------------------------------------------------------------------
     @property
@@ -286,6 +335,7 @@ class ControlPipeline:
         """
         control_params = self._inflated(params)
         self.scan_params.check_inflation(params.inflation)
+        check_gate_margin(self.gate_params, params)
         self.params, self.control_params = params, control_params
         if self.approach is not None:
             self.approach.tolerance = params.goal_tolerance
@@ -320,6 +370,16 @@ class ControlPipeline:
     def set_safety(self, safety: SafetyParams) -> None:
         """Validated watchdog settings, used from the next tick on."""
         self.safety = safety
+
+    def set_gate(self, gate: GateParams) -> None:
+        """New collision-gate settings from the next tick on; raises :class:`ParameterError`
+        (nothing changes) when the stop margin exceeds the controller's margin."""
+        check_gate_margin(gate, self.params)
+        self.gate_params = gate
+
+    def set_moving(self, moving: MovingParams) -> None:
+        """New growth of moving tracks, used from the next tick on."""
+        self.moving = moving
 
     # -- inputs ---------------------------------------------------------------------------
     def on_odom(self, t: float, x: float, y: float, yaw: float,
@@ -384,6 +444,7 @@ class ControlPipeline:
         obstacles = self.tracker.update(result.obstacles, self.params.obstacle_radius, t,
                                         origin=self.pose.value[:2])
         self.scan, self.scan_failure = _Stamped(t, obstacles), ''
+        self._keep_gate_inputs(ranges, angle_min, angle_increment, range_min, range_max)
         if self.pose.stamp_ns is not None:
             self.input_stamps['scan_pose'] = self.pose.stamp_ns
         return None
@@ -435,10 +496,77 @@ class ControlPipeline:
 
     # -- the tick -------------------------------------------------------------------------
     def step(self, t: float) -> Command:
-        """The command for ROS time ``t`` [s]: a hybrid tick, or zero with the reason."""
-        command = self._step(t)
+        """The command for ROS time ``t`` [s]: a hybrid tick, or zero with the reason, then
+        the collision gate (:meth:`_gated`)."""
+        self._tick_seen = None
+        command = self._gated(self._step(t))
         self.last_command = command
         return command
+
+    # -- the moving-obstacle and gate stages (REAL_WORLD R5) ------------------------------
+    def _keep_gate_inputs(self, ranges: np.ndarray, angle_min: float, angle_increment: float,
+                          range_min: float, range_max: float) -> None:
+        """On an accepted scan: its valid returns in odom (placed with the scan's pose, as
+        the obstacles are) and the tracks' velocities, row for row with ``self.scan``."""
+        base = returns_in_base(ranges, angle_min, angle_increment, range_min, range_max,
+                               self.scan_params)
+        x, y, yaw = self.pose.value
+        c, s = math.cos(yaw), math.sin(yaw)
+        self.gate_points = np.column_stack((x + c * base[:, 0] - s * base[:, 1],
+                                            y + s * base[:, 0] + c * base[:, 1]))
+        self.scan_velocities = self.tracker.velocities()
+
+    def gate_points_in_base(self) -> np.ndarray:
+        """The gate's points in the current base_link (pose required); none without scans."""
+        if not self.safety.uses_scan or not len(self.gate_points):
+            return np.zeros((0, 2))
+        x, y, yaw = self.pose.value
+        c, s = math.cos(yaw), math.sin(yaw)
+        dx, dy = self.gate_points[:, 0] - x, self.gate_points[:, 1] - y
+        return np.column_stack((c * dx + s * dy, -s * dx + c * dy))
+
+    def _gated(self, command: Command) -> Command:
+        """The collision gate as the last stage: scale or stop the translation so the body
+        (radius ``robot_radius``) keeps ``gate.stop_margin_m`` from every return.
+
+        A zero command passes untouched (the gate only ever slows down); the mode stays
+        the automaton's, the gate's reason and scale go into the command, and a command
+        the gate stops completely gets the gate's reason as its stop reason.
+        """
+        self.last_gate = None
+        if command.vx == 0.0 and command.vy == 0.0 and command.wz == 0.0:
+            return command
+        gate = gate_command(command.vx, command.vy, command.wz, self.gate_points_in_base(),
+                            self.params.robot_radius, self.gate_params,
+                            unicycle=self.robot is not None)
+        self.last_gate = gate
+        if not gate.intervened:
+            return command
+        self.gate_interventions += 1
+        stopped = gate.vx == 0.0 and gate.vy == 0.0 and gate.wz == 0.0
+        return dataclasses.replace(
+            command, vx=gate.vx, vy=gate.vy, wz=gate.wz, gate_reason=gate.reason,
+            gate_scale=gate.scale,
+            stop_reason=f'collision gate: {gate.reason}' if stopped else command.stop_reason)
+
+    def _scan_obstacles(self) -> Obstacles:
+        """The scan tracks the automaton sees: moving disks grown by τ·|v| (:mod:`.moving`)."""
+        scan = self.scan.value
+        if len(self.scan_velocities) != len(scan):
+            return scan
+        return inflate_moving(scan, self.scan_velocities, self.moving)
+
+    def velocities_of(self, obstacles: Obstacles) -> np.ndarray:
+        """Tracked velocity [m/s, odom] of each obstacle, row for row (0 for a PoseArray one:
+        its tracker is not a velocity source the automaton uses)."""
+        scan = self.scan.value if self.scan is not None else Obstacles()
+        rows = {i: k for k, i in enumerate(scan.ids)} \
+            if len(self.scan_velocities) == len(scan) else {}
+        out = np.zeros((len(obstacles), 2))
+        for k, i in enumerate(obstacles.ids):
+            if i in rows:
+                out[k] = self.scan_velocities[rows[i]]
+        return out
 
     def watchdog(self, wall_since_tick: float) -> Command | None:
         """The steady-clock check: zero when no tick ran for ``clock_timeout_s`` wall seconds.
@@ -465,8 +593,9 @@ class ControlPipeline:
         if problem:
             return Command.stop(STOPPED, problem)
         yaw = self.pose.value[2]
+        seen = self._tick_seen = self._tick_obstacles()
         try:
-            tick = self.controller.tick(self.control_point(), self._tick_obstacles(), t)
+            tick = self.controller.tick(self.control_point(), seen, t)
         except HybridNavError as err:
             return Command.stop(STOPPED, f'controller rejected its input: {err}')
         if tick.events:
@@ -553,10 +682,10 @@ class ControlPipeline:
         """Obstacles for the tick from the configured source(s)."""
         source = self.safety.obstacle_source
         if source == 'scan':
-            return self.scan.value
+            return self._scan_obstacles()
         if source == 'obstacles':
             return self.pose_array.value
-        return merge_obstacles(self.pose_array.value, self.scan.value,
+        return merge_obstacles(self.pose_array.value, self._scan_obstacles(),
                                self.scan_params.association_radius(self.params.obstacle_radius))
 
     def _scan_failed(self, t: float, reason: str) -> str:
@@ -587,6 +716,15 @@ class ControlPipeline:
         latest message before the tick, plus ``scan_pose`` (:attr:`input_stamps`). A
         unicycle adds ``point`` (the controlled point), ``twist`` ([v, ω] commanded) and
         ``unicycle`` (its UnicycleParams).
+
+        ``ell_half_axis`` and ``ell_radius`` give the stored ℓ as a capsule (centre ``ell``,
+        S = ell ± half axis, radius ρ_ℓ as the automaton uses it). ``obstacles`` lists what
+        the latest automaton tick saw, each ``{id, centre, half_axis, radius, velocity}``
+        (odom; radius ρ_i including a unicycle's l and a moving track's growth; velocity
+        tracked, [0, 0] for PoseArray obstacles), empty when no tick ran. ``gate`` holds
+        the collision gate's figures: ``interventions`` so far, and of the latest step
+        ``reason``, ``scale``, ``contact_distance`` (null = free or no gate run) and
+        ``points`` (returns it checked).
         """
         cmd = self.last_command
         state = self.controller.state.as_dict() if self.controller is not None else {}
@@ -597,7 +735,8 @@ class ControlPipeline:
             'x': None if self.pose is None else list(self.pose.value[:2]),
             'yaw': None if self.pose is None else self.pose.value[2],
             'goal': None if self.goal is None else list(self.goal),
-            **{k: state.get(k) for k in ('q', 'p', 'c', 'ell_id', 'ell')},
+            **{k: state.get(k) for k in ('q', 'p', 'c', 'ell_id', 'ell', 'ell_half_axis',
+                                         'ell_radius')},
             'mode': None if cmd is None else cmd.mode,
             'u': None if cmd is None else list(cmd.u),
             'potential': _finite_or_none(None if cmd is None or cmd.tick is None
@@ -608,8 +747,30 @@ class ControlPipeline:
             'scan_failure': self.scan_failure,
             'obstacles_failure': self.pose_array_failure,
             'input_stamps': dict(self.input_stamps),
+            'obstacles': self._obstacles_state(),
+            'gate': self._gate_state(),
             **self._unicycle_state(),
         }
+
+    def _obstacles_state(self) -> list[dict]:
+        """The capsules of the latest automaton tick as JSON (:meth:`state_dict`)."""
+        seen = self._tick_seen
+        if seen is None:
+            return []
+        velocities = self.velocities_of(seen)
+        return [{'id': int(i), 'centre': seen.centres[k].tolist(),
+                 'half_axis': seen.half_axes[k].tolist(), 'radius': float(seen.radii[k]),
+                 'velocity': velocities[k].tolist()} for k, i in enumerate(seen.ids)]
+
+    def _gate_state(self) -> dict:
+        """The collision gate's figures as JSON (:meth:`state_dict`)."""
+        gate = self.last_gate
+        return {'interventions': self.gate_interventions,
+                'reason': '' if gate is None else gate.reason,
+                'scale': 1.0 if gate is None else gate.scale,
+                'contact_distance': None if gate is None else _finite_or_none(
+                    gate.contact_distance),
+                'points': len(self.gate_points) if self.safety.uses_scan else 0}
 
     def _unicycle_state(self) -> dict:
         """The unicycle entries of :meth:`state_dict` (none for the point mass).
@@ -632,13 +793,14 @@ class ControlPipeline:
         target = self.controller.target
         robot = self.control_point()
         ell = wedge = None
-        if st.p >= 1 and st.ell is not None:
+        stored = self.controller.stored_wedge
+        if stored is not None:
             ell = st.ell
-            wedge = wedge_boundary(ObstacleFrame.toward(ell, target), st.q,
-                                   prm.safety_radius(st.ell_radius),
-                                   arm_length=2.0 * (st.ell_radius + prm.c0))
+            wedge = stored.boundary(st.q, arm_length=2.0 * (st.ell_radius + prm.c0))
+        seen = self._tick_seen
         return Overlay(robot, target, prm.obstacle_radius + st.c, ell, wedge,
-                       self.last_command.u)
+                       self.last_command.u, seen,
+                       None if seen is None else self.velocities_of(seen))
 
 
 _STOP_TEXT = {
