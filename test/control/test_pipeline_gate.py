@@ -1,0 +1,194 @@
+"""The pipeline's R5 stages: the collision gate as the last stage, moving tracks grown by τ·|v|,
+and what ``~/state`` and the overlay report of capsules, the stored ℓ and the gate."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from hybrid_nav_ros.control.gate import GateParams
+from hybrid_nav_ros.control.geometry import Obstacles
+from hybrid_nav_ros.control.moving import MovingParams, inflate_moving
+from hybrid_nav_ros.control.params import profile
+from hybrid_nav_ros.control.pipeline import (ControlPipeline, SafetyParams, check_gate_margin,
+                                             default_gate)
+from hybrid_nav_ros.control.unicycle_mapping import UnicycleParams
+from hybrid_nav_ros.errors import ParameterError
+
+PARAMS = profile('robot')
+INC = 2.0 * math.pi / 360
+RANGE_MIN, RANGE_MAX = 0.05, 8.0
+
+
+def ranges_with(returns: dict[int, float]) -> np.ndarray:
+    """A 360-beam scan with no return except ``{beam: range}``."""
+    ranges = np.full(360, math.inf)
+    for beam, r in returns.items():
+        ranges[beam] = r
+    return ranges
+
+
+def scan(pipe: ControlPipeline, t: float, ranges: np.ndarray) -> str | None:
+    return pipe.on_scan(t, ranges, 0.0, INC, RANGE_MIN, RANGE_MAX)
+
+
+def moving_pipe(**kwargs) -> ControlPipeline:
+    pipe = ControlPipeline(PARAMS, **kwargs)
+    pipe.set_goal(3.0, 0.0)
+    pipe.on_odom(0.0, 0.0, 0.0, 0.0)
+    return pipe
+
+
+# two returns 0.3 m ahead: too few for an obstacle (min_cluster_points = 3), seen by the gate
+SPECK = {0: 0.3, 1: 0.3}
+
+
+def test_a_return_the_perception_ignores_scales_the_command_and_is_counted():
+    pipe = moving_pipe()
+    assert scan(pipe, 0.0, ranges_with(SPECK)) is None
+    assert len(pipe.scan.value) == 0                     # not an obstacle for the hybrid law
+    cmd = pipe.step(0.0)
+    reach = PARAMS.robot_radius + pipe.gate_params.stop_margin_m
+    sigma = 0.3 * math.cos(INC / 2) - math.sqrt(reach ** 2 - (0.3 * math.sin(INC / 2)) ** 2)
+    assert cmd.mode == 'GO_TO_GOAL' and cmd.stop_reason == ''
+    assert cmd.gate_scale == pytest.approx(sigma / (PARAMS.v_max * 1.0), rel=0.05)
+    assert cmd.vx == pytest.approx(PARAMS.v_max * cmd.gate_scale) and cmd.gate_reason
+    assert pipe.gate_interventions == 1
+    gate = pipe.state_dict(0.0)['gate']
+    assert gate['interventions'] == 1 and gate['reason'] == cmd.gate_reason
+    assert gate['scale'] == cmd.gate_scale and gate['points'] == 2
+
+
+def test_free_scan_passes_and_a_disabled_gate_passes_everything():
+    pipe = moving_pipe()
+    scan(pipe, 0.0, ranges_with({180: 2.0, 181: 2.0}))           # behind the robot
+    cmd = pipe.step(0.0)
+    assert (cmd.vx, cmd.gate_scale, cmd.gate_reason) == (PARAMS.v_max, 1.0, '')
+    off = moving_pipe(gate=dataclasses.replace(default_gate(PARAMS), enabled=False))
+    scan(off, 0.0, ranges_with(SPECK))
+    assert off.step(0.0).vx == pytest.approx(PARAMS.v_max) and off.gate_interventions == 0
+
+
+def test_the_gate_points_follow_the_robot_between_scans():
+    """Kept in odom: a robot that moved 0.05 m toward the return sees it 0.05 m nearer."""
+    pipe = moving_pipe()
+    scan(pipe, 0.0, ranges_with(SPECK))
+    first = pipe.step(0.0).gate_scale
+    pipe.on_odom(0.05, 0.05, 0.0, 0.0)
+    np.testing.assert_allclose(pipe.gate_points_in_base()[:, 0].min(),
+                               0.25 * math.cos(INC), atol=0.01)
+    assert pipe.step(0.05).gate_scale < first
+
+
+def test_inside_the_stop_margin_translation_stops_with_the_gate_reason():
+    pipe = moving_pipe()
+    scan(pipe, 0.0, ranges_with({0: 0.2, 1: 0.2}))
+    cmd = pipe.step(0.0)
+    assert (cmd.vx, cmd.vy, cmd.wz) == (0.0, 0.0, 0.0)
+    assert cmd.mode == 'GO_TO_GOAL' and cmd.stop_reason.startswith('collision gate:')
+
+
+def test_unicycle_commands_are_gated_on_their_arc():
+    robot = UnicycleParams()
+    tb = profile('turtlebot')
+    pipe = ControlPipeline(tb, robot=robot)
+    pipe.set_goal(3.0, 0.0)
+    pipe.on_odom(0.0, 0.0, 0.0, 0.0)
+    scan(pipe, 0.0, ranges_with({0: 0.45, 359: 0.45}))
+    cmd = pipe.step(0.0)
+    assert cmd.vy == 0.0 and 0.0 < cmd.gate_scale < 1.0
+    assert 0.0 < cmd.vx <= cmd.gate_scale * robot.v_max + 1e-12      # v and ω scaled together
+
+
+def test_with_pose_array_obstacles_only_the_gate_has_no_points_and_passes():
+    pipe = moving_pipe(safety=SafetyParams(obstacle_source='obstacles'))
+    pipe.on_obstacles(0.0, [])
+    cmd = pipe.step(0.0)
+    assert cmd.vx == pytest.approx(PARAMS.v_max) and cmd.gate_reason == ''
+    assert pipe.state_dict(0.0)['gate']['points'] == 0
+
+
+def test_stop_margin_above_the_controller_margin_is_rejected_at_start_and_live():
+    too_wide = GateParams(stop_margin_m=PARAMS.safety_margin + 0.01)
+    with pytest.raises(ParameterError, match='gate.stop_margin_m.*safety_margin'):
+        ControlPipeline(PARAMS, gate=too_wide)
+    pipe = ControlPipeline(PARAMS)
+    with pytest.raises(ParameterError, match='gate.stop_margin_m'):
+        pipe.set_gate(too_wide)
+    assert pipe.gate_params == default_gate(PARAMS)
+    with pytest.raises(ParameterError, match='gate.stop_margin_m'):
+        pipe.set_params(PARAMS.replace(safety_margin=0.0))
+    paper = profile('paper')
+    assert default_gate(paper).stop_margin_m == 0.0
+    check_gate_margin(default_gate(paper), paper)
+
+
+# -- moving tracks --------------------------------------------------------------------------
+def test_moving_disks_grow_by_tau_v_up_to_the_cap_and_walls_do_not():
+    obstacles = Obstacles(np.zeros((4, 2)) + [[0, 0], [2, 0], [4, 0], [6, 0]],
+                          [0.4, 0.4, 0.4, 0.23], (3, 5, 7, 9),
+                          [[0, 0], [0, 0], [0, 0], [1.0, 0.0]])
+    velocities = np.array([[0.2, 0.0], [0.0, 0.5], [0.05, 0.0], [0.5, 0.0]])
+    params = MovingParams(inflation_s=0.5, max_inflation_m=0.15, min_speed_mps=0.1)
+    grown = inflate_moving(obstacles, velocities, params)
+    np.testing.assert_allclose(grown.radii, [0.5, 0.55, 0.4, 0.23])
+    assert grown.ids == obstacles.ids
+    np.testing.assert_array_equal(grown.centres, obstacles.centres)
+    assert inflate_moving(obstacles, velocities, MovingParams(inflation_s=0.0)) is obstacles
+
+
+def test_moving_parameters_are_range_checked():
+    with pytest.raises(ParameterError, match='inflation_s'):
+        MovingParams(inflation_s=-1.0)
+    with pytest.raises(ParameterError, match='max_inflation_m'):
+        MovingParams(max_inflation_m=2.0)
+
+
+def disk_ranges(centre: tuple[float, float], radius: float) -> np.ndarray:
+    """Exact returns of a physical disk seen from the origin."""
+    ranges = np.full(360, math.inf)
+    m = np.asarray(centre)
+    for k in range(360):
+        d = np.array([math.cos(k * INC), math.sin(k * INC)])
+        disc = (m @ d) ** 2 - (m @ m - radius ** 2)
+        if disc >= 0.0 and m @ d > 0.0:
+            ranges[k] = m @ d - math.sqrt(disc)
+    return ranges
+
+
+def test_a_tracked_moving_disk_reaches_the_automaton_grown_and_state_lists_capsules():
+    pipe = ControlPipeline(PARAMS, moving=MovingParams(inflation_s=0.5, max_inflation_m=0.3))
+    pipe.set_goal(3.0, 0.0)
+    rho = PARAMS.inflation
+    for k in range(30):                                    # 0.3 m/s across, 10 Hz scans
+        t = 0.1 * k
+        pipe.on_odom(t, 0.0, 0.0, 0.0)
+        assert scan(pipe, t, disk_ranges((1.5, -1.0 + 0.3 * t), 0.25)) is None
+    cmd = pipe.step(t)
+    state = pipe.state_dict(t)
+    (person,) = state['obstacles']
+    assert set(person) == {'id', 'centre', 'half_axis', 'radius', 'velocity'}
+    assert person['velocity'][1] == pytest.approx(0.3, abs=0.05)
+    assert person['half_axis'] == [0.0, 0.0]
+    perceived = float(pipe.scan.value.radii[0])
+    assert person['radius'] == pytest.approx(perceived + 0.5 * math.hypot(*person['velocity']))
+    assert perceived == pytest.approx(0.25 + rho, abs=0.03)
+    assert {'ell_half_axis', 'ell_radius'} <= set(state) and cmd.mode
+
+
+def test_overlay_wedge_is_the_stored_capsule_boundary_and_carries_obstacles():
+    pipe = ControlPipeline(PARAMS)
+    pipe.set_goal(3.0, 0.0)
+    pipe.on_odom(0.0, 0.0, 0.0, 0.0)
+    scan(pipe, 0.0, disk_ranges((1.0, 0.1), 0.27))
+    pipe.step(0.0)
+    overlay = pipe.overlay()
+    stored = pipe.controller.stored_wedge
+    assert stored is not None and overlay.ell is not None
+    st = pipe.controller.state
+    np.testing.assert_allclose(overlay.wedge, stored.boundary(
+        st.q, arm_length=2.0 * (st.ell_radius + PARAMS.c0)))
+    assert len(overlay.obstacles) == 1 and overlay.velocities.shape == (1, 2)
