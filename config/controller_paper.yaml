@@ -118,3 +118,17 @@
     stall_distance_m: 0.01
     # odometry that turned less than this (and moved less than stall_distance_m) has not moved [rad] (0, 3.14159]
     stall_angle_rad: 0.05
+    gate:
+      # run the collision gate on the raw scan after the hybrid law (read-only: a safety layer cannot be switched off at run time) (read-only)
+      enabled: true
+      # T: the command is scaled so the body reaches the stop margin no sooner than T; also the time constant of the slow-down near a return [s] [0.05, 10]
+      horizon_s: 1.0
+      # the body never comes closer than this to a valid return (the last-line margin; keep it below the controller margin so the gate only acts on surprises) [m] [0, 1]
+      stop_margin_m: 0.0
+    moving:
+      # tau: a track moving at |v| is grown by tau*|v| before the hybrid law sees it (the gap it can close in tau); 0 = moving obstacles are treated as static [s] [0, 5]
+      inflation_s: 0.5
+      # cap of the growth tau*|v| (keeps a fast track passable; the collision gate covers the rest) [m] [0, 1]
+      max_inflation_m: 0.15
+      # tracks slower than this are static (velocity noise of the track filter must not grow walls) [m/s] [0, 5]
+      min_speed_mps: 0.1

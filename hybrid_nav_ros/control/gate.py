@@ -52,7 +52,8 @@ class GateParams:
     """Parameters of the collision gate (REAL_WORLD R5)."""
 
     enabled: bool = param_field(
-        True, '', 'run the collision gate on the raw scan after the hybrid law')
+        True, '', 'run the collision gate on the raw scan after the hybrid law (read-only: a '
+        'safety layer cannot be switched off at run time)', dynamic=False)
     horizon_s: float = param_field(
         1.0, 's', 'T: the command is scaled so the body reaches the stop margin no sooner '
         'than T; also the time constant of the slow-down near a return', low=0.05, high=10.0)

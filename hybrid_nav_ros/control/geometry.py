@@ -449,3 +449,18 @@ def capsule_extra_margin(half_axis: Vec) -> float:
     h1, h2 = half_axis
     length = math.hypot(h1, h2)
     return max(0.0, (h2 * h2 - h1 * h1) / length) if length > 0.0 else 0.0
+
+
+def capsule_outline(centre: Sequence[float], half_axis: Sequence[float], radius: float,
+                    n_arc: int = 16) -> np.ndarray:
+    """Closed boundary polyline of the capsule [c − h, c + h] ⊕ radius·B̄ (a circle for h = 0),
+    for markers and plots: a half circle about each end joined by the two offset sides."""
+    cx, cy = float(centre[0]), float(centre[1])
+    hx, hy = float(half_axis[0]), float(half_axis[1])
+    axis = math.atan2(hy, hx) if hx or hy else 0.0
+    arc = np.linspace(-0.5 * math.pi, 0.5 * math.pi, n_arc)
+    ends = ((cx + hx, cy + hy, axis), (cx - hx, cy - hy, axis + math.pi))
+    pts = [np.column_stack((x + radius * np.cos(a + arc), y + radius * np.sin(a + arc)))
+           for x, y, a in ends]
+    ring = np.vstack(pts)
+    return np.vstack((ring, ring[:1]))

@@ -301,6 +301,7 @@ class ControlPipeline:
         self.scan_velocities = np.zeros((0, 2))
         self.gate_interventions = 0                  # ticks the gate changed the command
         self.last_gate: GateResult | None = None     # the gate's result of the latest tick
+        self.gate_last_reason = ''                   # reason of the latest intervention
         self._tick_seen: Obstacles | None = None     # what the latest automaton tick saw
 
     # -- configuration ------------------------------------------------------------------
@@ -543,6 +544,7 @@ class ControlPipeline:
         if not gate.intervened:
             return command
         self.gate_interventions += 1
+        self.gate_last_reason = gate.reason
         stopped = gate.vx == 0.0 and gate.vy == 0.0 and gate.wz == 0.0
         return dataclasses.replace(
             command, vx=gate.vx, vy=gate.vy, wz=gate.wz, gate_reason=gate.reason,

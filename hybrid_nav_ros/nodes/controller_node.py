@@ -20,7 +20,12 @@ Parameters: ``profile`` (read-only; base values of ControllerParams before overr
 ``unicycle.``), every ControllerParams field, SafetyParams fields, ScanParams fields under
 ``scan.``, ``enable_stamped_cmd_vel``, ``frame_id``, ``base_frame_id`` (read-only) and
 ``goal_x``/``goal_y`` (initial goal, NaN = none), CommandWatchParams (``stall_*``,
-``no_subscriber_timeout_s``). ``control_rate_hz`` is read-only, so the timer never needs
+``no_subscriber_timeout_s``), the collision gate's GateParams under ``gate.`` (``gate.enabled``
+read-only; ``gate.stop_margin_m`` must not exceed ``safety_margin``, checked at start and on
+every live update) and the growth of moving tracks, MovingParams, under ``moving.``. With
+``obstacle_source:=obstacles`` there is no scan, so the gate has no returns and passes.
+``/diagnostics`` adds the gate's interventions, last reason and scale; ``~/markers`` draws the
+obstacles as capsules, the boundary of the active H_q and the velocity of moving tracks. ``control_rate_hz`` is read-only, so the timer never needs
 re-creating.
 
 Time: the control tick runs on ROS time, so ``use_sim_time`` works. A second timer on the
@@ -69,8 +74,10 @@ from .ros_params import DataclassParameters
 from ..control.automaton import Mode
 from ..control.command_watch import TWIST, TWIST_STAMPED, CommandWatch, CommandWatchParams
 from ..control.params import PROFILES, param_field, profile
+from ..control.geometry import capsule_outline
+from ..control.moving import MovingParams
 from ..control.pipeline import (ROBOT_MODELS, Command, ControlPipeline, SafetyParams,
-                                yaw_from_quaternion)
+                                check_gate_margin, default_gate, yaw_from_quaternion)
 from ..control.unicycle_mapping import UnicycleParams, feasibility_warnings
 from ..errors import ParameterError
 from ..perception.scan import ScanParams
@@ -115,10 +122,13 @@ def parameter_sets(profile_name: str, robot_model: str = 'holonomic'
     """(prefix, defaults) of every dataclass the node declares, in declaration order.
 
     A ``unicycle`` adds UnicycleParams under ``unicycle.``. Also the single source of the
-    generated YAML files (tools.param_files).
+    generated YAML files (tools.param_files). The gate's defaults follow the profile
+    (:func:`~..control.pipeline.default_gate`: its stop margin within the profile's margin).
     """
-    sets = [('', profile(profile_name)), ('', SafetyParams()), ('scan.', ScanParams()),
-            ('', NodeSettings()), ('', CommandWatchParams())]
+    params = profile(profile_name)
+    sets = [('', params), ('', SafetyParams()), ('scan.', ScanParams()),
+            ('', NodeSettings()), ('', CommandWatchParams()), ('gate.', default_gate(params)),
+            ('moving.', MovingParams())]
     if check_robot_model(robot_model) == 'unicycle':
         sets.append(('unicycle.', UnicycleParams()))
     return sets
@@ -139,7 +149,8 @@ class ControllerNode(Node):
         self._declare_parameters()
         self.pipeline = ControlPipeline(
             self._ctl.value, self._scan_params.value, self._safety.value,
-            None if self._unicycle is None else self._unicycle.value)
+            None if self._unicycle is None else self._unicycle.value,
+            gate=self._gate.value, moving=self._moving.value)
         self._warn_feasibility()
         self._set_initial_goal()
         self._watch = CommandWatch(self._watch_params.value)
@@ -192,8 +203,10 @@ class ControllerNode(Node):
         self._params = DataclassParameters(self)
         bindings = [self._params.declare(defaults, prefix)
                     for prefix, defaults in parameter_sets(name, robot_model)]
-        self._ctl, self._safety, self._scan_params, settings, self._watch_params = bindings[:5]
-        self._unicycle = bindings[5] if robot_model == 'unicycle' else None
+        (self._ctl, self._safety, self._scan_params, settings, self._watch_params,
+         self._gate, self._moving) = bindings[:7]
+        self._unicycle = bindings[7] if robot_model == 'unicycle' else None
+        self._params.add_check((self._gate, self._ctl), check_gate_margin)
         self._stamped = settings.value.enable_stamped_cmd_vel
         self._frame = settings.value.frame_id
         self._base_frame = settings.value.base_frame_id
@@ -217,7 +230,8 @@ class ControllerNode(Node):
         pairs = [(self._ctl, self.pipeline.set_params),
                  (self._scan_params, self.pipeline.set_scan_params),
                  (self._safety, self.pipeline.set_safety),
-                 (self._watch_params, lambda p: setattr(self._watch, 'params', p))]
+                 (self._watch_params, lambda p: setattr(self._watch, 'params', p)),
+                 (self._gate, self.pipeline.set_gate), (self._moving, self.pipeline.set_moving)]
         if self._unicycle is not None:
             pairs.append((self._unicycle, self.pipeline.set_robot))
         for binding, setter in pairs:
@@ -394,7 +408,31 @@ class ControllerNode(Node):
                                   at=overlay.ell))
             markers.append(marker('wedge', Marker.LINE_STRIP, (0.9, 0.5, 0.1, 1.0),
                                   (0.02, 0.0, 0.0), points=overlay.wedge.tolist()))
+        markers += self._obstacle_markers(overlay, marker)
         self._marker_pub.publish(MarkerArray(markers=markers))
+
+    def _obstacle_markers(self, overlay, marker) -> list[Marker]:
+        """The obstacles the automaton saw as capsule outlines (ns ``obstacles``, one id each)
+        and an arrow of 1 s of travel for each moving track (ns ``track_velocity``)."""
+        out: list[Marker] = []
+        seen = overlay.obstacles
+        if seen is None:
+            return out
+        slow = self.pipeline.moving.min_speed_mps
+        for k in range(len(seen)):
+            centre, half = seen.centres[k], seen.half_axes[k]
+            m = marker('obstacles', Marker.LINE_STRIP, (0.8, 0.1, 0.8, 0.9), (0.02, 0.0, 0.0),
+                       points=capsule_outline(centre, half, float(seen.radii[k])).tolist())
+            m.id = k
+            out.append(m)
+            vx, vy = overlay.velocities[k]
+            if math.hypot(vx, vy) >= max(slow, 1e-3):
+                arrow = marker('track_velocity', Marker.ARROW, (1.0, 0.6, 0.0, 1.0),
+                               (0.03, 0.06, 0.06),
+                               points=[centre, (centre[0] + vx, centre[1] + vy)])
+                arrow.id = k
+                out.append(arrow)
+        return out
 
     def _publish_diagnostics(self) -> None:
         t = self._now_s()
@@ -414,6 +452,9 @@ class ControllerNode(Node):
             **{f'{k}_age_s': _fmt(v) for k, v in ages.items()},
             'mode': mode, 'stop_reason': reason,
             'last_rejected_parameter_update': self._params.last_rejection or '',
+            'gate_interventions': str(self.pipeline.gate_interventions),
+            'gate_last_reason': self.pipeline.gate_last_reason,
+            'gate_scale': _fmt(1.0 if command is None else command.gate_scale),
         }
         status = DiagnosticStatus(
             level=level, name=f'{self.get_name()}: hybrid controller',

@@ -16,6 +16,9 @@ them (controller.md §8.7):
   the change and rejects the whole update with the error text as ``reason``, so nothing
   changes; the post-set callback (called only when every callback accepted) stores the
   candidate, which the node picks up with :meth:`Binding.take_update` on its next tick.
+* Rules across sets (:meth:`DataclassParameters.add_check`), e.g. the gate's stop margin
+  against the controller's margin, run at start and on every live update with each set's
+  candidate (or current) value, so an update breaking one is rejected with its reason.
 
 Int vs double (decision): an integer is accepted for a double field and widened exactly
 (``k: 1`` in YAML, ``-p k:=1`` or ``ros2 param set ... k 1`` all give 1.0), because YAML
@@ -30,7 +33,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Any, Generic, Iterable, TypeVar
+from typing import Any, Callable, Generic, Iterable, TypeVar
 
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType, SetParametersResult)
@@ -126,6 +129,7 @@ class DataclassParameters:
     def __init__(self, node: Node) -> None:
         self._node = node
         self._bindings: list[Binding] = []
+        self._checks: list[tuple[tuple[Binding, ...], Callable[..., None]]] = []
         #: Reason of the last rejected live update (for diagnostics), None if none yet.
         self.last_rejection: str | None = None
         node.add_pre_set_parameters_callback(self._widen_integers)
@@ -152,6 +156,14 @@ class DataclassParameters:
         binding = Binding(prefix, value)
         self._bindings.append(binding)
         return binding
+
+    def add_check(self, bindings: tuple[Binding, ...], check: Callable[..., None]) -> None:
+        """A rule across parameter sets: ``check(*values)`` with the values of ``bindings``
+        raises :class:`ParameterError` when they do not fit together. Run now on the declared
+        values (raising, so a bad start fails) and on every live update with the candidates.
+        """
+        check(*(b.value for b in bindings))
+        self._checks.append((tuple(bindings), check))
 
     def _declare_one(self, info: FieldInfo, name: str, default: Any) -> Any:
         """Declare one parameter; an integer override of a double field is widened."""
@@ -184,8 +196,10 @@ class DataclassParameters:
     def _validate(self, parameters: list[Parameter]) -> SetParametersResult:
         """On-set: reject the whole update if any binding's candidate is invalid."""
         try:
-            for binding in self._bindings:
-                binding.candidate(parameters)
+            candidates = {id(b): b.candidate(parameters) for b in self._bindings}
+            for bindings, check in self._checks:
+                check(*(b.value if candidates[id(b)] is None else candidates[id(b)]
+                        for b in bindings))
         except ParameterError as err:
             self.last_rejection = str(err)
             self._node.get_logger().warning(f'rejected parameter update: {err}')

@@ -39,12 +39,15 @@ WORLDS = ('tb_person_crossing_03', 'tb_person_crossing_05')
 
 @dataclass(frozen=True)
 class CrossingRun:
-    """Outcome of one run: the final mode, least body clearance [m], gate interventions."""
+    """Outcome of one run: the final mode, least body clearance [m], gate interventions,
+    duration and the commanded body speed of the last step (0: the person walked into a
+    stopped robot)."""
 
     mode: str
     clearance: float
     interventions: int
     time_s: float
+    last_speed: float
 
     @property
     def contact(self) -> bool:
@@ -98,7 +101,7 @@ def crossing_run(world: World, seed: int, gate: GateParams, moving: MovingParams
             - arc_sagitta(model.v, model.omega, dt))
         if clearance < 0.0:
             break
-    return CrossingRun(mode, clearance, pipe.gate_interventions, t)
+    return CrossingRun(mode, clearance, pipe.gate_interventions, t, abs(cmd.vx))
 
 
 def table(seeds: int = 20) -> list[str]:
@@ -112,7 +115,8 @@ def table(seeds: int = 20) -> list[str]:
                                      s, gate, moving) for s in range(seeds)]
                 lines.append(
                     f'{name} {timing:7s} {label:9s} contacts {sum(r.contact for r in runs)}'
-                    f'/{seeds}, reached {sum(r.mode == "REACHED" for r in runs)}, '
+                    f'/{seeds} (robot stopped: '
+                    f'{sum(r.contact and r.last_speed == 0.0 for r in runs)}), reached {sum(r.mode == "REACHED" for r in runs)}, '
                     f'min clearance {min(r.clearance for r in runs):.3f} m, median '
                     f'{np.median([r.clearance for r in runs]):.3f} m, gate interventions '
                     f'{np.mean([r.interventions for r in runs]):.1f}/run')
