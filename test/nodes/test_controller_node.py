@@ -275,7 +275,7 @@ def test_scan_obstacle_drives_avoidance_and_markers(ros):
     assert rig.ctl.pipeline.last_command.mode in ('AVOIDING', 'ESCAPE')
     assert ros.spin_until(lambda: markers)
     assert {m.ns for m in markers[-1].markers} == {'target', 'detection', 'velocity', 'ell',
-                                                   'wedge'}
+                                                   'wedge', 'obstacles'}
     assert all(m.header.frame_id == 'odom' for m in markers[-1].markers)
 
 
@@ -399,7 +399,7 @@ def test_param_file_keys_match_declared_parameters(ros, name):
     node = ros.add(ControllerNode(context=ros.context, parameter_overrides=[
         Parameter('robot_model', value=robot_model_of(name))]))
     data = yaml.safe_load(render(name))['/**/controller']['ros__parameters']
-    keys = {f'{section}.{k}' for section in ('scan', 'unicycle')
+    keys = {f'{section}.{k}' for section in ('scan', 'unicycle', 'gate', 'moving')
             for k in data.pop(section, {})} | set(data)
     declared = set(node.list_parameters([], 0).names) - {
         'use_sim_time', 'start_type_description_service', 'goal_x', 'goal_y'}
