@@ -25,8 +25,8 @@ read-only; ``gate.stop_margin_m`` must not exceed ``safety_margin``, checked at 
 every live update) and the growth of moving tracks, MovingParams, under ``moving.``. With
 ``obstacle_source:=obstacles`` there is no scan, so the gate has no returns and passes.
 ``/diagnostics`` adds the gate's interventions, last reason and scale; ``~/markers`` draws the
-obstacles as capsules, the boundary of the active H_q and the velocity of moving tracks. ``control_rate_hz`` is read-only, so the timer never needs
-re-creating.
+obstacles as capsules, the boundary of the active H_q and the velocity of moving tracks.
+``control_rate_hz`` is read-only, so the timer never needs re-creating.
 
 Time: the control tick runs on ROS time, so ``use_sim_time`` works. A second timer on the
 steady (wall) clock runs every control period whatever ROS time does: when no tick ran for

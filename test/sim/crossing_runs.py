@@ -116,7 +116,8 @@ def table(seeds: int = 20) -> list[str]:
                 lines.append(
                     f'{name} {timing:7s} {label:9s} contacts {sum(r.contact for r in runs)}'
                     f'/{seeds} (robot stopped: '
-                    f'{sum(r.contact and r.last_speed == 0.0 for r in runs)}), reached {sum(r.mode == "REACHED" for r in runs)}, '
+                    f'{sum(r.contact and r.last_speed == 0.0 for r in runs)}), reached '
+                    f'{sum(r.mode == "REACHED" for r in runs)}, '
                     f'min clearance {min(r.clearance for r in runs):.3f} m, median '
                     f'{np.median([r.clearance for r in runs]):.3f} m, gate interventions '
                     f'{np.mean([r.interventions for r in runs]):.1f}/run')
