@@ -19,8 +19,14 @@ Nav2's collision monitor, with its "stop" behaviour as the limit:
   ``exp(−t/T)``, so the body never reaches the stop margin of a static return (one tick moves
   ``s·|v|·Δt = σ_c·Δt/T < σ_c``), and it stops smoothly instead of at a wall.
 * **Already inside (G3).** If some return is already within ``r_body + stop_margin``, the
-  command passes only if it moves the body away from every such return (its velocity has a
-  positive component away from each, to first order); otherwise translation stops.
+  command passes only if it moves the body away from the nearest returns: every return
+  within ``inside_tolerance`` of the nearest distance (its velocity has a positive component
+  away from each, to first order); otherwise translation stops. Receding from the nearest
+  patch of a surface is receding from the surface (a person walking into the robot from
+  behind does not freeze it in place); a farther return inside the reach can only become
+  the nearest by closing the tolerance band first, so the least distance drops by at most
+  ``max(0, |v|·Δt − inside_tolerance)`` per tick (none at v_max·Δt ≤ 0.015 m of the shipped
+  profiles).
 * **Rotation.** The body is a disk about base_link, so turning in place never collides; when
   translation stops a unicycle keeps its ω (it may need to turn away).
 
@@ -61,6 +67,10 @@ class GateParams:
         0.05, 'm', 'the body never comes closer than this to a valid return (the last-line '
         'margin; keep it below the controller margin so the gate only acts on surprises)',
         low=0.0, high=1.0)
+    inside_tolerance_m: float = param_field(
+        0.02, 'm', 'inside the stop margin a command must recede from every return within '
+        'this of the nearest one; keep it above v_max*dt (one tick of travel)',
+        low=0.0, high=0.2)
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -100,9 +110,11 @@ def gate_command(vx: float, vy: float, wz: float, points: np.ndarray, body_radiu
         return GateResult(vx, vy, wz, 1.0, math.inf, '')
     reach = body_radius + params.stop_margin_m
     pts = np.asarray(points, dtype=float).reshape(-1, 2)
-    inside = np.einsum('ij,ij->i', pts, pts) < reach * reach
-    if inside.any():
-        return _inside(vx, vy, wz, pts[inside])
+    squared = np.einsum('ij,ij->i', pts, pts)
+    nearest = math.sqrt(float(squared.min()))
+    if nearest < reach:
+        band = nearest + params.inside_tolerance_m
+        return _inside(vx, vy, wz, pts[squared <= band * band])
     travel = speed * params.horizon_s
     if unicycle and abs(wz) * params.horizon_s > STRAIGHT_TURN_RAD:
         sigma = arc_contact_distance(vx, wz, pts, reach)
@@ -162,7 +174,7 @@ def arc_contact_distance(v: float, omega: float, points: np.ndarray, reach: floa
 
 
 def _inside(vx: float, vy: float, wz: float, near: np.ndarray) -> GateResult:
-    """G3: pass a command only if it moves the body away from every return inside the reach."""
+    """G3: pass a command only if it moves the body away from every nearest return."""
     # d|c − p|²/dt at c = 0 is −2 p·ċ; the initial velocity of either model is (vx, vy).
     closing = near[:, 0] * vx + near[:, 1] * vy
     if (closing < 0.0).all():
