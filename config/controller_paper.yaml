@@ -125,6 +125,8 @@
       horizon_s: 1.0
       # the body never comes closer than this to a valid return (the last-line margin; keep it below the controller margin so the gate only acts on surprises) [m] [0, 1]
       stop_margin_m: 0.0
+      # inside the stop margin a command must recede from every return within this of the nearest one; keep it above v_max*dt (one tick of travel) [m] [0, 0.2]
+      inside_tolerance_m: 0.02
     moving:
       # tau: a track moving at |v| is grown by tau*|v| before the hybrid law sees it (the gap it can close in tau); 0 = moving obstacles are treated as static [s] [0, 5]
       inflation_s: 0.5
