@@ -84,7 +84,7 @@ class GateResult:
     vy: float
     wz: float
     scale: float              # applied scale s ∈ [0, 1] of the translation
-    contact_distance: float   # σ_c [m] along the predicted path (inf: free over any length)
+    contact_distance: float   # σ_c [m] along the predicted path (inf: free over the horizon)
     reason: str               # '' when the command passed unchanged
 
     @property
@@ -116,6 +116,11 @@ def gate_command(vx: float, vy: float, wz: float, points: np.ndarray, body_radiu
         band = nearest + params.inside_tolerance_m
         return _inside(vx, vy, wz, pts[squared <= band * band])
     travel = speed * params.horizon_s
+    # The body centre stays within ``travel`` of the origin over the horizon, so a return
+    # beyond reach + travel cannot be met before the horizon: exact to leave it out.
+    if nearest >= reach + travel:
+        return GateResult(vx, vy, wz, 1.0, math.inf, '')
+    pts = pts[squared < (reach + travel) ** 2]
     if unicycle and abs(wz) * params.horizon_s > STRAIGHT_TURN_RAD:
         sigma = arc_contact_distance(vx, wz, pts, reach)
     else:
@@ -191,11 +196,27 @@ def returns_in_base(ranges: np.ndarray, angle_min: float, angle_increment: float
     than range_min, placed at range_min on its beam (the nearest it can be and still be
     measured: the conservative choice); NaN, +inf and out-of-range values mark nothing.
     """
+    return _returns(ranges, angle_min, angle_increment, range_min, range_max,
+                    mount.laser_offset, mount.laser_yaw_rad)
+
+
+def returns_in_odom(ranges: np.ndarray, angle_min: float, angle_increment: float,
+                    range_min: float, range_max: float, mount: LaserMount,
+                    pose: tuple[float, float, float]) -> np.ndarray:
+    """The returns of :func:`returns_in_base` placed in odom with the robot ``pose``
+    (x, y, yaw) in one pass (the pipeline keeps them there between scans)."""
+    origin, heading = mount.laser_in_odom(pose)
+    return _returns(ranges, angle_min, angle_increment, range_min, range_max, origin, heading)
+
+
+def _returns(ranges: np.ndarray, angle_min: float, angle_increment: float, range_min: float,
+             range_max: float, origin: complex, heading: float) -> np.ndarray:
+    """Valid returns (REP-117, see :func:`returns_in_base`) of a laser at ``origin`` whose
+    x axis points at ``heading``, in the frame of both (n, 2)."""
     r = np.asarray(ranges, dtype=float).ravel()
     r = np.where(r == -math.inf, range_min, r)
-    valid = (r >= range_min) & (r <= range_max)
-    index = valid.nonzero()[0]
-    angles = angle_min + angle_increment * index + mount.laser_yaw_rad
+    index = ((r >= range_min) & (r <= range_max)).nonzero()[0]
+    angles = (angle_min + heading) + angle_increment * index
     rr = r[index]
-    return np.column_stack((mount.laser_x_m + rr * np.cos(angles),
-                            mount.laser_y_m + rr * np.sin(angles)))
+    return np.column_stack((origin.real + rr * np.cos(angles),
+                            origin.imag + rr * np.sin(angles)))

@@ -61,11 +61,11 @@ def inflate_moving(obstacles: Obstacles, velocities: np.ndarray,
     if not len(obstacles) or params.inflation_s == 0.0 or params.max_inflation_m == 0.0:
         return obstacles
     v = np.asarray(velocities, dtype=float).reshape(-1, 2)
-    speed = np.hypot(v[:, 0], v[:, 1])
-    disks = ~np.any(obstacles.half_axes, axis=1)
-    moving = disks & np.isfinite(speed) & (speed >= params.min_speed_mps)
+    speed = np.sqrt(np.einsum('ij,ij->i', v, v))
+    moving = speed >= params.min_speed_mps                  # NaN compares False: static
     if not moving.any():
         return obstacles
+    moving &= ~np.any(obstacles.half_axes, axis=1)
     grow = np.where(moving, np.minimum(params.inflation_s * np.where(moving, speed, 0.0),
                                        params.max_inflation_m), 0.0)
     return Obstacles.trusted(obstacles.centres, obstacles.radii + grow, obstacles.ids,

@@ -69,7 +69,7 @@ import numpy as np
 from .automaton import HybridController, JumpEvent, Mode, TickResult
 from ..errors import HybridNavError, ParameterError
 from .final_approach import APPROACH, ApproachCommand, FinalApproach
-from .gate import GateParams, GateResult, gate_command, returns_in_base
+from .gate import GateParams, GateResult, gate_command, returns_in_odom
 from .geometry import Obstacles, Vec
 from .moving import MovingParams, inflate_moving
 from .params import ControllerParams, check_fields, param_field
@@ -509,12 +509,8 @@ class ControlPipeline:
                           range_min: float, range_max: float) -> None:
         """On an accepted scan: its valid returns in odom (placed with the scan's pose, as
         the obstacles are) and the tracks' velocities, row for row with ``self.scan``."""
-        base = returns_in_base(ranges, angle_min, angle_increment, range_min, range_max,
-                               self.scan_params)
-        x, y, yaw = self.pose.value
-        c, s = math.cos(yaw), math.sin(yaw)
-        self.gate_points = np.column_stack((x + c * base[:, 0] - s * base[:, 1],
-                                            y + s * base[:, 0] + c * base[:, 1]))
+        self.gate_points = returns_in_odom(ranges, angle_min, angle_increment, range_min,
+                                           range_max, self.scan_params, self.pose.value)
         self.scan_velocities = self.tracker.velocities()
 
     def gate_points_in_base(self) -> np.ndarray:
