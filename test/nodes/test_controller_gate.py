@@ -98,3 +98,14 @@ def test_markers_draw_capsules_and_the_wedge_and_state_lists_capsules(ros):
     assert obstacle['half_axis'] == [0.0, 0.0] and obstacle['radius'] > 0.45
     assert state['ell_radius'] == pytest.approx(obstacle['radius'])
     assert state['ell_half_axis'] == [0.0, 0.0]
+
+
+@pytest.mark.ros
+def test_a_stop_margin_above_the_safety_margin_fails_at_start_naming_both(ros):
+    from rclpy.parameter import Parameter
+
+    from hybrid_nav_ros.errors import ParameterError
+    from hybrid_nav_ros.nodes.controller_node import ControllerNode
+    with pytest.raises(ParameterError, match=r'gate\.stop_margin_m.*safety_margin'):
+        ControllerNode(context=ros.context, parameter_overrides=[
+            Parameter('gate.stop_margin_m', value=0.2)])
