@@ -66,7 +66,6 @@ def inflate_moving(obstacles: Obstacles, velocities: np.ndarray,
     if not moving.any():
         return obstacles
     moving &= ~np.any(obstacles.half_axes, axis=1)
-    grow = np.where(moving, np.minimum(params.inflation_s * np.where(moving, speed, 0.0),
-                                       params.max_inflation_m), 0.0)
+    grow = np.where(moving, np.minimum(params.inflation_s * speed, params.max_inflation_m), 0.0)
     return Obstacles.trusted(obstacles.centres, obstacles.radii + grow, obstacles.ids,
                              obstacles.half_axes)

@@ -207,3 +207,14 @@ def test_returns_in_odom_are_the_base_link_returns_placed_with_the_pose():
     odom = returns_in_odom(ranges, -1.0, 0.02, 0.12, 3.5, mount, (x, y, yaw))
     np.testing.assert_allclose(odom, np.column_stack((x + c * base[:, 0] - s * base[:, 1],
                                                       y + s * base[:, 0] + c * base[:, 1])))
+
+
+@pytest.mark.parametrize('half_axis', [(0.0, 0.0), (0.8, 0.3)])
+def test_capsule_outline_lies_at_the_radius_from_the_segment_and_closes(half_axis):
+    from hybrid_nav_ros.control.geometry import capsule_outline, segment_distances
+    centre, radius = np.array([1.0, -2.0]), 0.3
+    ring = capsule_outline(centre, half_axis, radius)
+    h = np.asarray(half_axis)
+    d = [segment_distances(p, (centre - h)[None, :], (centre + h)[None, :])[0] for p in ring]
+    np.testing.assert_allclose(d, radius, atol=1e-9)
+    np.testing.assert_array_equal(ring[0], ring[-1])
