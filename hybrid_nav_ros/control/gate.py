@@ -19,8 +19,14 @@ Nav2's collision monitor, with its "stop" behaviour as the limit:
   ``exp(−t/T)``, so the body never reaches the stop margin of a static return (one tick moves
   ``s·|v|·Δt = σ_c·Δt/T < σ_c``), and it stops smoothly instead of at a wall.
 * **Already inside (G3).** If some return is already within ``r_body + stop_margin``, the
-  command passes only if it moves the body away from every such return (its velocity has a
-  positive component away from each, to first order); otherwise translation stops.
+  command passes only if it moves the body away from the nearest returns: every return
+  within ``inside_tolerance`` of the nearest distance (its velocity has a positive component
+  away from each, to first order); otherwise translation stops. Receding from the nearest
+  patch of a surface is receding from the surface (a person walking into the robot from
+  behind does not freeze it in place); a farther return inside the reach can only become
+  the nearest by closing the tolerance band first, so the least distance drops by at most
+  ``max(0, |v|·Δt − inside_tolerance)`` per tick (none at v_max·Δt ≤ 0.015 m of the shipped
+  profiles).
 * **Rotation.** The body is a disk about base_link, so turning in place never collides; when
   translation stops a unicycle keeps its ω (it may need to turn away).
 
@@ -52,7 +58,8 @@ class GateParams:
     """Parameters of the collision gate (REAL_WORLD R5)."""
 
     enabled: bool = param_field(
-        True, '', 'run the collision gate on the raw scan after the hybrid law')
+        True, '', 'run the collision gate on the raw scan after the hybrid law (read-only: a '
+        'safety layer cannot be switched off at run time)', dynamic=False)
     horizon_s: float = param_field(
         1.0, 's', 'T: the command is scaled so the body reaches the stop margin no sooner '
         'than T; also the time constant of the slow-down near a return', low=0.05, high=10.0)
@@ -60,6 +67,10 @@ class GateParams:
         0.05, 'm', 'the body never comes closer than this to a valid return (the last-line '
         'margin; keep it below the controller margin so the gate only acts on surprises)',
         low=0.0, high=1.0)
+    inside_tolerance_m: float = param_field(
+        0.02, 'm', 'inside the stop margin a command must recede from every return within '
+        'this of the nearest one; keep it above v_max*dt (one tick of travel)',
+        low=0.0, high=0.2)
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -73,7 +84,7 @@ class GateResult:
     vy: float
     wz: float
     scale: float              # applied scale s ∈ [0, 1] of the translation
-    contact_distance: float   # σ_c [m] along the predicted path (inf: free over any length)
+    contact_distance: float   # σ_c [m] along the predicted path (inf: free over the horizon)
     reason: str               # '' when the command passed unchanged
 
     @property
@@ -99,10 +110,17 @@ def gate_command(vx: float, vy: float, wz: float, points: np.ndarray, body_radiu
         return GateResult(vx, vy, wz, 1.0, math.inf, '')
     reach = body_radius + params.stop_margin_m
     pts = np.asarray(points, dtype=float).reshape(-1, 2)
-    inside = np.einsum('ij,ij->i', pts, pts) < reach * reach
-    if inside.any():
-        return _inside(vx, vy, wz, pts[inside])
+    squared = np.einsum('ij,ij->i', pts, pts)
+    nearest = math.sqrt(float(squared.min()))
+    if nearest < reach:
+        band = nearest + params.inside_tolerance_m
+        return _inside(vx, vy, wz, pts[squared <= band * band])
     travel = speed * params.horizon_s
+    # The body centre stays within ``travel`` of the origin over the horizon, so a return
+    # beyond reach + travel cannot be met before the horizon: exact to leave it out.
+    if nearest >= reach + travel:
+        return GateResult(vx, vy, wz, 1.0, math.inf, '')
+    pts = pts[squared < (reach + travel) ** 2]
     if unicycle and abs(wz) * params.horizon_s > STRAIGHT_TURN_RAD:
         sigma = arc_contact_distance(vx, wz, pts, reach)
     else:
@@ -161,7 +179,7 @@ def arc_contact_distance(v: float, omega: float, points: np.ndarray, reach: floa
 
 
 def _inside(vx: float, vy: float, wz: float, near: np.ndarray) -> GateResult:
-    """G3: pass a command only if it moves the body away from every return inside the reach."""
+    """G3: pass a command only if it moves the body away from every nearest return."""
     # d|c − p|²/dt at c = 0 is −2 p·ċ; the initial velocity of either model is (vx, vy).
     closing = near[:, 0] * vx + near[:, 1] * vy
     if (closing < 0.0).all():
@@ -178,11 +196,27 @@ def returns_in_base(ranges: np.ndarray, angle_min: float, angle_increment: float
     than range_min, placed at range_min on its beam (the nearest it can be and still be
     measured: the conservative choice); NaN, +inf and out-of-range values mark nothing.
     """
+    return _returns(ranges, angle_min, angle_increment, range_min, range_max,
+                    mount.laser_offset, mount.laser_yaw_rad)
+
+
+def returns_in_odom(ranges: np.ndarray, angle_min: float, angle_increment: float,
+                    range_min: float, range_max: float, mount: LaserMount,
+                    pose: tuple[float, float, float]) -> np.ndarray:
+    """The returns of :func:`returns_in_base` placed in odom with the robot ``pose``
+    (x, y, yaw) in one pass (the pipeline keeps them there between scans)."""
+    origin, heading = mount.laser_in_odom(pose)
+    return _returns(ranges, angle_min, angle_increment, range_min, range_max, origin, heading)
+
+
+def _returns(ranges: np.ndarray, angle_min: float, angle_increment: float, range_min: float,
+             range_max: float, origin: complex, heading: float) -> np.ndarray:
+    """Valid returns (REP-117, see :func:`returns_in_base`) of a laser at ``origin`` whose
+    x axis points at ``heading``, in the frame of both (n, 2)."""
     r = np.asarray(ranges, dtype=float).ravel()
     r = np.where(r == -math.inf, range_min, r)
-    valid = (r >= range_min) & (r <= range_max)
-    index = valid.nonzero()[0]
-    angles = angle_min + angle_increment * index + mount.laser_yaw_rad
+    index = ((r >= range_min) & (r <= range_max)).nonzero()[0]
+    angles = (angle_min + heading) + angle_increment * index
     rr = r[index]
-    return np.column_stack((mount.laser_x_m + rr * np.cos(angles),
-                            mount.laser_y_m + rr * np.sin(angles)))
+    return np.column_stack((origin.real + rr * np.cos(angles),
+                            origin.imag + rr * np.sin(angles)))

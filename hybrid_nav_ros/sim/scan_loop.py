@@ -26,6 +26,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from ..control.automaton import HybridController
+from ..control.gate import GateParams
 from ..control.params import ControllerParams
 from ..control.pipeline import ControlPipeline, SafetyParams
 from ..control.unicycle_mapping import UnicycleParams
@@ -73,13 +74,15 @@ class ScanLoopResult:
 def run_scan_loop(world: World, *, controller: ControllerFactory = HybridController,
                   robot: UnicycleParams | None = None, seed: int = 0,
                   settings: ScanLoopSettings = ScanLoopSettings(),
-                  scan_params: ScanParams | None = None) -> ScanLoopResult:
-    """Run ``world`` through the scan pipeline; ``robot`` None is the holonomic point mass."""
+                  scan_params: ScanParams | None = None,
+                  gate: GateParams | None = None) -> ScanLoopResult:
+    """Run ``world`` through the scan pipeline; ``robot`` None is the holonomic point mass;
+    ``gate`` None is the node's default collision gate."""
     params = world.params
     sensor = RangeSensorParams(beams=settings.beams, range_noise_sigma_m=settings.noise_sigma_m,
                                dropout_probability=settings.dropout_probability,
                                dropout_value=settings.dropout_value)
-    pipeline = ControlPipeline(params, scan_params, SafetyParams(), robot,
+    pipeline = ControlPipeline(params, scan_params, SafetyParams(), robot, gate=gate,
                                controller_factory=controller)
     pipeline.set_goal(*world.target)
     rng = np.random.default_rng(seed)
@@ -98,6 +101,7 @@ def run_scan_loop(world: World, *, controller: ControllerFactory = HybridControl
                          sensor.range_min_m, sensor.range_max_m)
         command = pipeline.step(t)
         result.modes[command.mode] = result.modes.get(command.mode, 0) + 1
+        result.gate_interventions = pipeline.gate_interventions
         if command.mode == 'REACHED':
             result.outcome = 'reached'
             break

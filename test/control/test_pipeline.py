@@ -377,7 +377,8 @@ def test_unicycle_command_is_finite_within_limits_and_keeps_direction(
     cmd = pipe.step(0.05)
     assert all(math.isfinite(v) for v in (cmd.vx, cmd.vy, cmd.wz, *cmd.u)) and cmd.vy == 0.0
     assert abs(cmd.vx) <= v_max * (1 + 1e-9) and abs(cmd.wz) <= omega_max * (1 + 1e-9)
-    if mapping == 'lookahead' and reverse and cmd.speed > 0.0:
+    # the final approach (mode APPROACH) drives base_link, not p: ṗ = s·u holds before it
+    if mapping == 'lookahead' and reverse and cmd.speed > 0.0 and cmd.mode != 'APPROACH':
         pdot = _point_velocity(cmd, pose[2], robot.lookahead_m)        # ṗ = s·u, 0 < s <= 1
         assert abs(pdot[0] * cmd.u[1] - pdot[1] * cmd.u[0]) <= 1e-9 * np.hypot(*cmd.u)
         assert pdot @ cmd.u > 0.0 and np.hypot(*pdot) <= np.hypot(*cmd.u) * (1 + 1e-9)

@@ -11,6 +11,8 @@ import math
 import pytest
 
 from hybrid_nav_ros.baselines import CONTROLLERS
+from hybrid_nav_ros.control.automaton import HybridState, Mode, TickResult
+from hybrid_nav_ros.control.gate import GateParams
 from hybrid_nav_ros.control.geometry import Vec
 from hybrid_nav_ros.control.unicycle_mapping import UnicycleParams
 from hybrid_nav_ros.sim.scan_loop import ScanLoopSettings, run_scan_loop
@@ -68,19 +70,30 @@ def test_contacts_are_counted_and_the_run_ends_collided():
     class Straight:
         def __init__(self, params, target):
             self.params, self.target = params, target
+            self.state = HybridState()
+
+        def set_target(self, target):
+            self.target = target
+
+        def reset(self):
+            pass
 
         def tick(self, x, obstacles, t=0.0):
-            from hybrid_nav_ros.control.automaton import HybridState, Mode, TickResult
             dx, dy = self.target[0] - x[0], self.target[1] - x[1]
             n = math.hypot(dx, dy)
             u = (0.0, 0.0) if n < 0.05 else (0.2 * dx / n, 0.2 * dy / n)
-            return TickResult(u, Mode.GO_TO_GOAL if n >= 0.05 else Mode.REACHED, HybridState())
+            return TickResult(u, Mode.GO_TO_GOAL if n >= 0.05 else Mode.REACHED, self.state)
 
     world = world_from_dict(_corridor((0.0, 0.0), (3.8, 0.0)))
-    res = run_scan_loop(world, controller=Straight, seed=0,
-                        settings=ScanLoopSettings(max_time_s=30.0))
+    settings = ScanLoopSettings(max_time_s=30.0)
+    res = run_scan_loop(world, controller=Straight, seed=0, settings=settings,
+                        gate=GateParams(enabled=False))
     assert res.contacts >= 1 and res.outcome == 'collided'
     assert res.min_body_clearance_m < 0.0
+    # the collision gate (the node's default) stops the same law short of the wall
+    gated = run_scan_loop(world, controller=Straight, seed=0, settings=settings)
+    assert gated.contacts == 0 and gated.gate_interventions > 0
+    assert gated.min_body_clearance_m >= 0.05 - 0.011          # stop margin, σ = 1 cm
 
 
 def test_a_stopped_robot_is_reported_blocked_and_a_baseline_runs_through_the_scan():
