@@ -35,6 +35,8 @@ from ..errors import HybridNavError
 #: Below this many track × detection pairs the tracker pairs them in Python scalars (cheaper
 #: than numpy's per-call overhead for a handful of shapes); beyond, a numpy sort-and-sweep.
 PYTHON_PAIRS = 150
+#: Rounding slack [m] of the lower bound that skips far capsule pairs (:meth:`_associate`).
+PRUNE_SLACK_M = 1e-9
 
 
 @dataclass(slots=True)
@@ -204,12 +206,19 @@ class ObstacleTracker:
             candidates, self.pairs_evaluated = _sweep(predicted, track_halves, centres, halves,
                                                       reach)
         pairs = []
+        track_lengths = [abs(h) for h in track_halves]
+        lengths = [abs(h) for h in halves]
         for row, col in candidates:
+            apart = abs(predicted[row] - centres[col])
             if track_halves[row] or halves[col]:
+                if _cost_floor(predicted[row], track_halves[row], track_lengths[row],
+                               tracks[row].radius, centres[col], halves[col], lengths[col],
+                               radii[col], apart, gate) > gate + PRUNE_SLACK_M:
+                    continue                               # cannot match: skip the distance
                 cost = _shape_distance(predicted[row], track_halves[row], tracks[row].radius,
                                        centres[col], halves[col], radii[col], gate)
             else:                                          # two disks (the usual case)
-                cost = abs(predicted[row] - centres[col])
+                cost = apart
             if cost <= gate:
                 pairs.append((cost, row, col))
         pairs.sort()
@@ -250,6 +259,28 @@ def _shape_distance(c1: complex, h1: complex, r1: float, c2: complex, h2: comple
     if h1 != 0 and h2 != 0:
         return gap + 2.0 * gate * abs((h1.conjugate() * h2).imag) / (abs(h1) * abs(h2))
     return abs(gap - abs(r1 - r2))
+
+
+def _cost_floor(c1: complex, h1: complex, l1: float, r1: float, c2: complex, h2: complex,
+                l2: float, r2: float, apart: float, gate: float) -> float:
+    """A lower bound of :func:`_shape_distance` for a pair with a segment (``l = |h|``,
+    ``apart = |c1 − c2|``), cheap enough to skip most far pairs without the exact distance.
+
+    Every point of a segment lies within |h| of its centre, so dist(S_1, S_2) ≥ apart − l1 − l2;
+    and S_1 lies on its line, so dist(S_1, S_2) ≥ dist(line_1, S_2) = |e| − |f| (e, f the
+    offsets of c_2 and h_2 normal to line_1; ≤ 0 when S_2 crosses it), and likewise for line_2.
+    Two segments add 2·gate·|sin Δθ| exactly as the cost; a disk and a segment subtract
+    |ρ_1 − ρ_2| (the cost is |gap − |ρ_1 − ρ_2||).
+    """
+    low = apart - l1 - l2
+    d = c2 - c1
+    if l1:
+        low = max(low, (abs((h1.conjugate() * d).imag) - abs((h1.conjugate() * h2).imag)) / l1)
+    if l2:
+        low = max(low, (abs((h2.conjugate() * d).imag) - abs((h2.conjugate() * h1).imag)) / l2)
+    if l1 and l2:
+        return low + 2.0 * gate * abs((h1.conjugate() * h2).imag) / (l1 * l2)
+    return low - abs(r1 - r2)
 
 
 def _sweep(centres: list[complex], halves: list[complex], others: list[complex],
