@@ -689,9 +689,15 @@ def scan_problem(ranges: np.ndarray, range_min: float, range_max: float,
     beams = len(ranges)
     if not beams or not (math.isfinite(range_min) and math.isfinite(range_max)):
         return ''
-    too_close = int(np.count_nonzero(ranges == -math.inf))
-    valid = int(np.count_nonzero((ranges > 0.0) & (ranges >= range_min) & (ranges <= range_max))
-                + np.count_nonzero(ranges == math.inf)) + too_close
+    low = ranges.min()
+    if low > 0.0 and low >= range_min:      # the usual scan: no NaN, -inf or short beam
+        too_close = 0
+        valid = int(np.count_nonzero(ranges <= range_max) + np.count_nonzero(ranges == math.inf))
+    else:
+        too_close = int(np.count_nonzero(ranges == -math.inf))
+        valid = int(np.count_nonzero((ranges > 0.0) & (ranges >= range_min)
+                                     & (ranges <= range_max))
+                    + np.count_nonzero(ranges == math.inf)) + too_close
     if valid < safety.min_valid_fraction * beams:
         return (f'sensor failure: {valid} of {beams} beams valid ({valid / beams:.0%} < '
                 f'min_valid_fraction = {safety.min_valid_fraction:g}; NaN, 0, negative and '
@@ -706,6 +712,8 @@ def scan_problem(ranges: np.ndarray, range_min: float, range_max: float,
 def invalid_as_nan(ranges: np.ndarray) -> np.ndarray:
     """``ranges`` with 0.0 and negative finite values (a driver's "no reading") as NaN, so the
     perception takes them for invalid beams even with range_min = 0 (a copy if any)."""
+    if ranges.min() > 0.0:                  # the usual scan (NaN or -inf fail this test)
+        return ranges
     bad = (ranges <= 0.0) & np.isfinite(ranges)
     return np.where(bad, math.nan, ranges) if bad.any() else ranges
 

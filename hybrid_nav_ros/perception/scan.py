@@ -233,10 +233,12 @@ def extract_obstacles(ranges: Sequence[float] | np.ndarray, angle_min: float,
     r = np.asarray(ranges, dtype=float).ravel()
     beams = len(r)
     _check_header(beams, angle_min, angle_increment, range_min, range_max, pose, inflation)
-    try:
-        params.check_inflation(inflation)
-    except ParameterError as err:
-        raise ScanError(str(err)) from None
+    if inflation > 0.0 and not (params.circle_residual_m < inflation
+                                and params.line_residual_m < inflation):
+        try:
+            params.check_inflation(inflation)
+        except ParameterError as err:
+            raise ScanError(str(err)) from None
     if not beams:
         return ScanResult(failure='empty scan: no beams')
     nan_fraction, invalid, too_close = 0.0, None, None
@@ -408,9 +410,18 @@ class _Fit:
     good: list[bool]                # circle finite, r <= r_max_m, centre behind the returns
 
 
-def _fit_tiles(points: np.ndarray, starts: list[int], sizes: list[int],
+def _moments(points: np.ndarray) -> np.ndarray:
+    """The per-return quantities whose tile sums :func:`_fit_tiles` needs, concatenated:
+    p, p², |p|², p|p|² (computed once per scan, shared by every round of splits and merges)."""
+    square = np.abs(points)
+    square *= square
+    return np.concatenate((points, points * points, square, points * square))
+
+
+def _fit_tiles(points: np.ndarray, moments: np.ndarray, starts: list[int], sizes: list[int],
                params: ScanParams) -> _Fit:
-    """Circle and line fits of every tile, vectorised over the tiles.
+    """Circle and line fits of every tile, vectorised over the tiles (``moments``: the
+    :func:`_moments` of ``points``).
 
     Line: the total-least-squares line through the mean, direction ½·arg Σw² (w = p − mean),
     RMS residual √((Σ|w|² − |Σw²|)/2n) (the smaller eigenvalue of the scatter matrix).
@@ -423,11 +434,8 @@ def _fit_tiles(points: np.ndarray, starts: list[int], sizes: list[int],
     """
     count, tiles = len(points), len(starts)
     size_arr = np.array(sizes)
-    square = np.abs(points)
-    square *= square
     index = np.array(_stacked(starts, count, 4))
-    raw = np.add.reduceat(np.concatenate((points, points * points, square, points * square)),
-                          index).tolist()
+    raw = np.add.reduceat(moments, index).tolist()
     totals = raw[:tiles]
     mean, direction, centre, line_rms, spread = [], [], [], [], []
     for k in range(tiles):
@@ -563,8 +571,9 @@ def _fit_shapes(points: np.ndarray, starts: list[int], sizes: list[int], increme
     """
     tiles = list(zip(starts, sizes))
     cluster = list(range(len(tiles)))
+    moments = _moments(points)
     for round_ in range(MAX_SPLIT_ROUNDS + 1):
-        fit = _fit_tiles(points, [s for s, _ in tiles], [n for _, n in tiles],
+        fit = _fit_tiles(points, moments, [s for s, _ in tiles], [n for _, n in tiles],
                          params)
         kinds = [_classify(fit, k, params, splittable=round_ < MAX_SPLIT_ROUNDS)
                  for k in range(len(tiles))]
@@ -572,7 +581,7 @@ def _fit_shapes(points: np.ndarray, starts: list[int], sizes: list[int], increme
             break
         tiles, cluster = _split(points, tiles, cluster, kinds, params)
     if len(kinds) > len(starts) and ROUND & set(kinds):
-        fit, kinds, cluster = _merge_circles(points, fit, kinds, cluster, params)
+        fit, kinds, cluster = _merge_circles(points, moments, fit, kinds, cluster, params)
     shapes = _Shapes()
     segments: list[int] = []
     for k, kind in enumerate(kinds):
@@ -656,8 +665,8 @@ def _cut_index(run: np.ndarray, params: ScanParams) -> int:
     return min(max(int(np.argmax(away)), least), size - least)
 
 
-def _merge_circles(points: np.ndarray, fit: _Fit, kinds: list[int], cluster: list[int],
-                   params: ScanParams) -> tuple[_Fit, list[int], list[int]]:
+def _merge_circles(points: np.ndarray, moments: np.ndarray, fit: _Fit, kinds: list[int],
+                   cluster: list[int], params: ScanParams) -> tuple[_Fit, list[int], list[int]]:
     """Merge adjacent pieces of one cluster that a single circle explains.
 
     The splits cut a disk wherever its returns are farthest from a chord, so one disk may end
@@ -669,7 +678,7 @@ def _merge_circles(points: np.ndarray, fit: _Fit, kinds: list[int], cluster: lis
     """
     while True:
         for offset in (0, 1):
-            joined = _try_joins(points, fit, kinds, cluster, params, offset)
+            joined = _try_joins(points, moments, fit, kinds, cluster, params, offset)
             if joined is not None:
                 fit, kinds, cluster = joined
                 break
@@ -677,8 +686,9 @@ def _merge_circles(points: np.ndarray, fit: _Fit, kinds: list[int], cluster: lis
             return fit, kinds, cluster
 
 
-def _try_joins(points: np.ndarray, fit: _Fit, kinds: list[int], cluster: list[int],
-               params: ScanParams, offset: int) -> tuple[_Fit, list[int], list[int]] | None:
+def _try_joins(points: np.ndarray, moments: np.ndarray, fit: _Fit, kinds: list[int],
+               cluster: list[int], params: ScanParams,
+               offset: int) -> tuple[_Fit, list[int], list[int]] | None:
     """One round of :func:`_merge_circles` with pairs starting at ``offset``; None when no
     join is accepted."""
     count = len(kinds)
@@ -693,7 +703,7 @@ def _try_joins(points: np.ndarray, fit: _Fit, kinds: list[int], cluster: list[in
         tiles.append((fit.starts[k], size))
         owners.append(cluster[k])
         k += 2 if k in first else 1
-    merged = _fit_tiles(points, [s for s, _ in tiles], [n for _, n in tiles], params)
+    merged = _fit_tiles(points, moments, [s for s, _ in tiles], [n for _, n in tiles], params)
     # splittable=True: a join is kept only when one circle explains it (SPLIT is not round)
     accepted = {fit.starts[k] for k in pairs
                 if _classify(merged, merged.starts.index(fit.starts[k]), params,
@@ -707,7 +717,8 @@ def _try_joins(points: np.ndarray, fit: _Fit, kinds: list[int], cluster: list[in
         join = fit.starts[k] in accepted and k in first
         final.append((fit.starts[k], fit.sizes[k] + (fit.sizes[k + 1] if join else 0)))
         final_owners.append(cluster[k])
-    refit = _fit_tiles(points, [s for s, _ in final], [n for _, n in final], params)
+    refit = _fit_tiles(points, moments, [s for s, _ in final], [n for _, n in final],
+                       params)
     return refit, [_classify(refit, j, params, False) for j in range(len(final))], final_owners
 
 
