@@ -712,7 +712,7 @@ def scan_problem(ranges: np.ndarray, range_min: float, range_max: float,
 def invalid_as_nan(ranges: np.ndarray) -> np.ndarray:
     """``ranges`` with 0.0 and negative finite values (a driver's "no reading") as NaN, so the
     perception takes them for invalid beams even with range_min = 0 (a copy if any)."""
-    if ranges.min() > 0.0:                  # the usual scan (NaN or -inf fail this test)
+    if not len(ranges) or ranges.min() > 0.0:     # the usual scan (NaN, -inf fail this)
         return ranges
     bad = (ranges <= 0.0) & np.isfinite(ranges)
     return np.where(bad, math.nan, ranges) if bad.any() else ranges
