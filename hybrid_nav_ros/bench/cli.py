@@ -111,7 +111,12 @@ def _print_headline(results: BenchResults) -> None:
               f'360 beams median {figures["pipeline360_median_us"]:.0f} µs '
               f'(best pass {figures["pipeline360_best_median_us"]:.0f} µs), with range noise '
               f'{figures["noisy_pipeline360_median_us"]:.0f} µs '
-              f'(best pass {figures["noisy_pipeline360_best_median_us"]:.0f} µs)')
+              f'(best pass {figures["noisy_pipeline360_best_median_us"]:.0f} µs); published '
+              f'before: median {figures["published_pipeline360_median_us"]:.0f} µs (best pass '
+              f'{figures["published_pipeline360_best_median_us"]:.0f} µs); dense scene '
+              f'(>= {figures["dense_min_returns"]:.0f} returns) median '
+              f'{figures["dense_pipeline360_median_us"]:.0f} µs (best pass '
+              f'{figures["dense_pipeline360_best_median_us"]:.0f} µs)')
     for row in results.unicycle or ():
         print(f'unicycle: {row["world"]} {row["mapping"]} σ={row["noise_m"]:g} success '
               f'{row["success_rate"]:.0%} body clearance {row["min_body_clearance_m"]:.3f} m '

@@ -9,7 +9,9 @@ obstacles), heading along the motion. Each controller ticks along that pose sequ
     then the tick, i.e. the whole scan→command step of the controller node minus messages.
 For the hybrid, ``pipeline360`` also times :class:`~..control.pipeline.ControlPipeline`
 (on_odom + on_scan + step, the node's exact call sequence), the figure behind the goal
-"median < 0.1 ms for the full scan→command step at 360 beams".
+"median < 0.1 ms for the full scan→command step at 360 beams"; ``DENSE_PIPELINE`` does the
+same along the hybrid's run through ``DENSE_WORLD`` (walls all round: every scan has well over
+200 returns), the load of a robot indoors.
 
 :func:`bare_hybrid_flow` is a deliberately bare numpy re-implementation of the arithmetic of
 one hybrid tick (detection, both wedge potentials for the D2 test, the flow map, the step
@@ -44,6 +46,14 @@ BEAM_COUNTS = (360, 1440)
 NOISY_SIGMA_M = 0.01
 #: Source name of the pipeline case on noisy scans.
 NOISY_PIPELINE = f'pipeline360 σ={100 * NOISY_SIGMA_M:g}cm'
+#: Scene of the dense pipeline case: a corridor with a box (turtlebot profile), 270-320 of the
+#: 360 beams return on every scan of the run (the scans come from ``World.shapes_at(t)``).
+DENSE_WORLD = 'tb_corridor_box'
+#: Source name of the pipeline case on the dense scene's noisy scans.
+DENSE_PIPELINE = f'pipeline360 {DENSE_WORLD} σ={100 * NOISY_SIGMA_M:g}cm'
+#: The noise-free pipeline360 figures [µs] (median, best pass) published before the perception
+#: fitted each object's radius (fixed-radius fit): printed beside the new figures.
+PUBLISHED_PIPELINE360_US = (94.0, 87.0)
 #: Iterations of the calibration loop (about 5 ms on the development machine).
 CALIBRATION_LOOPS = 100_000
 #: Goal of the issue: median of the full scan→command step at 360 beams below this [µs].
@@ -138,15 +148,21 @@ def _bare_saturate(u: np.ndarray, v_max: float) -> np.ndarray:
     return u * (v_max / n) if n > v_max else u
 
 
-def reference_poses(count: int) -> tuple[object, np.ndarray]:
-    """World and (count, 3) poses (x, y, yaw) along the hybrid's run through COMPUTE_WORLD."""
-    world = load_world(COMPUTE_WORLD)
+def reference_poses(count: int, world_name: str = COMPUTE_WORLD) -> tuple[object, np.ndarray]:
+    """World and (count, 3) poses (x, y, yaw) along the hybrid's run through a world."""
+    world, poses, _ = _run_poses(count, world_name)
+    return world, poses
+
+
+def _run_poses(count: int, world_name: str) -> tuple[object, np.ndarray, np.ndarray]:
+    """World, (count, 3) poses and their times [s] along the hybrid's run through it."""
+    world = load_world(world_name)
     traj = simulate(world).trajectory
     xs = traj.positions()
     us = np.asarray(traj.u)
     yaw = np.arctan2(us[:, 1], us[:, 0])
     idx = np.linspace(0, len(xs) - 1, count).astype(int)
-    return world, np.column_stack((xs[idx], yaw[idx]))
+    return world, np.column_stack((xs[idx], yaw[idx])), idx * world.params.dt
 
 
 def time_calls(call: Callable[[int], object], count: int) -> np.ndarray:
@@ -193,6 +209,13 @@ def run_compute(quick: bool) -> tuple[list[Timing], dict[str, float]]:
                        np.random.default_rng(k)) for k, p in enumerate(poses)]
     cases.append(('hybrid', 'pipeline360', _pipeline_step(params, target, poses, scans[360])))
     cases.append(('hybrid', NOISY_PIPELINE, _pipeline_step(params, target, poses, noisy)))
+    dense_world, dense_poses, dense_times = _run_poses(count, DENSE_WORLD)
+    dense_sensor = RangeSensorParams(beams=360, range_noise_sigma_m=NOISY_SIGMA_M)
+    dense = [cast_scan(p, dense_world.shapes_at(t), dense_sensor, np.random.default_rng(k))
+             for k, (p, t) in enumerate(zip(dense_poses, dense_times))]
+    dense_returns = min(int(np.count_nonzero(np.isfinite(s.ranges))) for s in dense)
+    cases.append(('hybrid', DENSE_PIPELINE, _pipeline_step(
+        dense_world.params, dense_world.target, dense_poses, dense)))
     cases.append(('bare-numpy', 'truth', _bare_step(params, target, poses, world.obstacles)))
     samples: list[list[np.ndarray]] = [[] for _ in cases]
     calibration = []
@@ -205,12 +228,18 @@ def run_compute(quick: bool) -> tuple[list[Timing], dict[str, float]]:
     by_case = {(t.controller, t.source): t for t in timings}
     hybrid, bare = by_case['hybrid', 'truth'], by_case['bare-numpy', 'truth']
     pipeline, noisy_pipeline = by_case['hybrid', 'pipeline360'], by_case['hybrid', NOISY_PIPELINE]
+    dense_pipeline = by_case['hybrid', DENSE_PIPELINE]
     figures = {'hybrid_over_bare': hybrid.median_us / bare.median_us,
                'pipeline360_median_us': pipeline.median_us,
                'pipeline360_best_median_us': pipeline.best_median_us,
                'pipeline360_p99_us': pipeline.p99_us,
                'noisy_pipeline360_median_us': noisy_pipeline.median_us,
                'noisy_pipeline360_best_median_us': noisy_pipeline.best_median_us,
+               'dense_pipeline360_median_us': dense_pipeline.median_us,
+               'dense_pipeline360_best_median_us': dense_pipeline.best_median_us,
+               'dense_min_returns': float(dense_returns),
+               'published_pipeline360_median_us': PUBLISHED_PIPELINE360_US[0],
+               'published_pipeline360_best_median_us': PUBLISHED_PIPELINE360_US[1],
                'passes': float(passes),
                'calibration_fastest_ms': min(calibration),
                'calibration_slowest_ms': max(calibration)}

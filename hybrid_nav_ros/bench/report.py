@@ -172,7 +172,7 @@ def _hysteresis_section(records: list[RunRecord], out_dir: Path) -> list[str]:
 
 def _compute_section(timings: list[Timing], figures: dict[str, float],
                      out_dir: Path) -> list[str]:
-    from .compute import COMPUTE_WORLD
+    from .compute import COMPUTE_WORLD, DENSE_WORLD
     best, overall = figures['pipeline360_best_median_us'], figures['pipeline360_median_us']
     noisy_best = figures['noisy_pipeline360_best_median_us']
     noisy = figures['noisy_pipeline360_median_us']
@@ -200,7 +200,14 @@ def _compute_section(timings: list[Timing], figures: dict[str, float],
              f'{overall:.0f} µs (best pass {best:.0f} µs), p99 '
              f'{figures["pipeline360_p99_us"]:.0f} µs; with σ = {100 * NOISY_SIGMA_M:g} cm '
              f'noise median {noisy:.0f} µs (best pass {noisy_best:.0f} µs). Goal median < '
-             f'{GOAL_US:.0f} µs: **{goal}**.', '']
+             f'{GOAL_US:.0f} µs: **{goal}**. Published before the perception fitted each '
+             'object\'s radius (fixed-radius fit): median '
+             f'{figures["published_pipeline360_median_us"]:.0f} µs (best pass '
+             f'{figures["published_pipeline360_best_median_us"]:.0f} µs). Dense scene '
+             f'(`{DENSE_WORLD}`, σ = {100 * NOISY_SIGMA_M:g} cm, at least '
+             f'{figures["dense_min_returns"]:.0f} returns per scan): median '
+             f'{figures["dense_pipeline360_median_us"]:.0f} µs (best pass '
+             f'{figures["dense_pipeline360_best_median_us"]:.0f} µs).', '']
     rows = [[f'`{t.controller}`', t.source, str(t.calls), f'{t.median_us:.1f}',
              f'{t.best_median_us:.1f}', f'{t.p99_us:.1f}'] for t in timings]
     lines += _table(['controller', 'input', 'calls', 'median [µs]', 'best pass [µs]',
