@@ -458,7 +458,7 @@ def _fit_tiles(points: np.ndarray, moments: np.ndarray, starts: list[int], sizes
         centre.append(m + (m2 * t - s2 * t.conjugate()) / det
                       if det > 1e-12 * m2 * m2 else complex(math.nan, math.nan))
     centre, radius, circle_misfit, circle_rms = _gauss_newton(
-        points, index, size_arr, totals, mean, spread, centre, params.circle_residual_m)
+        points, index, size_arr, totals, mean, spread, centre, line_rms, params)
     good, needed = [], []
     r_max, line_tol, circle_tol = params.r_max_m, params.line_residual_m, params.circle_residual_m
     for k in range(tiles):
@@ -489,7 +489,7 @@ def _stacked(starts: list[int], count: int, blocks: int) -> list[int]:
 
 def _gauss_newton(points: np.ndarray, index: np.ndarray, sizes: np.ndarray,
                   totals: list[complex], means: list[complex], spread: list[float],
-                  centres: list[complex], tolerance: float
+                  centres: list[complex], line_rms: list[float], params: ScanParams
                   ) -> tuple[list[complex], list[float], list[float], list[float]]:
     """Gauss–Newton on Σ_i(|p_i − c| − r)² per tile, with r eliminated (r = mean |p_i − c|).
 
@@ -499,23 +499,30 @@ def _gauss_newton(points: np.ndarray, index: np.ndarray, sizes: np.ndarray,
     a = n(1 − |ū|²), B = Σ u_i² − n ū², whence δ = 2(a g − B ḡ)/(a² − |B|²). Tiles without
     a circle (NaN centre) start from a point behind their mean and are ignored by the caller.
 
-    Returns the final centres, radii r̄, largest |f_i| (max(max d − r̄, r̄ − min d): one
-    reduceat over (d, −d)) and RMS of f_i, which needs no per-point pass: Σ f_i² =
-    Σ|p_i − c|² − n r̄² and Σ|p_i − c|² = Σ|w_i|² + n|mean − c|² (``spread`` = Σ|w_i|²).
-    The residuals come from the last evaluation, before its step δ: every |p_i − c| moves by
-    at most |δ| with the step, r̄ too, so the largest residual after it is within 2|δ| of the
-    one before. When that bound leaves every tile's comparison with ``tolerance`` (the
-    circle test of :func:`_classify`) unchanged and |δ|²/r̄ ≤ 1 mm (the error of the
-    first-order radius r̄ − Re(conj(ū) δ)), the bound and that radius are returned: the same
-    decisions as exact residuals. Otherwise the residuals are evaluated again at the final
-    centre. The per-tile algebra is Python complex arithmetic: for a handful of tiles it is
+    Returns the final centres, radii r̄, largest |f_i| and RMS of f_i, as :func:`_classify`
+    reads them. The residuals are evaluated before the last step δ (largest |f_i| =
+    max(max d − r̄, r̄ − min d), one reduceat over (d, −d); RMS from Σ f_i² = Σ|p_i − c|²
+    − n r̄², Σ|p_i − c|² = Σ|w_i|² + n|mean − c|², ``spread`` = Σ|w_i|², no per-point pass).
+    The step moves every |p_i − c| and r̄ by at most |δ|, so every f_i by at most 2|δ|:
+    after it the largest |f_i| and (triangle inequality) the RMS are within 2|δ| of those
+    before. A tile is *clear* when neither interval straddles a threshold of
+    :func:`_classify` (``circle_residual_m`` for the largest residual; for the RMS the
+    line-RMS comparisons, ``RESOLVED_RATIO``·RMS and RMS itself) and |δ|²/r̄ ≤ 1 mm (the error
+    of the first-order radius r̄ − Re(conj(ū) δ)): its decisions are those of exact
+    residuals, and it returns the bound, the RMS before the step and that radius. So is a
+    tile whose circle cannot be *good* whatever its residuals (non-finite or concave final
+    centre, or r̄ − |δ| > ``r_max_m``: no radius within |δ| of r̄ is small enough): its
+    circle figures are never read. Residuals are evaluated again at the final centres (one
+    pass) only for the tiles that are neither, so a tile's figures depend on its own returns
+    only. The per-tile algebra is Python complex arithmetic: for a handful of tiles it is
     cheaper than numpy calls on arrays of that length. ``index`` holds the reduceat indices
     of (at least three) concatenated per-return arrays (:func:`_stacked`).
     """
     counts = sizes.tolist()
     tiles = len(counts)
+    tolerance, r_max = params.circle_residual_m, params.r_max_m
     centres = [c if cmath.isfinite(c) else 2.0 * m for c, m in zip(centres, means)]
-    clear = False
+    unclear: list[int] = []
     for iteration in range(FIT_ITERATIONS):
         offset = points - np.array(centres).repeat(sizes)
         dist = np.abs(offset)
@@ -526,7 +533,7 @@ def _gauss_newton(points: np.ndarray, index: np.ndarray, sizes: np.ndarray,
         if last:
             extremes = np.maximum.reduceat(np.concatenate((dist, -dist)),
                                            index[:2 * tiles]).tolist()
-            mean_dist, misfit, clear = [], [], True
+            mean_dist, misfit, rms = [], [], []
         for k in range(tiles):
             n, c, u, s = counts[k], centres[k], sums[k], sums[tiles + k]
             r = sums[2 * tiles + k].real / n
@@ -537,24 +544,47 @@ def _gauss_newton(points: np.ndarray, index: np.ndarray, sizes: np.ndarray,
             centres[k] = c + step
             if last:
                 worst, moved = max(extremes[k] - r, r + extremes[tiles + k]), abs(step)
-                bound = worst + 2.0 * moved
-                clear = clear and (bound <= tolerance or worst - 2.0 * moved > tolerance) \
-                    and moved * moved <= 1e-3 * r
+                d = means[k] - c
+                before = math.sqrt(max(spread[k] / n + d.real * d.real + d.imag * d.imag
+                                       - r * r, 0.0))
+                if not _clear(worst, before, 2.0 * moved, r, line_rms[k], tolerance) \
+                        and _may_be_good(centres[k], means[k], r - moved, r_max):
+                    unclear.append(k)
                 mean_dist.append(r - (u.conjugate() * step).real / n)
-                misfit.append(bound)
-    if not clear:
+                misfit.append(worst + 2.0 * moved)
+                rms.append(before)
+    if unclear:
         dist = np.abs(points - np.array(centres).repeat(sizes))
-        mean_dist = [d / n for d, n in zip(np.add.reduceat(dist, index[:tiles]).tolist(),
-                                           counts)]
+        total = np.add.reduceat(dist, index[:tiles]).tolist()
         extremes = np.maximum.reduceat(np.concatenate((dist, -dist)),
                                        index[:2 * tiles]).tolist()
-        misfit = [max(high - r, r + low)
-                  for high, low, r in zip(extremes[:tiles], extremes[tiles:], mean_dist)]
-    rms = []
-    for w, n, m, c, r in zip(spread, counts, means, centres, mean_dist):
-        d = m - c
-        rms.append(math.sqrt(max(w / n + d.real * d.real + d.imag * d.imag - r * r, 0.0)))
+        for k in unclear:
+            n, r = counts[k], total[k] / counts[k]
+            mean_dist[k], misfit[k] = r, max(extremes[k] - r, r + extremes[tiles + k])
+            d = means[k] - centres[k]
+            rms[k] = math.sqrt(max(spread[k] / n + d.real * d.real + d.imag * d.imag - r * r,
+                                   0.0))
     return centres, mean_dist, misfit, rms
+
+
+def _clear(worst: float, rms: float, slack: float, radius: float, line_rms: float,
+           tolerance: float) -> bool:
+    """True when residuals within ``slack`` of (worst, rms) give the decisions of
+    :func:`_classify` that (worst, rms) give, and the first-order radius is within 1 mm."""
+    if not slack * slack <= 4e-3 * radius:                 # |δ|² ≤ 1e-3·r̄ (NaN: False)
+        return False
+    if not (worst + slack <= tolerance or worst - slack > tolerance):
+        return False
+    low, high = max(rms - slack, 0.0), rms + slack
+    return ((line_rms > RESOLVED_RATIO * high + 1e-9) == (line_rms > RESOLVED_RATIO * low + 1e-9)
+            and (high < line_rms) == (low < line_rms))
+
+
+def _may_be_good(centre: complex, mean: complex, smallest_radius: float, r_max: float) -> bool:
+    """False when a circle of this final centre, and of a radius of at least
+    ``smallest_radius``, fails the *good* test of :func:`_fit_tiles` whatever its residuals."""
+    return (cmath.isfinite(centre) and smallest_radius <= r_max
+            and ((centre - mean) * mean.conjugate()).real > 0.0)
 
 
 def _fit_shapes(points: np.ndarray, starts: list[int], sizes: list[int], increment: float,
