@@ -251,7 +251,10 @@ def extract_obstacles(ranges: Sequence[float] | np.ndarray, angle_min: float,
     if nan_fraction > params.max_nan_fraction:
         failure = (f'sensor failure: {nan_fraction:.0%} of {beams} beams are NaN '
                    f'(max_nan_fraction = {params.max_nan_fraction:g})')
-    beam_index = ((r >= range_min) & (r <= range_max)).nonzero()[0]
+    returned = r <= range_max
+    if invalid is not None:                 # else every beam is at least range_min
+        returned &= r >= range_min
+    beam_index = returned.nonzero()[0]
     points = r[beam_index] * _beam_directions(float(angle_min), float(angle_increment),
                                               beams)[beam_index]
     order, starts, sizes = _clusters(points, beam_index, beams, invalid,
@@ -501,7 +504,7 @@ def _gauss_newton(points: np.ndarray, index: np.ndarray, sizes: np.ndarray,
 
     Returns the final centres, radii r̄, largest |f_i| and RMS of f_i, as :func:`_classify`
     reads them. The residuals are evaluated before the last step δ (largest |f_i| =
-    max(max d − r̄, r̄ − min d), one reduceat over (d, −d); RMS from Σ f_i² = Σ|p_i − c|²
+    max(max d − r̄, r̄ − min d); RMS from Σ f_i² = Σ|p_i − c|²
     − n r̄², Σ|p_i − c|² = Σ|w_i|² + n|mean − c|², ``spread`` = Σ|w_i|², no per-point pass).
     The step moves every |p_i − c| and r̄ by at most |δ|, so every f_i by at most 2|δ|:
     after it the largest |f_i| and (triangle inequality) the RMS are within 2|δ| of those
@@ -531,8 +534,7 @@ def _gauss_newton(points: np.ndarray, index: np.ndarray, sizes: np.ndarray,
                                index[:3 * tiles]).tolist()
         last = iteration == FIT_ITERATIONS - 1
         if last:
-            extremes = np.maximum.reduceat(np.concatenate((dist, -dist)),
-                                           index[:2 * tiles]).tolist()
+            highest, lowest = _extremes(dist, index[:tiles])
             mean_dist, misfit, rms = [], [], []
         for k in range(tiles):
             n, c, u, s = counts[k], centres[k], sums[k], sums[tiles + k]
@@ -543,7 +545,7 @@ def _gauss_newton(points: np.ndarray, index: np.ndarray, sizes: np.ndarray,
             step = 2.0 * (a * g - b * g.conjugate()) / den
             centres[k] = c + step
             if last:
-                worst, moved = max(extremes[k] - r, r + extremes[tiles + k]), abs(step)
+                worst, moved = max(highest[k] - r, r - lowest[k]), abs(step)
                 d = means[k] - c
                 before = math.sqrt(max(spread[k] / n + d.real * d.real + d.imag * d.imag
                                        - r * r, 0.0))
@@ -556,15 +558,19 @@ def _gauss_newton(points: np.ndarray, index: np.ndarray, sizes: np.ndarray,
     if unclear:
         dist = np.abs(points - np.array(centres).repeat(sizes))
         total = np.add.reduceat(dist, index[:tiles]).tolist()
-        extremes = np.maximum.reduceat(np.concatenate((dist, -dist)),
-                                       index[:2 * tiles]).tolist()
+        highest, lowest = _extremes(dist, index[:tiles])
         for k in unclear:
             n, r = counts[k], total[k] / counts[k]
-            mean_dist[k], misfit[k] = r, max(extremes[k] - r, r + extremes[tiles + k])
+            mean_dist[k], misfit[k] = r, max(highest[k] - r, r - lowest[k])
             d = means[k] - centres[k]
             rms[k] = math.sqrt(max(spread[k] / n + d.real * d.real + d.imag * d.imag - r * r,
                                    0.0))
     return centres, mean_dist, misfit, rms
+
+
+def _extremes(dist: np.ndarray, index: np.ndarray) -> tuple[list[float], list[float]]:
+    """Largest and smallest distance of every tile (``index``: the tiles' starts)."""
+    return np.maximum.reduceat(dist, index).tolist(), np.minimum.reduceat(dist, index).tolist()
 
 
 def _clear(worst: float, rms: float, slack: float, radius: float, line_rms: float,
