@@ -41,8 +41,8 @@ from ..sim.worlds import load_world
 
 COMPUTE_WORLD = 'robot_code_5_four_obstacles'
 BEAM_COUNTS = (360, 1440)
-#: Range noise of the second pipeline case [m]: a typical 2-D lidar's 1 σ. The fit then needs
-#: two or three Gauss–Newton steps instead of one (``perception.scan.FIT_TOLERANCE_M``).
+#: Range noise of the second pipeline case [m]: a typical 2-D lidar's 1 σ. The circle fit then
+#: re-evaluates its residuals for more tiles (``perception.scan._gauss_newton``).
 NOISY_SIGMA_M = 0.01
 #: Source name of the pipeline case on noisy scans.
 NOISY_PIPELINE = f'pipeline360 σ={100 * NOISY_SIGMA_M:g}cm'
