@@ -197,6 +197,11 @@ class ObstacleTracker:
         predicted = [tr.centre + tr.velocity * (t - tr.t) if t is not None and tr.t is not None
                      and t > tr.t else tr.centre for tr in tracks]
         track_halves = [tr.half_axis for tr in tracks]
+        if len(tracks) * len(centres) <= PYTHON_PAIRS and not any(track_halves) \
+                and not any(halves):                   # disks only: centre distances
+            self.pairs_evaluated = len(tracks) * len(centres)
+            return _greedy([(cost, row, col) for row, p in enumerate(predicted)
+                            for col, c in enumerate(centres) if (cost := abs(p - c)) <= gate])
         if len(tracks) * len(centres) <= PYTHON_PAIRS:
             candidates = [(row, col) for row in range(len(tracks))
                           for col in range(len(centres))]
@@ -221,14 +226,20 @@ class ObstacleTracker:
                 cost = apart
             if cost <= gate:
                 pairs.append((cost, row, col))
-        pairs.sort()
-        matched: dict[int, int] = {}
-        taken: set[int] = set()
-        for _, row, col in pairs:
-            if row not in matched and col not in taken:
-                matched[row] = col
-                taken.add(col)
-        return matched
+        return _greedy(pairs)
+
+
+def _greedy(pairs: list[tuple[float, int, int]]) -> dict[int, int]:
+    """Track row → detection index from (cost, row, col) pairs, closest first, each side
+    used at most once (ties: lower row, then lower column)."""
+    pairs.sort()
+    matched: dict[int, int] = {}
+    taken: set[int] = set()
+    for _, row, col in pairs:
+        if row not in matched and col not in taken:
+            matched[row] = col
+            taken.add(col)
+    return matched
 
 
 def _elapsed(before: float | None, now: float | None) -> float:
