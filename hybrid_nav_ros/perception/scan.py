@@ -233,10 +233,12 @@ def extract_obstacles(ranges: Sequence[float] | np.ndarray, angle_min: float,
     r = np.asarray(ranges, dtype=float).ravel()
     beams = len(r)
     _check_header(beams, angle_min, angle_increment, range_min, range_max, pose, inflation)
-    try:
-        params.check_inflation(inflation)
-    except ParameterError as err:
-        raise ScanError(str(err)) from None
+    if inflation > 0.0 and not (params.circle_residual_m < inflation
+                                and params.line_residual_m < inflation):
+        try:
+            params.check_inflation(inflation)
+        except ParameterError as err:
+            raise ScanError(str(err)) from None
     if not beams:
         return ScanResult(failure='empty scan: no beams')
     nan_fraction, invalid, too_close = 0.0, None, None
@@ -249,7 +251,10 @@ def extract_obstacles(ranges: Sequence[float] | np.ndarray, angle_min: float,
     if nan_fraction > params.max_nan_fraction:
         failure = (f'sensor failure: {nan_fraction:.0%} of {beams} beams are NaN '
                    f'(max_nan_fraction = {params.max_nan_fraction:g})')
-    beam_index = ((r >= range_min) & (r <= range_max)).nonzero()[0]
+    returned = r <= range_max
+    if invalid is not None:                 # else every beam is at least range_min
+        returned &= r >= range_min
+    beam_index = returned.nonzero()[0]
     points = r[beam_index] * _beam_directions(float(angle_min), float(angle_increment),
                                               beams)[beam_index]
     order, starts, sizes = _clusters(points, beam_index, beams, invalid,
@@ -408,9 +413,18 @@ class _Fit:
     good: list[bool]                # circle finite, r <= r_max_m, centre behind the returns
 
 
-def _fit_tiles(points: np.ndarray, starts: list[int], sizes: list[int],
+def _moments(points: np.ndarray) -> np.ndarray:
+    """The per-return quantities whose tile sums :func:`_fit_tiles` needs, concatenated:
+    p, p², |p|², p|p|² (computed once per scan, shared by every round of splits and merges)."""
+    square = np.abs(points)
+    square *= square
+    return np.concatenate((points, points * points, square, points * square))
+
+
+def _fit_tiles(points: np.ndarray, moments: np.ndarray, starts: list[int], sizes: list[int],
                params: ScanParams) -> _Fit:
-    """Circle and line fits of every tile, vectorised over the tiles.
+    """Circle and line fits of every tile, vectorised over the tiles (``moments``: the
+    :func:`_moments` of ``points``).
 
     Line: the total-least-squares line through the mean, direction ½·arg Σw² (w = p − mean),
     RMS residual √((Σ|w|² − |Σw²|)/2n) (the smaller eigenvalue of the scatter matrix).
@@ -423,11 +437,8 @@ def _fit_tiles(points: np.ndarray, starts: list[int], sizes: list[int],
     """
     count, tiles = len(points), len(starts)
     size_arr = np.array(sizes)
-    square = np.abs(points)
-    square *= square
     index = np.array(_stacked(starts, count, 4))
-    raw = np.add.reduceat(np.concatenate((points, points * points, square, points * square)),
-                          index).tolist()
+    raw = np.add.reduceat(moments, index).tolist()
     totals = raw[:tiles]
     mean, direction, centre, line_rms, spread = [], [], [], [], []
     for k in range(tiles):
@@ -450,7 +461,7 @@ def _fit_tiles(points: np.ndarray, starts: list[int], sizes: list[int],
         centre.append(m + (m2 * t - s2 * t.conjugate()) / det
                       if det > 1e-12 * m2 * m2 else complex(math.nan, math.nan))
     centre, radius, circle_misfit, circle_rms = _gauss_newton(
-        points, index, size_arr, totals, mean, spread, centre, params.circle_residual_m)
+        points, index, size_arr, totals, mean, spread, centre, line_rms, params)
     good, needed = [], []
     r_max, line_tol, circle_tol = params.r_max_m, params.line_residual_m, params.circle_residual_m
     for k in range(tiles):
@@ -481,7 +492,7 @@ def _stacked(starts: list[int], count: int, blocks: int) -> list[int]:
 
 def _gauss_newton(points: np.ndarray, index: np.ndarray, sizes: np.ndarray,
                   totals: list[complex], means: list[complex], spread: list[float],
-                  centres: list[complex], tolerance: float
+                  centres: list[complex], line_rms: list[float], params: ScanParams
                   ) -> tuple[list[complex], list[float], list[float], list[float]]:
     """Gauss–Newton on Σ_i(|p_i − c| − r)² per tile, with r eliminated (r = mean |p_i − c|).
 
@@ -491,23 +502,30 @@ def _gauss_newton(points: np.ndarray, index: np.ndarray, sizes: np.ndarray,
     a = n(1 − |ū|²), B = Σ u_i² − n ū², whence δ = 2(a g − B ḡ)/(a² − |B|²). Tiles without
     a circle (NaN centre) start from a point behind their mean and are ignored by the caller.
 
-    Returns the final centres, radii r̄, largest |f_i| (max(max d − r̄, r̄ − min d): one
-    reduceat over (d, −d)) and RMS of f_i, which needs no per-point pass: Σ f_i² =
-    Σ|p_i − c|² − n r̄² and Σ|p_i − c|² = Σ|w_i|² + n|mean − c|² (``spread`` = Σ|w_i|²).
-    The residuals come from the last evaluation, before its step δ: every |p_i − c| moves by
-    at most |δ| with the step, r̄ too, so the largest residual after it is within 2|δ| of the
-    one before. When that bound leaves every tile's comparison with ``tolerance`` (the
-    circle test of :func:`_classify`) unchanged and |δ|²/r̄ ≤ 1 mm (the error of the
-    first-order radius r̄ − Re(conj(ū) δ)), the bound and that radius are returned: the same
-    decisions as exact residuals. Otherwise the residuals are evaluated again at the final
-    centre. The per-tile algebra is Python complex arithmetic: for a handful of tiles it is
+    Returns the final centres, radii r̄, largest |f_i| and RMS of f_i, as :func:`_classify`
+    reads them. The residuals are evaluated before the last step δ (largest |f_i| =
+    max(max d − r̄, r̄ − min d); RMS from Σ f_i² = Σ|p_i − c|²
+    − n r̄², Σ|p_i − c|² = Σ|w_i|² + n|mean − c|², ``spread`` = Σ|w_i|², no per-point pass).
+    The step moves every |p_i − c| and r̄ by at most |δ|, so every f_i by at most 2|δ|:
+    after it the largest |f_i| and (triangle inequality) the RMS are within 2|δ| of those
+    before. A tile is *clear* when neither interval straddles a threshold of
+    :func:`_classify` (``circle_residual_m`` for the largest residual; for the RMS the
+    line-RMS comparisons, ``RESOLVED_RATIO``·RMS and RMS itself) and |δ|²/r̄ ≤ 1 mm (the error
+    of the first-order radius r̄ − Re(conj(ū) δ)): its decisions are those of exact
+    residuals, and it returns the bound, the RMS before the step and that radius. So is a
+    tile whose circle cannot be *good* whatever its residuals (non-finite or concave final
+    centre, or r̄ − |δ| > ``r_max_m``: no radius within |δ| of r̄ is small enough): its
+    circle figures are never read. Residuals are evaluated again at the final centres (one
+    pass) only for the tiles that are neither, so a tile's figures depend on its own returns
+    only. The per-tile algebra is Python complex arithmetic: for a handful of tiles it is
     cheaper than numpy calls on arrays of that length. ``index`` holds the reduceat indices
     of (at least three) concatenated per-return arrays (:func:`_stacked`).
     """
     counts = sizes.tolist()
     tiles = len(counts)
+    tolerance, r_max = params.circle_residual_m, params.r_max_m
     centres = [c if cmath.isfinite(c) else 2.0 * m for c, m in zip(centres, means)]
-    clear = False
+    unclear: list[int] = []
     for iteration in range(FIT_ITERATIONS):
         offset = points - np.array(centres).repeat(sizes)
         dist = np.abs(offset)
@@ -516,9 +534,8 @@ def _gauss_newton(points: np.ndarray, index: np.ndarray, sizes: np.ndarray,
                                index[:3 * tiles]).tolist()
         last = iteration == FIT_ITERATIONS - 1
         if last:
-            extremes = np.maximum.reduceat(np.concatenate((dist, -dist)),
-                                           index[:2 * tiles]).tolist()
-            mean_dist, misfit, clear = [], [], True
+            highest, lowest = _extremes(dist, index[:tiles])
+            mean_dist, misfit, rms = [], [], []
         for k in range(tiles):
             n, c, u, s = counts[k], centres[k], sums[k], sums[tiles + k]
             r = sums[2 * tiles + k].real / n
@@ -528,25 +545,52 @@ def _gauss_newton(points: np.ndarray, index: np.ndarray, sizes: np.ndarray,
             step = 2.0 * (a * g - b * g.conjugate()) / den
             centres[k] = c + step
             if last:
-                worst, moved = max(extremes[k] - r, r + extremes[tiles + k]), abs(step)
-                bound = worst + 2.0 * moved
-                clear = clear and (bound <= tolerance or worst - 2.0 * moved > tolerance) \
-                    and moved * moved <= 1e-3 * r
+                worst, moved = max(highest[k] - r, r - lowest[k]), abs(step)
+                d = means[k] - c
+                before = math.sqrt(max(spread[k] / n + d.real * d.real + d.imag * d.imag
+                                       - r * r, 0.0))
+                if not _clear(worst, before, 2.0 * moved, r, line_rms[k], tolerance) \
+                        and _may_be_good(centres[k], means[k], r - moved, r_max):
+                    unclear.append(k)
                 mean_dist.append(r - (u.conjugate() * step).real / n)
-                misfit.append(bound)
-    if not clear:
+                misfit.append(worst + 2.0 * moved)
+                rms.append(before)
+    if unclear:
         dist = np.abs(points - np.array(centres).repeat(sizes))
-        mean_dist = [d / n for d, n in zip(np.add.reduceat(dist, index[:tiles]).tolist(),
-                                           counts)]
-        extremes = np.maximum.reduceat(np.concatenate((dist, -dist)),
-                                       index[:2 * tiles]).tolist()
-        misfit = [max(high - r, r + low)
-                  for high, low, r in zip(extremes[:tiles], extremes[tiles:], mean_dist)]
-    rms = []
-    for w, n, m, c, r in zip(spread, counts, means, centres, mean_dist):
-        d = m - c
-        rms.append(math.sqrt(max(w / n + d.real * d.real + d.imag * d.imag - r * r, 0.0)))
+        total = np.add.reduceat(dist, index[:tiles]).tolist()
+        highest, lowest = _extremes(dist, index[:tiles])
+        for k in unclear:
+            n, r = counts[k], total[k] / counts[k]
+            mean_dist[k], misfit[k] = r, max(highest[k] - r, r - lowest[k])
+            d = means[k] - centres[k]
+            rms[k] = math.sqrt(max(spread[k] / n + d.real * d.real + d.imag * d.imag - r * r,
+                                   0.0))
     return centres, mean_dist, misfit, rms
+
+
+def _extremes(dist: np.ndarray, index: np.ndarray) -> tuple[list[float], list[float]]:
+    """Largest and smallest distance of every tile (``index``: the tiles' starts)."""
+    return np.maximum.reduceat(dist, index).tolist(), np.minimum.reduceat(dist, index).tolist()
+
+
+def _clear(worst: float, rms: float, slack: float, radius: float, line_rms: float,
+           tolerance: float) -> bool:
+    """True when residuals within ``slack`` of (worst, rms) give the decisions of
+    :func:`_classify` that (worst, rms) give, and the first-order radius is within 1 mm."""
+    if not slack * slack <= 4e-3 * radius:                 # |δ|² ≤ 1e-3·r̄ (NaN: False)
+        return False
+    if not (worst + slack <= tolerance or worst - slack > tolerance):
+        return False
+    low, high = max(rms - slack, 0.0), rms + slack
+    return ((line_rms > RESOLVED_RATIO * high + 1e-9) == (line_rms > RESOLVED_RATIO * low + 1e-9)
+            and (high < line_rms) == (low < line_rms))
+
+
+def _may_be_good(centre: complex, mean: complex, smallest_radius: float, r_max: float) -> bool:
+    """False when a circle of this final centre, and of a radius of at least
+    ``smallest_radius``, fails the *good* test of :func:`_fit_tiles` whatever its residuals."""
+    return (cmath.isfinite(centre) and smallest_radius <= r_max
+            and ((centre - mean) * mean.conjugate()).real > 0.0)
 
 
 def _fit_shapes(points: np.ndarray, starts: list[int], sizes: list[int], increment: float,
@@ -563,8 +607,9 @@ def _fit_shapes(points: np.ndarray, starts: list[int], sizes: list[int], increme
     """
     tiles = list(zip(starts, sizes))
     cluster = list(range(len(tiles)))
+    moments = _moments(points)
     for round_ in range(MAX_SPLIT_ROUNDS + 1):
-        fit = _fit_tiles(points, [s for s, _ in tiles], [n for _, n in tiles],
+        fit = _fit_tiles(points, moments, [s for s, _ in tiles], [n for _, n in tiles],
                          params)
         kinds = [_classify(fit, k, params, splittable=round_ < MAX_SPLIT_ROUNDS)
                  for k in range(len(tiles))]
@@ -572,7 +617,7 @@ def _fit_shapes(points: np.ndarray, starts: list[int], sizes: list[int], increme
             break
         tiles, cluster = _split(points, tiles, cluster, kinds, params)
     if len(kinds) > len(starts) and ROUND & set(kinds):
-        fit, kinds, cluster = _merge_circles(points, fit, kinds, cluster, params)
+        fit, kinds, cluster = _merge_circles(points, moments, fit, kinds, cluster, params)
     shapes = _Shapes()
     segments: list[int] = []
     for k, kind in enumerate(kinds):
@@ -656,8 +701,8 @@ def _cut_index(run: np.ndarray, params: ScanParams) -> int:
     return min(max(int(np.argmax(away)), least), size - least)
 
 
-def _merge_circles(points: np.ndarray, fit: _Fit, kinds: list[int], cluster: list[int],
-                   params: ScanParams) -> tuple[_Fit, list[int], list[int]]:
+def _merge_circles(points: np.ndarray, moments: np.ndarray, fit: _Fit, kinds: list[int],
+                   cluster: list[int], params: ScanParams) -> tuple[_Fit, list[int], list[int]]:
     """Merge adjacent pieces of one cluster that a single circle explains.
 
     The splits cut a disk wherever its returns are farthest from a chord, so one disk may end
@@ -669,7 +714,7 @@ def _merge_circles(points: np.ndarray, fit: _Fit, kinds: list[int], cluster: lis
     """
     while True:
         for offset in (0, 1):
-            joined = _try_joins(points, fit, kinds, cluster, params, offset)
+            joined = _try_joins(points, moments, fit, kinds, cluster, params, offset)
             if joined is not None:
                 fit, kinds, cluster = joined
                 break
@@ -677,8 +722,9 @@ def _merge_circles(points: np.ndarray, fit: _Fit, kinds: list[int], cluster: lis
             return fit, kinds, cluster
 
 
-def _try_joins(points: np.ndarray, fit: _Fit, kinds: list[int], cluster: list[int],
-               params: ScanParams, offset: int) -> tuple[_Fit, list[int], list[int]] | None:
+def _try_joins(points: np.ndarray, moments: np.ndarray, fit: _Fit, kinds: list[int],
+               cluster: list[int], params: ScanParams,
+               offset: int) -> tuple[_Fit, list[int], list[int]] | None:
     """One round of :func:`_merge_circles` with pairs starting at ``offset``; None when no
     join is accepted."""
     count = len(kinds)
@@ -693,7 +739,7 @@ def _try_joins(points: np.ndarray, fit: _Fit, kinds: list[int], cluster: list[in
         tiles.append((fit.starts[k], size))
         owners.append(cluster[k])
         k += 2 if k in first else 1
-    merged = _fit_tiles(points, [s for s, _ in tiles], [n for _, n in tiles], params)
+    merged = _fit_tiles(points, moments, [s for s, _ in tiles], [n for _, n in tiles], params)
     # splittable=True: a join is kept only when one circle explains it (SPLIT is not round)
     accepted = {fit.starts[k] for k in pairs
                 if _classify(merged, merged.starts.index(fit.starts[k]), params,
@@ -707,7 +753,8 @@ def _try_joins(points: np.ndarray, fit: _Fit, kinds: list[int], cluster: list[in
         join = fit.starts[k] in accepted and k in first
         final.append((fit.starts[k], fit.sizes[k] + (fit.sizes[k + 1] if join else 0)))
         final_owners.append(cluster[k])
-    refit = _fit_tiles(points, [s for s, _ in final], [n for _, n in final], params)
+    refit = _fit_tiles(points, moments, [s for s, _ in final], [n for _, n in final],
+                       params)
     return refit, [_classify(refit, j, params, False) for j in range(len(final))], final_owners
 
 
