@@ -64,7 +64,7 @@
     # an obstacles PoseArray with more poses is rejected (zero command) unprocessed: bounds the work per message and per tick [1] [1, 4096]
     max_pose_array_poses: 256
     # frame_id every scan must carry (the laser frame whose mount the scan.laser_* parameters give; no tf2): a scan in another frame gives a zero command (read-only)
-    laser_frame_id: 'base_link'
+    laser_frame_id: 'laser'
     # where obstacles come from: 'scan' (LaserScan on scan), 'obstacles' (PoseArray of centres on obstacles, ids tracked by position) or 'both' (merged); the topic of an unused source is not subscribed (read-only)
     obstacle_source: 'scan'
     scan:

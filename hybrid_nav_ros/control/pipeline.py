@@ -154,7 +154,7 @@ class SafetyParams:
         256, '1', 'an obstacles PoseArray with more poses is rejected (zero command) '
         'unprocessed: bounds the work per message and per tick', low=1, high=4096)
     laser_frame_id: str = param_field(
-        'base_link', '', 'frame_id every scan must carry (the laser frame whose mount the '
+        'laser', '', 'frame_id every scan must carry (the laser frame whose mount the '
         'scan.laser_* parameters give; no tf2): a scan in another frame gives a zero command',
         dynamic=False)
     obstacle_source: str = param_field(

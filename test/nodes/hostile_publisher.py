@@ -36,7 +36,7 @@ def cluster_scan(beams: int) -> LaserScan:
     inc = 2.0 * math.pi / beams
     msg = LaserScan(angle_min=-math.pi, angle_max=math.pi - inc, angle_increment=inc,
                     range_min=0.05, range_max=8.0, ranges=ranges)
-    msg.header.frame_id = 'base_link'
+    msg.header.frame_id = 'laser'
     return msg
 
 

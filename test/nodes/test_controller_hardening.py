@@ -35,11 +35,11 @@ def test_scan_in_the_wrong_frame_stops(ros):
     assert _speed(rig.tick()) > 0.0
     msg = LaserScan(angle_min=0.0, angle_increment=2 * math.pi / 360, range_min=0.05,
                     range_max=8.0, angle_max=2 * math.pi * 359 / 360, ranges=[math.inf] * 360)
-    msg.header.frame_id = 'laser'
+    msg.header.frame_id = 'base_link'
     pipe = rig.ctl.pipeline
     rig.scan_pub.publish(msg)
     assert ros.spin_until(lambda: pipe.scan_failure != '')
-    assert "frame 'laser' is not laser_frame_id 'base_link'" in pipe.scan_failure
+    assert "frame 'base_link' is not laser_frame_id 'laser'" in pipe.scan_failure
     assert _speed(rig.tick()) == 0.0
 
 
@@ -53,7 +53,7 @@ def test_oversized_scan_is_rejected_by_size_before_decoding(ros):
     msg = LaserScan(angle_min=0.0, angle_increment=2 * math.pi / beams, range_min=0.05,
                     range_max=8.0, angle_max=2 * math.pi, ranges=[1.0] * beams,
                     intensities=[1.0] * beams)
-    msg.header.frame_id = 'base_link'
+    msg.header.frame_id = 'laser'
     pipe = rig.ctl.pipeline
     rig.scan_pub.publish(msg)
     assert ros.spin_until(lambda: 'undecoded' in pipe.scan_failure)

@@ -102,7 +102,7 @@ class Rig:
         msg = LaserScan(angle_min=0.0, angle_increment=inc, range_min=0.05, range_max=8.0,
                         angle_max=359 * inc if angle_max is None else angle_max,
                         ranges=[float(r) for r in ranges])
-        msg.header.frame_id = 'base_link'
+        msg.header.frame_id = 'laser'
         n = len(self.inputs)
         self._deliver(lambda: self.scan_pub.publish(msg), lambda: len(self.inputs) > n)
         return self.inputs[-1][1]

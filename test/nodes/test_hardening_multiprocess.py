@@ -88,7 +88,7 @@ class Feeder:
             inc = 2.0 * math.pi / 360
             scan = LaserScan(angle_min=0.0, angle_increment=inc, angle_max=359 * inc,
                              range_min=0.05, range_max=8.0, ranges=[math.inf] * 360)
-            scan.header.frame_id = 'base_link'
+            scan.header.frame_id = 'laser'
             self.scan_pub.publish(scan)
             obstacles = PoseArray()
             obstacles.header.frame_id = 'odom'
