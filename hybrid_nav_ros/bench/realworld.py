@@ -72,16 +72,27 @@ class SceneRecord:
 
 def scene_specs(seeds: int, quick: bool, groups: Sequence[str] = tuple(GROUPS)
                 ) -> list[SceneSpec]:
-    """Every (scene, controller, model, seed) of the suite (or of its quick smoke test)."""
+    """Every (scene, controller, model, seed) of the suite (or of its quick smoke test).
+
+    The hybrid runs ``seeds`` seeds per cell; each baseline :func:`baseline_seeds` of them
+    (a quarter: the suite's wall time on two cores is dominated by baselines that stall until
+    the horizon, and their failures show on fewer seeds).
+    """
     out = []
     for group in groups:
         worlds = [w for w in GROUPS[group] if not quick or w in QUICK_SCENES]
         controllers = QUICK_CONTROLLERS if quick else tuple(CONTROLLERS)
         for world in worlds:
             for controller in controllers:
+                count = seeds if controller == 'hybrid' else baseline_seeds(seeds)
                 for model in MODELS:
-                    out += [SceneSpec(group, world, controller, model, s) for s in range(seeds)]
+                    out += [SceneSpec(group, world, controller, model, s) for s in range(count)]
     return out
+
+
+def baseline_seeds(seeds: int) -> int:
+    """Seeds per cell of a baseline when the hybrid runs ``seeds``."""
+    return max(1, seeds // 4)
 
 
 def run_scene(spec: SceneSpec) -> SceneRecord:
@@ -149,7 +160,10 @@ def realworld_section(records: Sequence[SceneRecord], out_dir, plot) -> list[str
              'run: the fake lidar casts the physical shapes (360 beams, σ = 1 cm, 5 % of the '
              'beams lost as +inf), the controller node\'s pipeline (perception → tracker → '
              'tick → unicycle mapping) commands the robot, and contact is the body touching a '
-             'physical shape over any step. *reached* / *blocked* (zero command for 10 s) / '
+             'physical shape over any step; the collision gate is on (the node\'s default). '
+             f'Seeds per cell: hybrid {max(r.seed for r in records) + 1 if records else 0}, '
+             f'baselines {baseline_seeds(max(r.seed for r in records) + 1) if records else 0}. '
+             '*reached* / *blocked* (zero command for 10 s) / '
              '*stuck* (no progress for 30 s): fractions of the seeds; *contacts*: entries into '
              'contact over all seeds; *time*: median over reached runs; *clearance*: least '
              'body-to-surface distance over all seeds; *gate*: collision-gate interventions.',

@@ -31,6 +31,10 @@ import numpy as np
 
 from .geometry import Obstacles
 
+#: Two capsules are merged only if they overlap by more than this [m]: disjoint obstacles with
+#: a narrow gap (the paper's reduction scenario: 1 cm) seen through a noisy fit touch now and
+#: then, and merging them would toggle ids and shapes from scan to scan.
+MERGE_DEPTH_M = 0.05
 #: A group is merged only if its covering capsule's radius is at most this many times the
 #: largest member radius (1.25: two disks side by side across the axis still merge).
 TIGHT_RADIUS_RATIO = 1.25
@@ -70,14 +74,14 @@ def _tight(obstacles: Obstacles, members: list[int], cover: tuple) -> bool:
 
 
 def _overlapping_pairs(obstacles: Obstacles) -> list[tuple[int, int]]:
-    """(i, j), i < j, whose capsules overlap: dist(S_i, S_j) < ρ_i + ρ_j."""
+    """(i, j), i < j, whose capsules overlap: dist(S_i, S_j) < ρ_i + ρ_j − MERGE_DEPTH_M."""
     c, h, r = obstacles.centres, obstacles.half_axes, obstacles.radii
     reach = np.hypot(h[:, 0], h[:, 1]) + r
     d = np.hypot(c[:, None, 0] - c[None, :, 0], c[:, None, 1] - c[None, :, 1])
     i, j = np.nonzero(np.triu(d < reach[:, None] + reach[None, :], k=1))   # bounding disks
     a, b = obstacles.segment_starts, obstacles.segment_ends
     return [(int(p), int(q)) for p, q in zip(i, j)
-            if _segment_distance(a[p], b[p], a[q], b[q]) < r[p] + r[q]]
+            if _segment_distance(a[p], b[p], a[q], b[q]) < r[p] + r[q] - MERGE_DEPTH_M]
 
 
 def _segment_distance(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.ndarray

@@ -32,7 +32,8 @@ def pose_array(count: int) -> PoseArray:
 
 def cluster_scan(beams: int) -> LaserScan:
     """A full-circle scan of clusters of 3 returns separated by one no-return beam."""
-    ranges = [math.inf if k % 4 == 3 else 2.0 + 0.01 * (k % 7) for k in range(beams)]
+    # 3 returns then 3 no-returns: more +inf beams than a dropout (max_dropout_beams = 2)
+    ranges = [math.inf if k % 6 >= 3 else 2.0 + 0.01 * (k % 7) for k in range(beams)]
     inc = 2.0 * math.pi / beams
     msg = LaserScan(angle_min=-math.pi, angle_max=math.pi - inc, angle_increment=inc,
                     range_min=0.05, range_max=8.0, ranges=ranges)

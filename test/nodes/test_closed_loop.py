@@ -48,8 +48,12 @@ def test_reaches_target_without_collision(ros, name: str, source: str) -> None:
     offline = simulate(world)
     assert result.reached, result.summary()
     assert not result.collided and result.min_clearance_m > 0.0
-    assert result.time_s == pytest.approx(offline.time_s, rel=0.05)
-    assert result.path_length_m == pytest.approx(offline.path_length_m, rel=0.05)
+    # through the scan the controller fits the disks it sees (radius per object, noise) and
+    # its collision gate may slow it near a return: the run is close to the offline one
+    # with true disks, not equal to it
+    tolerance = 0.05 if source == 'obstacles' else 0.15
+    assert result.time_s == pytest.approx(offline.time_s, rel=tolerance)
+    assert result.path_length_m == pytest.approx(offline.path_length_m, rel=tolerance)
     assert result.jumps['D1a'] >= 1 or offline.jumps['D1a'] == 0
     assert result.trajectory.mode[-1] == 'REACHED'
 
@@ -112,13 +116,14 @@ def _feed(monitor: RunMonitor, state: dict) -> None:
 
 
 def test_monitor_counts_every_jump_of_a_tick(ros) -> None:
-    # two obstacles inside b_o + c0 of the robot: G1b reduces c twice, then D1a stores the
-    # nearer one, all in the first tick
+    # two disjoint obstacles inside b_o + c0 of the robot: G1b reduces c twice, then D1a
+    # stores the nearer one, all in the first tick (overlapping ones would be merged into one
+    # capsule by the pipeline, control/merging.py)
     prm = profile('paper')
     pipe = ControlPipeline(prm, safety=SafetyParams(obstacle_source='obstacles'))
     pipe.set_goal(3.0, 0.0)
     pipe.on_odom(0.0, 0.0, 0.0, 0.0)
-    pipe.on_obstacles(0.0, [[prm.obstacle_radius + 0.05, 0.3], [0.0, prm.obstacle_radius + 0.25]])
+    pipe.on_obstacles(0.0, [[prm.obstacle_radius + 0.05, 0.3], [-0.3, prm.obstacle_radius + 0.18]])
     command = pipe.step(0.01)
     assert [e.kind for e in command.tick.events] == ['D1b', 'D1a']
     monitor = _monitor(ros)

@@ -601,8 +601,9 @@ def test_qos_override_lets_a_best_effort_odometry_source_drive_the_controller(ro
     rig = Rig(ros, overrides=[Parameter(name, value='best_effort')])
     assert rig.ctl.get_parameter(name).value == 'best_effort'
     assert rig.ctl.describe_parameters([name])[0].read_only
-    for topic, side in (('/cmd_vel', 'publisher'), ('/scan', 'subscription'),
-                        ('/obstacles', 'subscription'), ('/controller/state', 'publisher')):
+    # the rig's source is the PoseArray: only the topics the node uses are declared
+    for topic, side in (('/cmd_vel', 'publisher'), ('/obstacles', 'subscription'),
+                        ('/controller/state', 'publisher')):
         for policy in ('history', 'depth', 'reliability'):
             assert rig.ctl.has_parameter(f'qos_overrides.{topic}.{side}.{policy}')
     pub = _best_effort_odometry(rig)
