@@ -7,7 +7,8 @@ physical shapes over every step. Scenes: the four TurtleBot worlds as physical c
 radii, a person crossing at 0.3 and 0.5 m/s (the lidar group); walls of 1, 2 and 4 m across
 the path, head-on and at 30°, a corridor with a box, two boxes with a 0.9 m gap (the walls
 group); two rooms joined by a door, a U-trap, an L-shape, a corridor with a turn (the rooms
-group). Every controller (the hybrid and the baselines) on both robot models.
+group, also run by the hybrid following the planner's path: ``hybrid+plan``). Every
+controller (the hybrid and the baselines) on both robot models.
 """
 
 from __future__ import annotations
@@ -36,6 +37,8 @@ GROUPS = {
               'tb_rooms_door_12_off', 'tb_u_trap', 'tb_l_shape', 'tb_corridor_turn'),
 }
 MODELS = ('holonomic', 'unicycle')
+#: The hybrid following the planner's global plan (the rooms group runs it beside the rest).
+WITH_PLAN = 'hybrid+plan'
 #: The CI smoke test: one scene per group, two controllers, one seed.
 QUICK_SCENES = ('tb_phys_2_two', 'tb_wall_2m')
 QUICK_CONTROLLERS = ('hybrid', 'apf')
@@ -82,9 +85,11 @@ def scene_specs(seeds: int, quick: bool, groups: Sequence[str] = tuple(GROUPS)
     for group in groups:
         worlds = [w for w in GROUPS[group] if not quick or w in QUICK_SCENES]
         controllers = QUICK_CONTROLLERS if quick else tuple(CONTROLLERS)
+        if group == 'rooms':
+            controllers = (*controllers, WITH_PLAN)
         for world in worlds:
             for controller in controllers:
-                count = seeds if controller == 'hybrid' else baseline_seeds(seeds)
+                count = seeds if controller in ('hybrid', WITH_PLAN) else baseline_seeds(seeds)
                 for model in MODELS:
                     out += [SceneSpec(group, world, controller, model, s) for s in range(count)]
     return out
@@ -99,9 +104,10 @@ def run_scene(spec: SceneSpec) -> SceneRecord:
     """One scan-pipeline run of a spec."""
     world = load_world(spec.world)
     robot = UnicycleParams() if spec.model == 'unicycle' else None
-    factory = CONTROLLERS[spec.controller]
+    planned = spec.controller == WITH_PLAN
+    factory = CONTROLLERS['hybrid' if planned else spec.controller]
     res = run_scan_loop(world, controller=factory, robot=robot, seed=spec.seed,
-                        settings=ScanLoopSettings())
+                        settings=ScanLoopSettings(plan=planned))
     return SceneRecord(spec.group, spec.world, spec.controller, spec.model, spec.seed,
                        res.outcome, res.time_s, res.contacts, res.min_body_clearance_m,
                        res.gate_interventions, res.modes.get('BLOCKED', 0),
@@ -183,7 +189,7 @@ def realworld_section(records: Sequence[SceneRecord], out_dir, plot) -> list[str
                 '–' if math.isnan(r['time_s']) else f'{r["time_s"]:.1f}',
                 f'{r["min_body_clearance_m"]:.3f}', str(r['gate_interventions'])]) + ' |')
         lines.append('')
-    hybrid = [r for r in rows if r['controller'] == 'hybrid']
+    hybrid = [r for r in rows if r['controller'] in ('hybrid', WITH_PLAN)]
     if hybrid:
         lines += [f'Hybrid over all scenes: {sum(r["contacts"] for r in hybrid)} contacts, '
                   f'{sum(r["reached"] == 1.0 for r in hybrid)} of {len(hybrid)} cells reached '

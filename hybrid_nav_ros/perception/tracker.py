@@ -39,6 +39,13 @@ PYTHON_PAIRS = 150
 PRUNE_SLACK_M = 1e-9
 
 
+#: Time constant of the velocity estimate [s]: at most dt/VELOCITY_TIME_S of an innovation
+#: goes into the velocity, so a 100 Hz scan does not read 1 cm of fit jitter as 1 m/s (which
+#: grew static disks as "moving" and closed a 10 cm gap); a walker's speed still settles
+#: within about a second.
+VELOCITY_TIME_S = 0.5
+
+
 @dataclass(slots=True)
 class _Track:
     """One tracked obstacle: fixed id, filtered capsule, velocity, update time, misses."""
@@ -150,8 +157,11 @@ class ObstacleTracker:
                  t: float | None) -> None:
         """Alpha-beta update of a matched track (module docstring)."""
         params = self.params
-        alpha, beta = params.track_gain, params.velocity_gain
         dt = _elapsed(track.t, t)
+        alpha = params.track_gain
+        # β/dt would make the velocity noise grow with the scan rate (σ/dt per update): the
+        # gain is capped at dt/VELOCITY_TIME_S, a fixed time constant whatever the rate
+        beta = min(params.velocity_gain, dt / VELOCITY_TIME_S) if dt > 0.0 else 0.0
         predicted = track.centre + track.velocity * dt
         innovation = centre - predicted
         if half == 0 and track.half_axis == 0:                     # a disk

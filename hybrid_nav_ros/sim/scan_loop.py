@@ -8,7 +8,9 @@ the controller node hands them over and returns the command, and the robot model
 body and the physical shapes over each whole step (:meth:`~.shapes.Scene.sweep_clearance`
 with the body radius; for an arc the chord's clearance minus the sagitta), so nothing between
 samples is missed. This is the harness of the real-world benchmarks (REAL_WORLD R6): nothing
-here flatters the controller — it sees only the scan.
+here flatters the controller — it sees only the scan. With ``plan`` the controller also
+follows the planner's path among the world's inflated shapes (what the ``planner`` node
+publishes), by its carrot (REAL_WORLD R4).
 
 Outcomes: ``reached``; ``collided`` (the body touched a physical shape, whether or not it
 reached the goal afterwards: the run goes on, so the contact count is reported); ``blocked``
@@ -31,6 +33,7 @@ from ..control.params import ControllerParams
 from ..control.pipeline import ControlPipeline, SafetyParams
 from ..control.unicycle_mapping import UnicycleParams
 from ..perception.scan import ScanParams
+from ..planning.planner import plan_path
 from .raycast import RangeSensorParams, cast_scan
 from .unicycle_model import UnicycleModel, arc_sagitta
 from .worlds import World
@@ -50,6 +53,7 @@ class ScanLoopSettings:
     stuck_window_s: float = 30.0         # no progress toward the goal this long: stuck
     stuck_progress_m: float = 0.1
     max_time_s: float | None = None      # default: the world's max_time_s
+    plan: bool = False                   # follow a global plan of the known world (R4)
 
 
 @dataclass
@@ -85,6 +89,11 @@ def run_scan_loop(world: World, *, controller: ControllerFactory = HybridControl
     pipeline = ControlPipeline(params, scan_params, SafetyParams(), robot, gate=gate,
                                controller_factory=controller)
     pipeline.set_goal(*world.target)
+    if settings.plan:
+        reason = pipeline.set_plan(plan_path(world.start, world.target, world.obstacles).points,
+                                   'odom')
+        if reason:
+            raise ValueError(reason)
     rng = np.random.default_rng(seed)
     body = _Body(world, robot)
     dt = params.dt

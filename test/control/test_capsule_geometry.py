@@ -71,7 +71,7 @@ def test_capsule_distance_and_gradient_match_a_sampled_boundary(y, h, q):
     d, g = capsule_wedge_distance_local(y, h, q, R_S)
     brute, near = brute_signed_distance(brute_polygon(h, q), np.array(y))
     assert d == pytest.approx(brute, abs=5e-5)
-    assert math.hypot(*g) == pytest.approx(1.0, abs=1e-12)
+    assert math.hypot(*g) == pytest.approx(1.0, abs=1e-9)     # subnormal half axes: 5e-12
     if brute > 0.01:                              # outside H_q: ∇d̃ = (y − P(y))/|y − P(y)|
         direction = (np.array(y) - near) / brute
         np.testing.assert_allclose(g, direction, atol=2e-3)
