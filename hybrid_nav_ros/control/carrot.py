@@ -30,7 +30,7 @@ from typing import Sequence
 import numpy as np
 
 from ..errors import ParameterError
-from .geometry import Obstacles, Vec, segment_distances
+from .geometry import Obstacles, Vec, segment_distances, segment_segment_distances
 from .params import check_fields, param_field
 
 HALF_PI = 0.5 * math.pi
@@ -102,38 +102,8 @@ def in_sight(x: Sequence[float], target: Sequence[float], obstacles: Obstacles) 
     if not len(obstacles):
         return True
     a, b = obstacles.segment_starts, obstacles.segment_ends
-    gap = _segment_segment_distances(np.asarray(x, float), np.asarray(target, float), a, b)
+    gap = segment_segment_distances(np.asarray(x, float), np.asarray(target, float), a, b)
     return bool(np.all(gap >= obstacles.radii))
-
-
-def _segment_segment_distances(p: np.ndarray, q: np.ndarray, a: np.ndarray,
-                               b: np.ndarray) -> np.ndarray:
-    """Distance between the segment [p, q] and each segment [a_i, b_i].
-
-    Two segments that do not cross are closest at an end point of one of them; crossing
-    ones are at distance 0.
-    """
-    d = np.minimum.reduce([segment_distances(p, a, b), segment_distances(q, a, b),
-                           _point_segment(a, p, q), _point_segment(b, p, q)])
-    return np.where(_crossing(p, q, a, b), 0.0, d)
-
-
-def _point_segment(points: np.ndarray, p: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """Distance from each point to the one segment [p, q]."""
-    pq = q - p
-    n2 = float(pq @ pq)
-    f = np.clip((points - p) @ pq / n2, 0.0, 1.0) if n2 > 0 else np.zeros(len(points))
-    return np.hypot(*(points - (p + f[:, None] * pq)).T)
-
-
-def _crossing(p: np.ndarray, q: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """True where [p, q] and [a_i, b_i] cross properly (strict sign changes)."""
-    def orient(u, v, w):
-        return (v[..., 0] - u[..., 0]) * (w[..., 1] - u[..., 1]) - \
-            (v[..., 1] - u[..., 1]) * (w[..., 0] - u[..., 0])
-    o1, o2 = orient(p, q, a), orient(p, q, b)
-    o3, o4 = orient(a, b, p), orient(a, b, q)
-    return (o1 * o2 < 0) & (o3 * o4 < 0)
 
 
 class CarrotTracker:

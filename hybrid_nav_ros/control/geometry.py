@@ -161,6 +161,38 @@ def nearest_on_segments(x: Sequence[float], a: np.ndarray, b: np.ndarray) -> np.
     return a + np.clip(s, 0.0, 1.0)[:, None] * ab
 
 
+def point_segment_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance from each point (n, 2) to the one segment [a, b]."""
+    ab = b - a
+    rel = points - a
+    denom = float(ab @ ab)
+    s = np.clip(rel @ ab / denom, 0.0, 1.0) if denom > 0.0 else np.zeros(len(rel))
+    closest = a + s[:, None] * ab
+    return np.hypot(*(points - closest).T)
+
+
+def segment_segment_distances(p: np.ndarray, q: np.ndarray, a: np.ndarray,
+                              b: np.ndarray) -> np.ndarray:
+    """Distance from the segment [p, q] to each segment [a_j, b_j] (m, 2); 0 if they meet.
+
+    Two segments meet iff each one's end points lie on opposite sides of (or on) the other's
+    line; collinear pairs fall back to the end-point distances, which are exact for them.
+    Otherwise the distance is attained at an end point of one of them.
+    """
+    r = q - p
+    e = b - a
+    o1 = r[0] * (a[:, 1] - p[1]) - r[1] * (a[:, 0] - p[0])
+    o2 = r[0] * (b[:, 1] - p[1]) - r[1] * (b[:, 0] - p[0])
+    o3 = e[:, 0] * (p[1] - a[:, 1]) - e[:, 1] * (p[0] - a[:, 0])
+    o4 = e[:, 0] * (q[1] - a[:, 1]) - e[:, 1] * (q[0] - a[:, 0])
+    collinear = (o1 == 0.0) & (o2 == 0.0)
+    meet = (o1 * o2 <= 0.0) & (o3 * o4 <= 0.0) & ~collinear
+    ends = np.minimum.reduce([
+        segment_distances(p, a, b), segment_distances(q, a, b),
+        point_segment_distances(a, p, q), point_segment_distances(b, p, q)])
+    return np.where(meet, 0.0, ends)
+
+
 @dataclass(frozen=True)
 class ObstacleFrame:
     """Frame of controller.md §3.2 at ℓ: e1 = (x_t − ℓ)/|x_t − ℓ|, e2 = e1 rotated by +90°."""

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .geometry import Obstacles
+from .geometry import Obstacles, segment_segment_distances
 
 #: Two capsules are merged only if they overlap by more than this [m]: disjoint obstacles with
 #: a narrow gap (the paper's reduction scenario: 1 cm) seen through a noisy fit touch now and
@@ -81,32 +81,8 @@ def _overlapping_pairs(obstacles: Obstacles) -> list[tuple[int, int]]:
     i, j = np.nonzero(np.triu(d < reach[:, None] + reach[None, :], k=1))   # bounding disks
     a, b = obstacles.segment_starts, obstacles.segment_ends
     return [(int(p), int(q)) for p, q in zip(i, j)
-            if _segment_distance(a[p], b[p], a[q], b[q]) < r[p] + r[q] - MERGE_DEPTH_M]
-
-
-def _segment_distance(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.ndarray
-                      ) -> float:
-    """Distance between segments [p0, p1] and [q0, q1] (either may be a point)."""
-    if _crosses(p0, p1, q0, q1):
-        return 0.0
-    return min(_point_segment(p0, q0, q1), _point_segment(p1, q0, q1),
-               _point_segment(q0, p0, p1), _point_segment(q1, p0, p1))
-
-
-def _point_segment(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
-    ab = b - a
-    length2 = float(ab @ ab)
-    s = 0.0 if length2 == 0.0 else min(1.0, max(0.0, float((p - a) @ ab) / length2))
-    return float(np.hypot(*(p - a - s * ab)))
-
-
-def _crosses(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.ndarray) -> bool:
-    """True when the two segments properly cross (distance 0 between interior points)."""
-    def side(o, a, b):
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-    d1, d2 = side(q0, q1, p0), side(q0, q1, p1)
-    d3, d4 = side(p0, p1, q0), side(p0, p1, q1)
-    return d1 * d2 < 0.0 and d3 * d4 < 0.0
+            if segment_segment_distances(a[p], b[p], a[q:q + 1], b[q:q + 1])[0]
+            < r[p] + r[q] - MERGE_DEPTH_M]
 
 
 def _groups(n: int, pairs: list[tuple[int, int]]) -> list[list[int]]:

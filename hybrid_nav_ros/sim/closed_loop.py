@@ -17,8 +17,7 @@ from typing import Callable, Protocol, Sequence
 import numpy as np
 
 from ..control.automaton import HybridController, JUMP_KINDS, JumpEvent, Mode, TickResult
-from ..control.geometry import Obstacles
-from .shapes import segment_segment_distances
+from ..control.geometry import Obstacles, segment_segment_distances
 from .worlds import World
 
 

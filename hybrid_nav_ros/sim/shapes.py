@@ -31,7 +31,8 @@ from typing import Sequence, Union
 
 import numpy as np
 
-from ..control.geometry import Obstacles, Vec, segment_distances
+from ..control.geometry import (Obstacles, Vec, point_segment_distances, segment_distances,
+                                segment_segment_distances)
 from ..errors import HybridNavError
 
 
@@ -268,7 +269,7 @@ class ShapeSet:
         b = np.asarray(p1, dtype=float)[:2]
         out = math.inf
         if len(self.circle_radii):
-            out = min(out, float((_point_segment_distance(self.circle_centres, a, b)
+            out = min(out, float((point_segment_distances(self.circle_centres, a, b)
                                   - (self.circle_radii + grow)).min()))
         if len(self.segment_a):
             out = min(out, float(segment_segment_distances(a, b, self.segment_a,
@@ -355,38 +356,6 @@ def _check_point(p: Sequence[float], what: str) -> None:
 
 def _cross(ax, ay, bx, by):
     return ax * by - ay * bx
-
-
-def _point_segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Distance from each point (n, 2) to the one segment [a, b] (the old step formula)."""
-    ab = b - a
-    rel = points - a
-    denom = float(ab @ ab)
-    s = np.clip(rel @ ab / denom, 0.0, 1.0) if denom > 0.0 else np.zeros(len(rel))
-    closest = a + s[:, None] * ab
-    return np.hypot(*(points - closest).T)
-
-
-def segment_segment_distances(p: np.ndarray, q: np.ndarray, a: np.ndarray,
-                              b: np.ndarray) -> np.ndarray:
-    """Distance from the segment [p, q] to each segment [a_j, b_j] (m, 2); 0 if they meet.
-
-    Two segments meet iff each one's end points lie on opposite sides of (or on) the other's
-    line; collinear pairs fall back to the end-point distances, which are exact for them.
-    Otherwise the distance is attained at an end point of one of them.
-    """
-    r = q - p
-    e = b - a
-    o1 = _cross(r[0], r[1], a[:, 0] - p[0], a[:, 1] - p[1])
-    o2 = _cross(r[0], r[1], b[:, 0] - p[0], b[:, 1] - p[1])
-    o3 = _cross(e[:, 0], e[:, 1], p[0] - a[:, 0], p[1] - a[:, 1])
-    o4 = _cross(e[:, 0], e[:, 1], q[0] - a[:, 0], q[1] - a[:, 1])
-    collinear = (o1 == 0.0) & (o2 == 0.0)
-    meet = (o1 * o2 <= 0.0) & (o3 * o4 <= 0.0) & ~collinear
-    ends = np.minimum.reduce([
-        segment_distances(p, a, b), segment_distances(q, a, b),
-        _point_segment_distance(a, p, q), _point_segment_distance(b, p, q)])
-    return np.where(meet, 0.0, ends)
 
 
 def _ray_circles(o: np.ndarray, d: np.ndarray, centres: np.ndarray,

@@ -7,11 +7,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from hybrid_nav_ros.control.geometry import segment_segment_distances
 from hybrid_nav_ros.errors import HybridNavError
 from hybrid_nav_ros.sim.pointmass import PointMassSim
 from hybrid_nav_ros.sim.raycast import RangeSensorParams, cast_scan
-from hybrid_nav_ros.sim.shapes import (Circle, MovingCircle, Polygon, Scene, Segment, ShapeSet,
-                                       segment_segment_distances)
+from hybrid_nav_ros.sim.shapes import Circle, MovingCircle, Polygon, Scene, Segment, ShapeSet
 
 RHO = 0.23
 BOX = Polygon([(2.0, -0.5), (3.0, -0.5), (3.0, 0.5), (2.0, 0.5)])
