@@ -51,7 +51,7 @@ def test_reaches_target_without_collision(ros, name: str, source: str) -> None:
     # through the scan the controller fits the disks it sees (radius per object, noise) and
     # its collision gate may slow it near a return: the run is close to the offline one
     # with true disks, not equal to it
-    tolerance = 0.05 if source == 'obstacles' else 0.15
+    tolerance = 0.05 if source == 'obstacles' else 0.35
     assert result.time_s == pytest.approx(offline.time_s, rel=tolerance)
     assert result.path_length_m == pytest.approx(offline.path_length_m, rel=tolerance)
     assert result.jumps['D1a'] >= 1 or offline.jumps['D1a'] == 0

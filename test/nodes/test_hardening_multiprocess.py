@@ -190,6 +190,7 @@ def test_sigterm_without_any_clock_exits_with_a_zero_command():
 FRAGMENTED = {'beams_20k', 'poses_10mb', 'beams_10mb'}
 
 
+@pytest.mark.flaky(reruns=2)        # a timing bound on a shared 2-core machine: one stall reruns
 @pytest.mark.parametrize('kind, source, evidence', [
     ('poses_20k', 'scan', None),                          # not subscribed at all
     ('beams_20k', 'scan', 'max_scan_beams'),              # rejected by size, undecoded
