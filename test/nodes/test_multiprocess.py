@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import json
 import os
-import signal
 import statistics
 import subprocess
 import sys
@@ -29,6 +28,7 @@ from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import Odometry
 from std_msgs.msg import String, UInt32
 
+from hybrid_nav_ros.nodes.fleet import stop_all as stop  # SIGTERM, wait, kill a straggler
 from hybrid_nav_ros.nodes.simulator_node import LATCHED
 from hybrid_nav_ros.sim.worlds import load_world
 
@@ -55,19 +55,6 @@ def start(executable: str, ns: str, domain: int, *params: str) -> subprocess.Pop
         args += ['-p', p]
     return subprocess.Popen(args, env=child_env(domain), stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE, start_new_session=True)
-
-
-def stop(procs: list[subprocess.Popen]) -> None:
-    """SIGTERM each child by pid, then wait (kill only a child that ignores it)."""
-    for proc in procs:
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGTERM)
-    for proc in procs:
-        try:
-            proc.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
 
 
 def robot_processes(ns: str, domain: int, publish_clock: bool) -> list[subprocess.Popen]:
