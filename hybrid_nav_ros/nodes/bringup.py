@@ -24,9 +24,12 @@ owns simulated time and publishes ``/clock``. The controller gets the world's pa
 (profile, the world's own overrides and ``--set``) as ROS parameter overrides, so the ROS
 loop runs exactly the configuration that ``hybrid-nav run`` simulates offline.
 
-The run stops when the controller's ``~/state`` says REACHED, BLOCKED or JUMP_LIMIT, when the
-simulator's ``~/collisions`` reports a collision, or when ``--timeout`` seconds of simulated
-time (default: the world's ``max_time_s``) have passed. It then prints the summary of
+The run stops when the controller's ``~/state`` says REACHED, JUMP_LIMIT or FAILED (its
+supervisor gave up after ``recovery.max_recoveries`` back-offs; BLOCKED ends the run only when
+recovery is off, ``max_recoveries`` 0, since otherwise the supervisor backs off and goes on, as
+offline), when the simulator's ``~/collisions`` reports a collision, or when ``--timeout``
+seconds of simulated time (default: the world's ``max_time_s``) have passed. It then prints
+the summary of
 ``hybrid-nav run`` (same keys, :meth:`RunResult.summary`; ``--json`` for the JSON object),
 built from the controller's state messages (every jump of every tick from their ``events``
 lists; q switches and escapes by the offline definitions) and the simulator's true path
@@ -75,8 +78,8 @@ from ..sim.worlds import World, load_world
 from ..tools.cli_input import check_run_horizon, finite_float, plot_path
 from ..tools.offline import add_parameter_options, parse_overrides, summary_line, write_plot
 
-#: Modes of ``~/state`` that end a run.
-TERMINAL_MODES = (Mode.REACHED.value, Mode.BLOCKED.value, Mode.JUMP_LIMIT.value, FAILED)
+#: Modes of ``~/state`` that end a run (and BLOCKED when the controller has no recovery).
+TERMINAL_MODES = (Mode.REACHED.value, Mode.JUMP_LIMIT.value, FAILED)
 #: Modes the controller reports before it has a goal (not part of the run's trajectory).
 NO_GOAL_MODES = (None, 'IDLE')
 #: Modes of a tick in which the automaton ran (not STOPPED/IDLE).
@@ -180,10 +183,14 @@ class _Outcome:
 class RunMonitor(Node):
     """Node ``bringup``: sends the goal, records ``controller/state``, decides the end."""
 
-    def __init__(self, world: World, timeout_s: float, **node_kwargs: Any) -> None:
+    def __init__(self, world: World, timeout_s: float, *, recovers: bool = True,
+                 **node_kwargs: Any) -> None:
         super().__init__('bringup', **node_kwargs)
         self.world = world
         self.timeout_s = timeout_s
+        #: Modes that end the run: BLOCKED too when the controller never recovers from it.
+        self.terminal_modes = (TERMINAL_MODES if recovers
+                               else (*TERMINAL_MODES, Mode.BLOCKED.value))
         self.outcome = _Outcome()
         self._goal_sent = False
         self._last_q: int | None = None          # q after the latest automaton tick
@@ -229,7 +236,7 @@ class RunMonitor(Node):
         if state.get('mode') in NO_GOAL_MODES or self.outcome.final_mode is not None:
             return
         self._record(state)
-        if state['mode'] in TERMINAL_MODES:
+        if state['mode'] in self.terminal_modes:
             self.outcome.final_mode = state['mode']
             self.outcome.end_t = state['t']
 
@@ -348,7 +355,8 @@ def run(world: World, options: RunOptions, context: Context, *,
     timeout = world.max_time_s if options.timeout_s is None else options.timeout_s
     nodes = make_nodes(context, world, options)
     simulator, controller = nodes[0], nodes[2]
-    monitor = RunMonitor(world, timeout, context=context,
+    recovers = controller.pipeline.supervision.recovery.max_recoveries > 0
+    monitor = RunMonitor(world, timeout, recovers=recovers, context=context,
                          parameter_overrides=[Parameter('use_sim_time', value=True)])
     nodes += [monitor] + [factory(context, world) for factory in extra_nodes]
     executor = SingleThreadedExecutor(context=context)
@@ -396,7 +404,7 @@ def _result(world: World, out: _Outcome, simulator: SimulatorNode, end_t: float,
     return RunResult(
         world=world.name, controller=controller, reached=out.final_mode == Mode.REACHED.value,
         collided=out.collided or truth.collisions > 0,
-        blocked=out.final_mode == Mode.BLOCKED.value, time_s=end_t,
+        blocked=out.final_mode in (Mode.BLOCKED.value, FAILED), time_s=end_t,
         path_length_m=truth.path_length_m, min_clearance_m=truth.min_clearance_m,
         jumps=out.jumps, escapes=out.escapes, q_switches=out.q_switches, noise_sigma=0.0,
         seed=None, trajectory=out.trajectory)

@@ -15,6 +15,7 @@ import json
 import matplotlib.pyplot as plt
 import pytest
 from geometry_msgs.msg import TwistStamped
+from rclpy.parameter import Parameter
 from std_msgs.msg import String
 
 from hybrid_nav_ros.control.params import profile
@@ -155,6 +156,22 @@ def test_monitor_counts_escape_flips_and_episodes_as_offline(ros) -> None:
         _feed(monitor, state)
     out = monitor.outcome
     assert (out.q_switches, out.escapes, out.jumps['D2']) == (3, 2, 1)
+
+
+@pytest.mark.parametrize('recovers, ends', [(True, False), (False, True)])
+def test_a_blocked_tick_ends_the_run_only_without_recovery(ros, recovers: bool,
+                                                           ends: bool) -> None:
+    # with recovery the supervisor backs off after BLOCKED and goes on (as the offline scan
+    # loop lets it); a run ends on BLOCKED only when the controller never recovers, and on
+    # FAILED (recoveries exhausted) in any case
+    monitor = ros.add(RunMonitor(load_world('paper_1_single'), 100.0, recovers=recovers,
+                                 context=ros.context, parameter_overrides=[
+                                     Parameter('use_sim_time', value=True)]))   # time 0
+    _feed(monitor, _state(0.01, 'AVOIDING', 1))
+    _feed(monitor, _state(0.02, 'BLOCKED', 1))
+    assert monitor.done is ends
+    _feed(monitor, _state(0.03, 'FAILED', 1))
+    assert monitor.done and monitor.outcome.end_t == pytest.approx(0.02 if ends else 0.03)
 
 
 def test_twist_stamped_end_to_end(ros) -> None:
