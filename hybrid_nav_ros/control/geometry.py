@@ -145,20 +145,29 @@ class Obstacles:
         return float(self.distances(x).min())
 
 
-def segment_distances(x: Sequence[float], a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Euclidean distance from point x to each segment [a_i, b_i] (a_i = b_i: to the point)."""
-    p = np.asarray(x, dtype=float)[:2]
+def segment_distances(x: Sequence[float] | np.ndarray, a: np.ndarray,
+                      b: np.ndarray) -> np.ndarray:
+    """Euclidean distance from point x to each segment [a_i, b_i] (a_i = b_i: to the point);
+    x (n, 2): point x_i to segment i, row for row."""
+    p = _points(x)
     nearest = nearest_on_segments(p, a, b)
-    return np.hypot(p[0] - nearest[:, 0], p[1] - nearest[:, 1])
+    return np.hypot(p[..., 0] - nearest[:, 0], p[..., 1] - nearest[:, 1])
 
 
-def nearest_on_segments(x: Sequence[float], a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """The point of each segment [a_i, b_i] nearest to x, shape (n, 2)."""
-    p = np.asarray(x, dtype=float)[:2]
+def nearest_on_segments(x: Sequence[float] | np.ndarray, a: np.ndarray,
+                        b: np.ndarray) -> np.ndarray:
+    """The point of each segment [a_i, b_i] nearest to x (or to x_i, row for row), (n, 2)."""
+    p = _points(x)
     ab = b - a
     length2 = np.einsum('ij,ij->i', ab, ab)
     s = np.einsum('ij,ij->i', p - a, ab) / np.where(length2 > 0.0, length2, 1.0)
     return a + np.clip(s, 0.0, 1.0)[:, None] * ab
+
+
+def _points(x: Sequence[float] | np.ndarray) -> np.ndarray:
+    """x as floats: one point (the first two entries, so a pose will do) or rows (n, 2)."""
+    p = np.asarray(x, dtype=float)
+    return p if p.ndim == 2 else p[:2]
 
 
 def point_segment_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -174,6 +183,7 @@ def point_segment_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray) ->
 def segment_segment_distances(p: np.ndarray, q: np.ndarray, a: np.ndarray,
                               b: np.ndarray) -> np.ndarray:
     """Distance from the segment [p, q] to each segment [a_j, b_j] (m, 2); 0 if they meet.
+    p, q (m, 2): segment [p_j, q_j] to segment [a_j, b_j], row for row (all pairs at once).
 
     Two segments meet iff each one's end points lie on opposite sides of (or on) the other's
     line; collinear pairs fall back to the end-point distances, which are exact for them.
@@ -181,15 +191,16 @@ def segment_segment_distances(p: np.ndarray, q: np.ndarray, a: np.ndarray,
     """
     r = q - p
     e = b - a
-    o1 = r[0] * (a[:, 1] - p[1]) - r[1] * (a[:, 0] - p[0])
-    o2 = r[0] * (b[:, 1] - p[1]) - r[1] * (b[:, 0] - p[0])
-    o3 = e[:, 0] * (p[1] - a[:, 1]) - e[:, 1] * (p[0] - a[:, 0])
-    o4 = e[:, 0] * (q[1] - a[:, 1]) - e[:, 1] * (q[0] - a[:, 0])
+    px, py, rx, ry = p[..., 0], p[..., 1], r[..., 0], r[..., 1]
+    o1 = rx * (a[:, 1] - py) - ry * (a[:, 0] - px)
+    o2 = rx * (b[:, 1] - py) - ry * (b[:, 0] - px)
+    o3 = e[:, 0] * (py - a[:, 1]) - e[:, 1] * (px - a[:, 0])
+    o4 = e[:, 0] * (q[..., 1] - a[:, 1]) - e[:, 1] * (q[..., 0] - a[:, 0])
     collinear = (o1 == 0.0) & (o2 == 0.0)
     meet = (o1 * o2 <= 0.0) & (o3 * o4 <= 0.0) & ~collinear
+    to_pq = point_segment_distances if p.ndim == 1 else segment_distances
     ends = np.minimum.reduce([
-        segment_distances(p, a, b), segment_distances(q, a, b),
-        point_segment_distances(a, p, q), point_segment_distances(b, p, q)])
+        segment_distances(p, a, b), segment_distances(q, a, b), to_pq(a, p, q), to_pq(b, p, q)])
     return np.where(meet, 0.0, ends)
 
 

@@ -46,15 +46,17 @@ def merge_overlapping(obstacles: Obstacles) -> Obstacles:
     if n < 2:
         return obstacles
     pairs = _overlapping_pairs(obstacles)
-    if not pairs:
+    if not len(pairs):
         return obstacles
-    tight = [(i, j) for i, j in pairs if _tight(obstacles, [i, j], _cover(obstacles, [i, j]))]
+    pair_radii = _covers(*_member_ends(obstacles, pairs))[1]
+    tight = [(int(i), int(j)) for (i, j), radius in zip(pairs, pair_radii)
+             if _tight(obstacles, [i, j], radius)]
     if not tight:
         return obstacles
     centres, radii, ids, half_axes = [], [], [], []
     for members in _groups(n, tight):
         cover = _cover(obstacles, members) if len(members) > 1 else None
-        if cover is None or not _tight(obstacles, members, cover):
+        if cover is None or not _tight(obstacles, members, cover[1]):
             for k in members:
                 centres.append(obstacles.centres[k])
                 radii.append(obstacles.radii[k])
@@ -68,21 +70,24 @@ def merge_overlapping(obstacles: Obstacles) -> Obstacles:
     return Obstacles(np.array(centres), np.array(radii), tuple(ids), np.array(half_axes))
 
 
-def _tight(obstacles: Obstacles, members: list[int], cover: tuple) -> bool:
-    """True when the cover's radius is within TIGHT_RADIUS_RATIO of the largest member's."""
-    return cover[1] <= TIGHT_RADIUS_RATIO * float(obstacles.radii[members].max())
+def _tight(obstacles: Obstacles, members: list[int], radius: float) -> bool:
+    """True when a cover's radius is within TIGHT_RADIUS_RATIO of the largest member's."""
+    return radius <= TIGHT_RADIUS_RATIO * float(obstacles.radii[members].max())
 
 
-def _overlapping_pairs(obstacles: Obstacles) -> list[tuple[int, int]]:
-    """(i, j), i < j, whose capsules overlap: dist(S_i, S_j) < ρ_i + ρ_j − MERGE_DEPTH_M."""
+def _overlapping_pairs(obstacles: Obstacles) -> np.ndarray:
+    """(i, j) rows, i < j, whose capsules overlap: dist(S_i, S_j) < ρ_i + ρ_j − MERGE_DEPTH_M.
+
+    The bounding disks pick the candidates; their segment distances are one vector call."""
     c, h, r = obstacles.centres, obstacles.half_axes, obstacles.radii
     reach = np.hypot(h[:, 0], h[:, 1]) + r
     d = np.hypot(c[:, None, 0] - c[None, :, 0], c[:, None, 1] - c[None, :, 1])
     i, j = np.nonzero(np.triu(d < reach[:, None] + reach[None, :], k=1))   # bounding disks
+    if not len(i):
+        return np.zeros((0, 2), dtype=int)
     a, b = obstacles.segment_starts, obstacles.segment_ends
-    return [(int(p), int(q)) for p, q in zip(i, j)
-            if segment_segment_distances(a[p], b[p], a[q:q + 1], b[q:q + 1])[0]
-            < r[p] + r[q] - MERGE_DEPTH_M]
+    overlap = segment_segment_distances(a[i], b[i], a[j], b[j]) < r[i] + r[j] - MERGE_DEPTH_M
+    return np.column_stack((i[overlap], j[overlap]))
 
 
 def _groups(n: int, pairs: list[tuple[int, int]]) -> list[list[int]]:
@@ -105,17 +110,35 @@ def _groups(n: int, pairs: list[tuple[int, int]]) -> list[list[int]]:
 
 def _cover(obstacles: Obstacles, members: list[int]) -> tuple[np.ndarray, float, np.ndarray]:
     """Centre, radius and half axis of the capsule covering ``members`` (module docstring)."""
-    ends = np.vstack([obstacles.segment_starts[members], obstacles.segment_ends[members]])
-    radii = np.concatenate([obstacles.radii[members], obstacles.radii[members]])
-    gaps = ends[:, None, :] - ends[None, :, :]
-    far = np.einsum('ijk,ijk->ij', gaps, gaps)
-    i, j = np.unravel_index(int(far.argmax()), far.shape)
-    axis = ends[i] - ends[j]
-    norm = float(np.hypot(*axis))
-    u = axis / norm if norm > 0.0 else np.array([1.0, 0.0])
-    origin = ends.mean(axis=0)
-    along = (ends - origin) @ u
-    across = np.abs((ends - origin) @ np.array([-u[1], u[0]]))
-    lo, hi = float(along.min()), float(along.max())
-    centre = origin + 0.5 * (lo + hi) * u
-    return centre, float((across + radii).max()), 0.5 * (hi - lo) * u
+    ends, radii = _member_ends(obstacles, np.array([members]))
+    centres, cover_radii, half_axes = _covers(ends, radii)
+    return centres[0], float(cover_radii[0]), half_axes[0]
+
+
+def _member_ends(obstacles: Obstacles, groups: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For each row of member indices (k, m): the end points of its members, all start points
+    first (k, 2m, 2), and the radius of the capsule each end point belongs to (k, 2m)."""
+    ends = np.concatenate([obstacles.segment_starts[groups], obstacles.segment_ends[groups]],
+                          axis=1)
+    radii = np.concatenate([obstacles.radii[groups], obstacles.radii[groups]], axis=1)
+    return ends, radii
+
+
+def _covers(ends: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Centres (k, 2), radii (k,) and half axes (k, 2) of the covering capsules of k groups
+    given as their end points (k, n, 2) and those points' capsule radii (k, n)."""
+    gaps = ends[:, :, None, :] - ends[:, None, :, :]
+    far = np.einsum('gijk,gijk->gij', gaps, gaps).reshape(len(ends), -1)
+    i, j = np.unravel_index(far.argmax(axis=1), gaps.shape[1:3])   # two farthest end points
+    rows = np.arange(len(ends))
+    axis = ends[rows, i] - ends[rows, j]
+    norm = np.hypot(axis[:, 0], axis[:, 1])[:, None]
+    u = np.where(norm > 0.0, axis / np.where(norm > 0.0, norm, 1.0), [1.0, 0.0])
+    origin = ends.mean(axis=1)
+    rel = ends - origin[:, None, :]
+    along = np.matmul(rel, u[:, :, None])[:, :, 0]
+    normal = np.column_stack((-u[:, 1], u[:, 0]))
+    across = np.abs(np.matmul(rel, normal[:, :, None])[:, :, 0])
+    lo, hi = along.min(axis=1), along.max(axis=1)
+    centres = origin + (0.5 * (lo + hi))[:, None] * u
+    return centres, (across + radii).max(axis=1), (0.5 * (hi - lo))[:, None] * u
