@@ -161,7 +161,12 @@ def nearest_on_segments(x: Sequence[float] | np.ndarray, a: np.ndarray,
     ab = b - a
     length2 = np.einsum('ij,ij->i', ab, ab)
     s = np.einsum('ij,ij->i', p - a, ab) / np.where(length2 > 0.0, length2, 1.0)
-    return a + np.clip(s, 0.0, 1.0)[:, None] * ab
+    return a + unit_interval(s)[:, None] * ab
+
+
+def unit_interval(s: np.ndarray) -> np.ndarray:
+    """s clamped to [0, 1], as np.clip does (two ufunc calls: cheaper than its wrappers)."""
+    return np.minimum(np.maximum(s, 0.0), 1.0)
 
 
 def _points(x: Sequence[float] | np.ndarray) -> np.ndarray:
@@ -175,7 +180,7 @@ def point_segment_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray) ->
     ab = b - a
     rel = points - a
     denom = float(ab @ ab)
-    s = np.clip(rel @ ab / denom, 0.0, 1.0) if denom > 0.0 else np.zeros(len(rel))
+    s = unit_interval(rel @ ab / denom) if denom > 0.0 else np.zeros(len(rel))
     closest = a + s[:, None] * ab
     return np.hypot(*(points - closest).T)
 
@@ -198,9 +203,13 @@ def segment_segment_distances(p: np.ndarray, q: np.ndarray, a: np.ndarray,
     o4 = e[:, 0] * (q[..., 1] - a[:, 1]) - e[:, 1] * (q[..., 0] - a[:, 0])
     collinear = (o1 == 0.0) & (o2 == 0.0)
     meet = (o1 * o2 <= 0.0) & (o3 * o4 <= 0.0) & ~collinear
-    to_pq = point_segment_distances if p.ndim == 1 else segment_distances
-    ends = np.minimum.reduce([
-        segment_distances(p, a, b), segment_distances(q, a, b), to_pq(a, p, q), to_pq(b, p, q)])
+    if p.ndim == 1:
+        ends = np.minimum.reduce([segment_distances(p, a, b), segment_distances(q, a, b),
+                                  point_segment_distances(a, p, q),
+                                  point_segment_distances(b, p, q)])
+    else:                       # the four end-point distances of every pair in one call
+        ends = segment_distances(np.concatenate((p, q, a, b)), np.concatenate((a, a, p, p)),
+                                 np.concatenate((b, b, q, q))).reshape(4, -1).min(axis=0)
     return np.where(meet, 0.0, ends)
 
 
