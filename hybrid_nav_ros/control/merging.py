@@ -48,15 +48,15 @@ def merge_overlapping(obstacles: Obstacles) -> Obstacles:
     pairs = _overlapping_pairs(obstacles)
     if not len(pairs):
         return obstacles
+    rho = obstacles.radii
     pair_radii = _covers(*_member_ends(obstacles, pairs))[1]
-    tight = [(int(i), int(j)) for (i, j), radius in zip(pairs, pair_radii)
-             if _tight(obstacles, [i, j], radius)]
-    if not tight:
+    tight = pairs[_tight(pair_radii, np.maximum(rho[pairs[:, 0]], rho[pairs[:, 1]]))]
+    if not len(tight):
         return obstacles
     centres, radii, ids, half_axes = [], [], [], []
-    for members in _groups(n, tight):
+    for members in _groups(n, tight.tolist()):
         cover = _cover(obstacles, members) if len(members) > 1 else None
-        if cover is None or not _tight(obstacles, members, cover[1]):
+        if cover is None or not _tight(cover[1], float(rho[members].max())):
             for k in members:
                 centres.append(obstacles.centres[k])
                 radii.append(obstacles.radii[k])
@@ -70,9 +70,10 @@ def merge_overlapping(obstacles: Obstacles) -> Obstacles:
     return Obstacles(np.array(centres), np.array(radii), tuple(ids), np.array(half_axes))
 
 
-def _tight(obstacles: Obstacles, members: list[int], radius: float) -> bool:
-    """True when a cover's radius is within TIGHT_RADIUS_RATIO of the largest member's."""
-    return radius <= TIGHT_RADIUS_RATIO * float(obstacles.radii[members].max())
+def _tight(radius: float | np.ndarray, largest: float | np.ndarray) -> bool | np.ndarray:
+    """True when a cover's radius is within TIGHT_RADIUS_RATIO of its largest member's
+    radius ``largest`` (element-wise for arrays)."""
+    return radius <= TIGHT_RADIUS_RATIO * largest
 
 
 def _overlapping_pairs(obstacles: Obstacles) -> np.ndarray:
