@@ -337,6 +337,8 @@ class ControlPipeline:
         self.last_gate: GateResult | None = None     # the gate's result of the latest tick
         self.gate_last_reason = ''                   # reason of the latest intervention
         self._tick_seen: Obstacles | None = None     # what the latest automaton tick saw
+        #: The inputs of the latest tick's obstacles and those obstacles (_tick_obstacles).
+        self._tick_inputs: tuple[tuple, Obstacles] | None = None
 
     # -- configuration ------------------------------------------------------------------
     @property
@@ -698,11 +700,22 @@ class ControlPipeline:
     def _tick_obstacles(self) -> Obstacles:
         """The automaton's obstacles: the perceived ones, grown by l for a unicycle (§7a),
         with every group that overlaps once grown merged into one capsule
-        (:func:`~.merging.merge_overlapping`: D1b could never separate them)."""
+        (:func:`~.merging.merge_overlapping`: D1b could never separate them).
+
+        Once per input: a tick with the same scan, PoseArray and settings as the previous
+        one (the control rate is above the scan rate) gets the same object back, so the
+        automaton also reuses its per-obstacle figures (it keys them on the object)."""
+        inputs = (self.scan, self.scan_velocities, self.pose_array, self.moving, self.robot,
+                  self.safety, self.scan_params, self.params)
+        kept = self._tick_inputs
+        if kept is not None and all(a is b for a, b in zip(kept[0], inputs)):
+            return kept[1]
         obstacles = self._obstacles()
         if self.robot is not None and self.robot.point_offset != 0.0:
             obstacles = inflated_obstacles(obstacles, self.robot.point_offset)
-        return merge_overlapping(obstacles)
+        obstacles = merge_overlapping(obstacles)
+        self._tick_inputs = (inputs, obstacles)
+        return obstacles
 
     def _checked(self, tick: TickResult, yaw: float) -> Command:
         """Body-frame command; a non-finite or over-limit command (a bug) becomes zero."""
