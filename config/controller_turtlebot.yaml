@@ -119,8 +119,8 @@
     # odometry that turned less than this (and moved less than stall_distance_m) has not moved [rad] (0, 3.14159]
     stall_angle_rad: 0.05
     carrot:
-      # arc length from the robot's projection on the plan to the carrot [m] [0.05, 20]
-      lookahead_m: 1.2
+      # farthest arc length beyond the robot's projection on the plan at which the carrot is taken (the farthest feasible point in sight up to it) [m] [0.05, 20]
+      lookahead_m: 4.0
       # the carrot moves on when the robot is this close to it (< lookahead_m) [m] (0, 10]
       reach_radius_m: 0.35
       # D_min: clearance the carrot keeps from every obstacle's forbidden sets H_1 and H_2 [m] [0, 1]

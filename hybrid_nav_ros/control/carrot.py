@@ -3,7 +3,8 @@
 A plan is a polyline in the odom frame (a nav_msgs/Path from the ``planner`` node or Nav2's
 planner). :class:`CarrotTracker` projects the robot onto it (monotonically: the projection's
 arc length never decreases, so a robot pushed back by an obstacle does not re-aim behind
-itself) and offers the point ``lookahead_m`` further along as the target x_t.
+itself) and offers a point at most ``lookahead_m`` further along as the target x_t: the
+farthest one in sight that is feasible (below), so the carrot is far and moves seldom.
 
 Target feasibility (the wedge construction generalised to capsules): for a capsule
 ``Ō = S ⊕ ρ·B̄`` with ``r_s = ρ + δ``, the target lies outside both forbidden sets H_1, H_2
@@ -14,11 +15,24 @@ with r_s + D_min. :func:`subtended_angle` implements the test for every capsule 
 formula is its special case); we use it with r_s + D_min for capsules too (exact for disks; for
 a segment it is the feasibility test of the capsule grown by D_min).
 
+Which obstacles count: only those the automaton detects from the robot's position x with the
+candidate as target, dist(x, Ō_i) ≤ c0_i + ε (:func:`relevant`; c0_i = c0 + L_i·max(0, cos 2φ_i)
+in the candidate's frame, docs/controller.md §9.2). A wall the robot does not detect is never
+stored as ℓ, so its wedge does not constrain the target; and testing every wall in sight
+leaves no feasible point in a room (a 4 m wall subtends more than 90° from anywhere within
+about 2 m of it), which made the old choice fall back to near, infeasible carrots.
+
+Which candidate: those from ``reach_radius_m`` to ``lookahead_m`` beyond the projection, in
+``search_step_m``; the stretch in sight is the candidates from the nearest on up to the first
+whose segment from x enters an obstacle; the carrot is the farthest feasible candidate of
+that stretch (else the stretch's candidate of largest margin, else any in sight, else any).
+
 Hysteresis: the carrot is piecewise constant. It moves only when the robot has come within
 ``reach_radius_m`` of it, has passed it along the path, or it became infeasible for the
-current obstacles (a new obstacle seen); each move resets the hybrid state as a new target
-does, so :attr:`CarrotTracker.changes` counts them. The final goal is the path's last point;
-once it is the carrot it stays (the automaton's goal handling applies as for goal_pose).
+obstacles now relevant and a feasible candidate exists; each move resets the hybrid state as
+a new target does, so :attr:`CarrotTracker.changes` counts them. The final goal is the path's
+last point; once it is the carrot it stays (the automaton's goal handling applies as for
+goal_pose).
 """
 
 from __future__ import annotations
@@ -30,7 +44,8 @@ from typing import Sequence
 import numpy as np
 
 from ..errors import ParameterError
-from .geometry import Obstacles, Vec, segment_distances, segment_segment_distances
+from .geometry import (Obstacles, Vec, capsule_extra_margin, capsule_frame, segment_distances,
+                       segment_segment_distances)
 from .params import check_fields, param_field
 
 HALF_PI = 0.5 * math.pi
@@ -41,7 +56,8 @@ class CarrotParams:
     """Settings of the carrot on a global plan (all live-tunable)."""
 
     lookahead_m: float = param_field(
-        1.2, 'm', 'arc length from the robot\'s projection on the plan to the carrot',
+        4.0, 'm', 'farthest arc length beyond the robot\'s projection on the plan at which '
+        'the carrot is taken (the farthest feasible point in sight up to it)',
         low=0.05, high=20.0)
     reach_radius_m: float = param_field(
         0.35, 'm', 'the carrot moves on when the robot is this close to it (< lookahead_m)',
@@ -83,18 +99,52 @@ def subtended_angle(p: Sequence[float], a: np.ndarray, b: np.ndarray,
 
 
 def feasible(target: Sequence[float], obstacles: Obstacles, delta: float,
-             d_min: float) -> tuple[bool, float]:
-    """Is ``target`` feasible for every obstacle (with clearance d_min)? And the worst margin.
+             d_min: float, x: Sequence[float] | None = None,
+             detection: float = math.inf) -> tuple[bool, float]:
+    """Is ``target`` feasible for every relevant obstacle (with clearance d_min)? And the worst
+    margin.
 
     Margin = 90° − the widest subtended angle of ``S_i ⊕ (ρ_i + δ + d_min)·B̄`` [rad];
-    feasible iff it is > 0 (+π/2 without obstacles).
+    feasible iff it is > 0 (+π/2 without relevant obstacles). With robot position ``x`` only
+    the obstacles the automaton detects from x with this target count (:func:`relevant`,
+    ``detection`` = c0 + ε); without x, all.
     """
+    if x is not None and len(obstacles):
+        obstacles = _subset(obstacles, relevant(x, target, obstacles, delta, detection))
     if not len(obstacles):
         return True, HALF_PI
     widths = subtended_angle(target, obstacles.segment_starts, obstacles.segment_ends,
                              obstacles.radii + delta + d_min)
     margin = HALF_PI - float(widths.max())
     return margin > 0.0, margin
+
+
+def relevant(x: Sequence[float], target: Sequence[float], obstacles: Obstacles, delta: float,
+             detection: float) -> np.ndarray:
+    """Mask of the obstacles detected from x when ``target`` is x_t: dist(x, Ō_i) ≤ c0_i + ε.
+
+    ``detection`` is c0 + ε; c0_i − c0 = L_i·max(0, cos 2φ_i) (docs/controller.md §9.2) in
+    the frame of capsule i toward this target. Only these obstacles' wedges constrain the
+    target now: a room's far wall is never stored as ℓ from here, yet a carrot near the robot
+    lies in its forbidden set (a 4 m wall subtends more than 90° from anywhere within about
+    2 m of it), so testing it would leave no feasible carrot in a room (docs/rooms.md).
+    """
+    dist = obstacles.distances(x)
+    mask = dist <= detection
+    far = ~mask & np.any(obstacles.half_axes != 0.0, axis=1) & np.isfinite(detection)
+    for k in np.flatnonzero(far):
+        centre, h = obstacles.centres[k], obstacles.half_axes[k]
+        frame, _ = capsule_frame(centre, h, float(obstacles.radii[k]) + delta, target)
+        c, s = frame.e1
+        extra = capsule_extra_margin((c * h[0] + s * h[1], -s * h[0] + c * h[1]))
+        mask[k] = dist[k] <= detection + extra
+    return mask
+
+
+def _subset(obstacles: Obstacles, mask: np.ndarray) -> Obstacles:
+    return Obstacles.trusted(obstacles.centres[mask], obstacles.radii[mask],
+                             tuple(i for i, m in zip(obstacles.ids, mask) if m),
+                             obstacles.half_axes[mask])
 
 
 def in_sight(x: Sequence[float], target: Sequence[float], obstacles: Obstacles) -> bool:
@@ -119,6 +169,7 @@ class CarrotTracker:
         self.changes = 0                           # carrot moves, the first one included
         self.feasible = True
         self.changed = False                       # did the last update move the carrot?
+        self._detection = math.inf                 # c0 + ε of the automaton (relevant())
 
     # -- the plan ------------------------------------------------------------------------
     def set_params(self, params: CarrotParams) -> None:
@@ -175,15 +226,28 @@ class CarrotTracker:
         return self.carrot is not None and self.s_carrot >= self.length
 
     # -- per tick ------------------------------------------------------------------------
-    def update(self, x: Sequence[float], obstacles: Obstacles, delta: float) -> Vec | None:
-        """The carrot for robot position x (None without a plan); sets :attr:`changed`."""
+    def update(self, x: Sequence[float], obstacles: Obstacles, delta: float,
+               detection: float = math.inf) -> Vec | None:
+        """The carrot for robot position x (None without a plan); sets :attr:`changed`.
+
+        ``detection`` = c0 + ε of the automaton: feasibility counts only the obstacles it
+        detects from x with the carrot as target (:func:`relevant`); inf counts all.
+        """
         self.changed = False
         if self.points is None:
             return None
+        self._detection = detection
         self.s_projection = self._project(x)
-        if self.carrot is not None and not self._must_move(x, obstacles, delta):
+        if self.carrot is None or self._reached_or_passed(x):
+            return self._choose(x, obstacles, delta)
+        if self.at_goal or self._feasible(self.carrot, x, obstacles, delta)[0]:
+            self.feasible = True
             return self.carrot
-        return self._choose(x, obstacles, delta)
+        s, ok = self._search(x, obstacles, delta)
+        self.feasible = ok
+        if ok:                        # a feasible alternative exists (else keep: no chatter)
+            self._move_to(s)
+        return self.carrot
 
     def advance(self, x: Sequence[float], obstacles: Obstacles, delta: float) -> Vec | None:
         """Move the carrot one look-ahead beyond the current one (a recovery's request)."""
@@ -192,63 +256,61 @@ class CarrotTracker:
         self.s_projection = max(self.s_projection, self.s_carrot)
         return self._choose(x, obstacles, delta)
 
-    def _must_move(self, x: Sequence[float], obstacles: Obstacles, delta: float) -> bool:
+    def _reached_or_passed(self, x: Sequence[float]) -> bool:
         if self.at_goal:
             return False
-        if math.dist(x, self.carrot) <= self.params.reach_radius_m:
-            return True
-        if self.s_projection >= self.s_carrot:
-            return True
-        ok, _ = feasible(self.carrot, obstacles, delta, self.params.min_target_clearance_m)
-        if ok:
-            self.feasible = True
-            return False
-        return self._feasible_alternative(x, obstacles, delta)
+        return (math.dist(x, self.carrot) <= self.params.reach_radius_m
+                or self.s_projection >= self.s_carrot)
 
-    def _feasible_alternative(self, x: Sequence[float], obstacles: Obstacles,
-                              delta: float) -> bool:
-        """True if some candidate in sight is feasible (else keep the carrot: no chatter)."""
-        d_min = self.params.min_target_clearance_m
-        self.feasible = any(feasible(p, obstacles, delta, d_min)[0] and in_sight(x, p, obstacles)
-                            for p in map(self.point_at, self._candidates()))
-        return self.feasible
+    def _feasible(self, point: Vec, x: Sequence[float], obstacles: Obstacles,
+                  delta: float) -> tuple[bool, float]:
+        return feasible(point, obstacles, delta, self.params.min_target_clearance_m, x,
+                        self._detection)
 
     def _choose(self, x: Sequence[float], obstacles: Obstacles, delta: float) -> Vec:
-        """The first feasible candidate in sight of x, else the candidate in sight (then any)
-        of largest margin; counts a change."""
-        d_min = self.params.min_target_clearance_m
-        best_s, best_key = None, (False, -math.inf)
-        for s in self._candidates():
-            point = self.point_at(s)
-            ok, margin = feasible(point, obstacles, delta, d_min)
-            seen = in_sight(x, point, obstacles)
-            if ok and seen:
-                best_s, best_key = s, (True, margin)
-                break
-            if (seen, margin) > best_key:
-                best_s, best_key = s, (seen, margin)
-        best_margin = best_key[1]
-        self.feasible = best_margin > 0.0
-        carrot = self.point_at(best_s)
+        """Move the carrot to the best candidate (:meth:`_search`); counts a change."""
+        s, self.feasible = self._search(x, obstacles, delta)
+        return self._move_to(s)
+
+    def _search(self, x: Sequence[float], obstacles: Obstacles, delta: float
+                ) -> tuple[float, bool]:
+        """The farthest feasible candidate of the stretch in sight of x (every candidate from
+        the nearest up to it in sight), else the one of largest margin there, else of largest
+        margin in sight anywhere (then at all); and whether it is feasible.
+
+        Farthest: a far target subtends small angles at every wall, so it is feasible more
+        often, and it moves less often (each move resets the hybrid state).
+        """
+        candidates = self._candidates()
+        points = [self.point_at(s) for s in candidates]
+        seen = [in_sight(x, p, obstacles) for p in points]
+        stretch = next((k for k, ok in enumerate(seen) if not ok), len(seen))
+        for k in range(stretch - 1, -1, -1):
+            if self._feasible(points[k], x, obstacles, delta)[0]:
+                return candidates[k], True
+        pool = range(stretch) if stretch else range(len(candidates))
+        best = max(pool, key=lambda k: (seen[k],
+                                        self._feasible(points[k], x, obstacles, delta)[1]))
+        return candidates[best], False
+
+    def _move_to(self, s: float) -> Vec:
+        carrot = self.point_at(s)
         if carrot != self.carrot:
             self.changes += 1
             self.changed = True
-        self.carrot, self.s_carrot = carrot, best_s
+        self.carrot, self.s_carrot = carrot, s
         return carrot
 
     def _candidates(self) -> list[float]:
-        """Arc lengths to try: the nominal look-ahead, nearer ones, then farther ones (up to
-        one more look-ahead; the final goal when that reaches it). Never past the goal."""
+        """Arc lengths to try, nearest first: from reach_radius_m beyond the projection in
+        search_step_m up to lookahead_m beyond it, or to the final goal when that is nearer.
+        Never past the goal."""
         prm, end = self.params, self.length
-        nominal = min(self.s_projection + prm.lookahead_m, end)
-        if nominal >= end:
-            return [end]
         nearest = self.s_projection + prm.reach_radius_m
-        back = np.arange(nominal, nearest, -prm.search_step_m)
-        farthest = nominal + prm.lookahead_m
-        ahead = np.arange(nominal + prm.search_step_m, min(end, farthest), prm.search_step_m)
-        tail = [end] if farthest >= end else []
-        return [float(s) for s in back] + [float(s) for s in ahead] + tail
+        farthest = min(end, self.s_projection + prm.lookahead_m)
+        if nearest >= farthest:
+            return [farthest]
+        return [float(s) for s in np.arange(nearest, farthest, prm.search_step_m)] + [farthest]
 
     def point_at(self, s: float) -> Vec:
         """The plan point at arc length s (clamped to the plan)."""

@@ -122,7 +122,8 @@ class Supervisor:
                 return self._set(Supervision(Status.RECOVERING, self.recovery.reason, None, u))
             replan = self._after_backoff(x, obstacles)
         if self.tracker.active:
-            carrot = self.tracker.update(x, obstacles, self.controller.params.delta)
+            prm = self.controller.params
+            carrot = self.tracker.update(x, obstacles, prm.delta, prm.c0 + prm.epsilon)
             if self.tracker.changed:
                 self.controller.set_target(carrot)
                 self.watchdog.reset()

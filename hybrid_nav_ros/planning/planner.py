@@ -21,7 +21,15 @@ Construction (shapely 2 + networkx):
 * A* with the Euclidean heuristic (admissible and consistent for Euclidean edge weights).
 
 ``clearance_m`` keeps the path (and so the controller's carrot) off the inflated boundary;
-if no path exists with it, the planner retries with half of it, a quarter, and 0.
+if no path exists with it, the planner retries with half of it, a quarter, and 0. When a path
+exists with it, the planner keeps the **widest** clearance up to ``max_clearance_m`` that still
+leaves a path no longer than ``max_detour`` times the path with ``clearance_m`` (bisection to
+``clearance_tolerance_m``, then that value less the tolerance): a
+door or gap narrower than 2·max_clearance_m is then crossed through its middle, not round a
+jamb's corner. A path that hugs a jamb puts the carrot where the jamb's wall subtends more
+than 90° (the target infeasible for its wedge, docs/controller.md §9.2) and, for a unicycle
+whose controlled point sees every obstacle grown by l, even inside the grown jamb
+(docs/rooms.md, "Doors").
 """
 
 from __future__ import annotations
@@ -39,7 +47,7 @@ from shapely.ops import unary_union
 
 from ..control.geometry import Obstacles
 from ..control.params import check_fields, param_field
-from ..errors import HybridNavError
+from ..errors import HybridNavError, ParameterError
 
 #: The union is shrunk by this much [m] before the edge test (boundary edges are free).
 EDGE_EPSILON = 1e-7
@@ -61,9 +69,22 @@ class PlannerParams:
     quad_segs: int = param_field(
         6, '1', 'polygon segments per quarter circle of each inflated capsule (the polygon '
         'is circumscribed: it contains the capsule)', low=1, high=64)
+    max_clearance_m: float = param_field(
+        0.35, 'm', 'the widest clearance tried: the path keeps the largest clearance in '
+        '[clearance_m, max_clearance_m] that leaves a path, so narrow doors are crossed in '
+        'their middle (= clearance_m: no search)', low=0.0, high=2.0)
+    clearance_tolerance_m: float = param_field(
+        0.01, 'm', 'resolution of the search for the widest clearance', low=0.001, high=0.5)
+    max_detour: float = param_field(
+        1.2, '1', 'a wider clearance is kept only if its path is at most this many times as '
+        'long as the path with clearance_m (a door is not traded for a long way round)',
+        low=1.0, high=10.0)
 
     def __post_init__(self) -> None:
         check_fields(self)
+        if self.max_clearance_m < self.clearance_m:
+            raise ParameterError('max_clearance_m', f'must be >= clearance_m = '
+                                 f'{self.clearance_m:g}', self.max_clearance_m)
 
 
 @dataclass(frozen=True)
@@ -93,15 +114,58 @@ def plan_path(start: Sequence[float], goal: Sequence[float], obstacles: Obstacle
                                     f'{obstacles.ids[k]} ({-d[k]:.3f} m deep)')
     tried = []
     for clearance in _clearances(params.clearance_m):
-        union = inflated_union(obstacles, clearance, params.quad_segs)
-        if union.contains(Point(a)) or union.contains(Point(b)):
-            tried.append(f'{clearance:g} m: start or goal within the clearance')
+        points, why = _path_with(a, b, obstacles, clearance, params.quad_segs)
+        if points is None:
+            tried.append(f'{clearance:g} m: {why}')
             continue
-        points = _visibility_path(a, b, union)
-        if points is not None:
-            return Plan(points, float(np.sum(np.hypot(*np.diff(points, axis=0).T))), clearance)
-        tried.append(f'{clearance:g} m: goal not reachable')
+        if clearance == params.clearance_m:
+            clearance, points = _widest(a, b, obstacles, params, points)
+        return Plan(points, _length(points), clearance)
     raise PlanningError('planner: no path from start to goal (' + '; '.join(tried) + ')')
+
+
+def _path_with(a: tuple[float, float], b: tuple[float, float], obstacles: Obstacles,
+               clearance: float, quad_segs: int) -> tuple[np.ndarray | None, str]:
+    """The shortest path keeping ``clearance`` from the inflated capsules, or None and why."""
+    union = inflated_union(obstacles, clearance, quad_segs)
+    if union.contains(Point(a)) or union.contains(Point(b)):
+        return None, 'start or goal within the clearance'
+    points = _visibility_path(a, b, union)
+    return (points, '') if points is not None else (None, 'goal not reachable')
+
+
+def _widest(a: tuple[float, float], b: tuple[float, float], obstacles: Obstacles,
+            params: 'PlannerParams', points: np.ndarray) -> tuple[float, np.ndarray]:
+    """The widest clearance in [clearance_m, max_clearance_m] whose path is at most
+    ``max_detour`` times as long as ``points`` (the path with clearance_m), and that path.
+
+    Bisection on the clearance (the inflated union only grows with it, so paths exist up to
+    some clearance and their length does not decrease), to ``clearance_tolerance_m``; the
+    result is the largest clearance found less one tolerance, so a gap that sets it keeps a
+    free width of about twice the tolerance for the path.
+    """
+    lo, hi, tol = params.clearance_m, params.max_clearance_m, params.clearance_tolerance_m
+    longest = params.max_detour * _length(points)
+
+    def acceptable(clearance: float) -> np.ndarray | None:
+        found, _ = _path_with(a, b, obstacles, clearance, params.quad_segs)
+        return found if found is not None and _length(found) <= longest else None
+
+    if hi - lo < tol:
+        return lo, points
+    top = acceptable(hi)
+    if top is not None:
+        return hi, top
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if acceptable(mid) is not None else (lo, mid)
+    margin = lo - tol
+    found = acceptable(margin) if margin > params.clearance_m else None
+    return (margin, found) if found is not None else (params.clearance_m, points)
+
+
+def _length(points: np.ndarray) -> float:
+    return float(np.sum(np.hypot(*np.diff(points, axis=0).T)))
 
 
 def inflated_union(obstacles: Obstacles, clearance: float, quad_segs: int):

@@ -214,7 +214,9 @@ def test_plan_sets_goal_and_carrot_and_reports_status():
     status = pipe.status_dict(0.05)
     assert status['status'] == 'NAVIGATING' and status['plan'] is True
     assert status['goal'] == [3.0, 3.0]
-    assert status['target'] == pytest.approx([1.2, 0.0])          # the default look-ahead
+    # The farthest point in sight up to the default look-ahead (4 m): the corner (3, 0) is
+    # 3 m along, then 1 m up the second leg.
+    assert status['target'] == pytest.approx([3.0, 1.0])
     assert command.vx > 0.0 and status['carrot_changes'] == 1
 
 

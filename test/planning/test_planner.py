@@ -48,7 +48,7 @@ def test_disjoint_disks_agree_with_the_exact_path(seed):
             if all(math.dist(c, d) > 1.1 for d in centres[:k])]
     disks = Obstacles(np.array(keep), np.full(len(keep), 0.45))
     start, goal = (0.0, 0.1), (8.0, -0.1)
-    params = PlannerParams(clearance_m=0.0, quad_segs=8)
+    params = PlannerParams(clearance_m=0.0, quad_segs=8, max_clearance_m=0.0)
     plan = plan_path(start, goal, disks, params)
     exact = shortest_path_length(start, goal, disks)
     grow = 1.0 / math.cos(math.pi / 32.0)
@@ -69,7 +69,8 @@ def test_circumscribed_polygon_contains_the_capsule():
 
 def test_wall_across_the_line_is_passed_round_an_end_with_clearance():
     obstacles = walls(((2.0, -1.0), (2.0, 3.0)))
-    plan = plan_path((0.0, 0.0), (4.0, 0.0), obstacles, PlannerParams(clearance_m=0.1))
+    plan = plan_path((0.0, 0.0), (4.0, 0.0), obstacles,
+                     PlannerParams(clearance_m=0.1, max_clearance_m=0.1))
     assert plan.clearance_m == 0.1
     assert np.allclose(plan.points[[0, -1]], [[0.0, 0.0], [4.0, 0.0]])
     assert clearance_along(plan.points, obstacles) >= 0.1 - 1e-6
