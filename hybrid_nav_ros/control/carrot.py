@@ -25,7 +25,8 @@ about 2 m of it), which made the old choice fall back to near, infeasible carrot
 Which candidate: those from ``reach_radius_m`` to ``lookahead_m`` beyond the projection, in
 ``search_step_m``; the stretch in sight is the candidates from the nearest on up to the first
 whose segment from x enters an obstacle; the carrot is the farthest feasible candidate of
-that stretch (else the stretch's candidate of largest margin, else any in sight, else any).
+that stretch, else the nearest feasible one beyond it (past a door, :meth:`_search`), else
+the candidate in sight (then any) of largest margin.
 
 Hysteresis: the carrot is piecewise constant. It moves only when the robot has come within
 ``reach_radius_m`` of it, has passed it along the path, or it became infeasible for the
@@ -274,23 +275,29 @@ class CarrotTracker:
 
     def _search(self, x: Sequence[float], obstacles: Obstacles, delta: float
                 ) -> tuple[float, bool]:
-        """The farthest feasible candidate of the stretch in sight of x (every candidate from
-        the nearest up to it in sight), else the one of largest margin there, else of largest
-        margin in sight anywhere (then at all); and whether it is feasible.
+        """The best candidate and whether it is feasible: the farthest feasible candidate of
+        the stretch in sight of x (every candidate from the nearest up to it in sight), else
+        the nearest feasible one beyond that stretch, else the candidate in sight (then any)
+        of largest margin.
 
         Farthest: a far target subtends small angles at every wall, so it is feasible more
-        often, and it moves less often (each move resets the hybrid state).
+        often, and it moves less often (each move resets the hybrid state). Beyond the
+        stretch: in a door every point subtends more than 90° at a jamb, so the first
+        feasible point lies past the door, hidden behind a jamb from most approaches; the
+        hybrid law takes the robot round that jamb to it, which a carrot kept in the door
+        (infeasible) never does.
         """
         candidates = self._candidates()
         points = [self.point_at(s) for s in candidates]
         seen = [in_sight(x, p, obstacles) for p in points]
         stretch = next((k for k, ok in enumerate(seen) if not ok), len(seen))
-        for k in range(stretch - 1, -1, -1):
-            if self._feasible(points[k], x, obstacles, delta)[0]:
+        ahead = [*range(stretch - 1, -1, -1), *range(stretch, len(points))]
+        margins: dict[int, float] = {}
+        for k in ahead:
+            ok, margins[k] = self._feasible(points[k], x, obstacles, delta)
+            if ok:
                 return candidates[k], True
-        pool = range(stretch) if stretch else range(len(candidates))
-        best = max(pool, key=lambda k: (seen[k],
-                                        self._feasible(points[k], x, obstacles, delta)[1]))
+        best = max(margins, key=lambda k: (seen[k], margins[k]))
         return candidates[best], False
 
     def _move_to(self, s: float) -> Vec:
