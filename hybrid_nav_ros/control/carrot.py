@@ -29,8 +29,9 @@ that stretch, else the nearest feasible one beyond it (past a door, :meth:`_sear
 the candidate in sight (then any) of largest margin.
 
 Hysteresis: the carrot is piecewise constant. It moves only when the robot has come within
-``reach_radius_m`` of it, has passed it along the path, or it became infeasible for the
-obstacles now relevant and a feasible candidate exists; each move resets the hybrid state as
+``reach_radius_m`` of it, has passed it along the path, an obstacle seen since hides a
+carrot chosen in sight, or it became infeasible for the obstacles now relevant and a
+feasible candidate exists; each move resets the hybrid state as
 a new target does, so :attr:`CarrotTracker.changes` counts them. The final goal is the path's
 last point; once it is the carrot it stays (the automaton's goal handling applies as for
 goal_pose).
@@ -148,13 +149,14 @@ def _subset(obstacles: Obstacles, mask: np.ndarray) -> Obstacles:
                              obstacles.half_axes[mask])
 
 
-def in_sight(x: Sequence[float], target: Sequence[float], obstacles: Obstacles) -> bool:
-    """True if the segment from x to the target enters no obstacle Ō_i."""
+def in_sight(x: Sequence[float], target: Sequence[float], obstacles: Obstacles,
+             margin: float = 0.0) -> bool:
+    """True if the segment from x to the target keeps ``margin`` from every obstacle Ō_i."""
     if not len(obstacles):
         return True
     a, b = obstacles.segment_starts, obstacles.segment_ends
     gap = segment_segment_distances(np.asarray(x, float), np.asarray(target, float), a, b)
-    return bool(np.all(gap >= obstacles.radii))
+    return bool(np.all(gap >= obstacles.radii + margin))
 
 
 class CarrotTracker:
@@ -171,6 +173,7 @@ class CarrotTracker:
         self.feasible = True
         self.changed = False                       # did the last update move the carrot?
         self._detection = math.inf                 # c0 + ε of the automaton (relevant())
+        self._in_sight = False                     # was the carrot in sight when chosen?
 
     # -- the plan ------------------------------------------------------------------------
     def set_params(self, params: CarrotParams) -> None:
@@ -239,7 +242,7 @@ class CarrotTracker:
             return None
         self._detection = detection
         self.s_projection = self._project(x)
-        if self.carrot is None or self._reached_or_passed(x):
+        if self.carrot is None or self._reached_or_passed(x) or self._sight_lost(x, obstacles):
             return self._choose(x, obstacles, delta)
         if self.at_goal or self._feasible(self.carrot, x, obstacles, delta)[0]:
             self.feasible = True
@@ -262,6 +265,14 @@ class CarrotTracker:
             return False
         return (math.dist(x, self.carrot) <= self.params.reach_radius_m
                 or self.s_projection >= self.s_carrot)
+
+    def _sight_lost(self, x: Sequence[float], obstacles: Obstacles) -> bool:
+        """The carrot was chosen in sight and an obstacle seen since hides it: choose again
+        (a far carrot picked before the lidar saw a U's arm would lead into the U)."""
+        if not self._in_sight or self.at_goal:
+            return False
+        self._in_sight = in_sight(x, self.carrot, obstacles)
+        return not self._in_sight
 
     def _feasible(self, point: Vec, x: Sequence[float], obstacles: Obstacles,
                   delta: float) -> tuple[bool, float]:
@@ -296,8 +307,10 @@ class CarrotTracker:
         for k in ahead:
             ok, margins[k] = self._feasible(points[k], x, obstacles, delta)
             if ok:
+                self._in_sight = seen[k]
                 return candidates[k], True
         best = max(margins, key=lambda k: (seen[k], margins[k]))
+        self._in_sight = seen[best]
         return candidates[best], False
 
     def _move_to(self, s: float) -> Vec:

@@ -9,9 +9,21 @@
 2. with a plan (:mod:`.carrot`) it updates the carrot; a new carrot becomes the automaton's
    target, which resets the hybrid state as a new goal does;
 3. it ticks the automaton and feeds the distance to its target to the progress watchdog
-   (:mod:`.progress`);
+   (:mod:`.progress`); an INFEASIBLE tick whose target is in clear sight becomes the
+   straight approach (below);
 4. it derives the :class:`~.recovery.Status`; STUCK and BLOCKED start a recovery, or give
    FAILED once the bound is reached.
+
+Straight approach (docs/controller.md §9.4): the automaton reports INFEASIBLE when its
+target lies in the forbidden set H_q of the stored capsule (a final goal 1.5 m beside a 2 m
+wall, a carrot beside a room's wall); its flow then comes to rest on ∂H_q, short of the
+target, for good. It reports BLOCKED when two obstacles stay detected even at c_min: in a
+0.9 m door a unicycle's controlled point, which sees both jambs grown by l, keeps only a few
+centimetres to each. When the segment from x to the target keeps δ from every obstacle Ō_i
+there is nothing left to avoid on the way, so in both cases the command is the attraction of
+eq. (7), u = −k∇V_o saturated at v_max (mode GO_TO_GOAL), for as long as the segment stays
+clear of every Ō_i (hysteresis δ: no chatter at the margin). Disk worlds that satisfy A1 and
+A2 never give INFEASIBLE or BLOCKED, so the paper's law is unchanged there.
 
 Without a plan the target is the goal (``goal_pose``); the recovery is then the back-off and
 the reset of the hybrid state, which is what ends the dithering of dense clusters: the reset
@@ -21,13 +33,15 @@ docs/design.md, "Dithering").
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Sequence
 
-from .automaton import HybridController, Mode, TickResult
-from .carrot import CarrotParams, CarrotTracker
+from .automaton import HybridController, Mode, TickResult, saturate
+from .carrot import CarrotParams, CarrotTracker, in_sight
 from .geometry import Obstacles, Vec
+from .potentials import attraction_gradient
 from .progress import ProgressParams, ProgressWatchdog
 from .recovery import TERMINAL, Recovery, RecoveryParams, Status
 
@@ -61,6 +75,7 @@ class Supervisor:
         self.status = Status.NAVIGATING
         self.reason = ''
         self.replans_requested = 0
+        self.straight = False                  # the straight approach to an INFEASIBLE target
         self._final: Vec = controller.target
 
     # -- goal and plan ---------------------------------------------------------------------
@@ -127,7 +142,7 @@ class Supervisor:
             if self.tracker.changed:
                 self.controller.set_target(carrot)
                 self.watchdog.reset()
-        tick = self.controller.tick(x, obstacles, t)
+        tick = self._straight(x, obstacles, self.controller.tick(x, obstacles, t))
         if tick.mode is Mode.REACHED and self.tracker.active and not self.tracker.at_goal:
             self.controller.set_target(self.tracker.advance(x, obstacles,
                                                             self.controller.params.delta))
@@ -137,6 +152,23 @@ class Supervisor:
         if status in (Status.STUCK, Status.BLOCKED):
             status, reason = self._trigger(t, x, obstacles, status, reason)
         return self._set(Supervision(status, reason, tick, tick.u, replan))
+
+    def _straight(self, x: Sequence[float], obstacles: Obstacles, tick: TickResult
+                  ) -> TickResult:
+        """An INFEASIBLE or BLOCKED tick with the target in clear sight: the attraction of
+        eq. (7)."""
+        if tick.mode not in (Mode.INFEASIBLE, Mode.BLOCKED):
+            self.straight = False
+            return tick
+        prm, target = self.controller.params, self.controller.target
+        self.straight = in_sight(x, target, obstacles, 0.0 if self.straight else prm.delta)
+        if not self.straight:
+            return tick
+        g = attraction_gradient(x, target, prm.attraction_cap)
+        u = saturate((-prm.k * g[0], -prm.k * g[1]), prm.v_max)
+        why = 'infeasible for the wedge' if tick.mode is Mode.INFEASIBLE else 'blocked'
+        return dataclasses.replace(tick, u=u, mode=Mode.GO_TO_GOAL,
+                                   reason=f'target {why} but in clear sight: straight approach')
 
     def _status(self, tick: TickResult, stuck: bool, t: float) -> tuple[Status, str]:
         if tick.mode is Mode.REACHED:
