@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from hybrid_nav_ros.control.carrot import CarrotParams, CarrotTracker, feasible, subtended_angle
+from hybrid_nav_ros.control.carrot import (CarrotParams, CarrotTracker, feasible, in_sight,
+                                           subtended_angle)
 from hybrid_nav_ros.control.geometry import Obstacles
 from hybrid_nav_ros.errors import HybridNavError
 
@@ -136,3 +137,71 @@ def test_the_same_plan_again_keeps_carrot_and_projection():
     carrot, s = t.carrot, t.s_projection
     assert t.set_plan(list(STRAIGHT)) is None
     assert t.carrot == carrot and t.s_projection == s and t.changes == 1
+
+
+# -- rooms (issue 15): which obstacles count, how far the carrot goes, when it moves ---------
+RHO = 0.23
+DETECTION = 0.45 + 0.05             # c0 + ε of the turtlebot profile
+
+
+def room(*segments):
+    a = np.array([s[0] for s in segments], dtype=float)
+    b = np.array([s[1] for s in segments], dtype=float)
+    return Obstacles.from_segments(a, b, np.full(len(segments), RHO), ids=range(len(segments)))
+
+
+def test_only_the_obstacles_detected_from_the_robot_constrain_the_carrot():
+    # A 4 m wall across the plan at x = 2.6, 3.37 m from the robot: beyond c0_i + ε = c0 + L
+    # + ε = 2.5 m, so the automaton does not detect it from here, yet every candidate within
+    # about 2 m of it subtends 90° or more there. Counting it (the old rule) left no feasible
+    # carrot; counting what is detected keeps the far carrot until the wall is detected.
+    wall = room(((2.6, -2.0), (2.6, 2.0)))
+    t = CarrotTracker(CarrotParams(lookahead_m=3.0))
+    t.set_plan([(-1.0, 0.0), (2.0, 0.0)])
+    assert not any(feasible((x, 0.0), wall, DELTA, 0.05)[0] for x in np.arange(0.6, 2.01, 0.1))
+    carrot = t.update((-1.0, 0.0), wall, DELTA, DETECTION)
+    assert t.feasible and carrot == pytest.approx((2.0, 0.0))
+    assert not feasible(carrot, wall, DELTA, 0.05, (0.5, 0.0), DETECTION)[0]   # detected
+
+
+def test_carrot_is_the_farthest_point_in_sight_up_to_the_lookahead():
+    # The plan turns round the end of a wall at x = 2 (from y = 0.5 up to 3): beyond the
+    # corner the plan is hidden from the start, so the carrot stops short of it.
+    wall = room(((2.0, 0.5), (2.0, 3.0)))
+    t = CarrotTracker(CarrotParams(lookahead_m=4.0, reach_radius_m=0.3))
+    t.set_plan([(0.0, 1.5), (2.0, 0.0), (4.0, 1.5)])
+    carrot = t.update((0.0, 1.5), wall, DELTA, DETECTION)
+    assert in_sight((0.0, 1.5), carrot, wall)
+    assert 2.0 < t.s_carrot < 4.0
+    beyond = t.point_at(t.s_carrot + 0.2)
+    assert not in_sight((0.0, 1.5), beyond, wall)
+
+
+def test_carrot_changes_seldom_along_a_straight_plan():
+    # Each change resets the hybrid state: 10 m at the default look-ahead (4 m) and reach
+    # radius (0.35 m) take 4 carrots (at 1.2 m look-ahead it was 12).
+    t = tracker()
+    for x in np.arange(0.0, 10.0, 0.05):
+        t.update((x, 0.0), Obstacles(), DELTA, DETECTION)
+    assert t.changes <= 4 and t.at_goal
+
+
+def test_carrot_is_chosen_again_when_an_obstacle_seen_later_hides_it():
+    t = tracker(lookahead_m=4.0, reach_radius_m=0.3)
+    t.update((0.0, 0.0), Obstacles(), DELTA, DETECTION)
+    assert t.carrot == pytest.approx((4.0, 0.0))
+    disk = Obstacles(np.array([[2.0, 0.0]]), np.array([0.4]))   # between robot and carrot
+    carrot = t.update((0.05, 0.0), disk, DELTA, DETECTION)
+    assert t.changed and in_sight((0.05, 0.0), carrot, disk)
+
+
+def test_without_a_feasible_carrot_in_sight_the_first_feasible_one_past_the_door():
+    # A door 0.9 m wide in the wall x = 2; every point in the door subtends more than 90° at a
+    # jamb, and the robot, off the door's axis, does not see past the jambs.
+    wall = room(((2.0, -3.0), (2.0, -0.45)), ((2.0, 0.45), (2.0, 3.0)))
+    t = CarrotTracker(CarrotParams(lookahead_m=4.0, reach_radius_m=0.3))
+    t.set_plan([(0.0, -1.0), (1.7, 0.0), (2.3, 0.0), (4.0, 0.0)])
+    x = (1.5, -0.4)
+    carrot = t.update(x, wall, DELTA, DETECTION)
+    assert t.feasible and carrot[0] > 2.3
+    assert feasible(carrot, wall, DELTA, 0.05, x, DETECTION)[0]

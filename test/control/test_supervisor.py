@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from hybrid_nav_ros.control import automaton
-from hybrid_nav_ros.control.automaton import HybridController
+from hybrid_nav_ros.control.automaton import HybridController, Mode
 from hybrid_nav_ros.control.carrot import CarrotParams
 from hybrid_nav_ros.control.geometry import Obstacles
 from hybrid_nav_ros.control.params import ControllerParams
@@ -253,3 +253,25 @@ def test_a_republished_plan_does_not_reset_the_automaton():
     sup.set_plan([(0.0, 0.0), (3.0, 0.0)])
     sup.tick((0.1, 0.0), Obstacles(), 0.05)
     assert sup.tracker.changes == 1 and sup.recovery.count == 1
+
+
+def test_infeasible_target_in_clear_sight_is_approached_straight():
+    # The goal 0.5 m in front of a 4 m wall (it subtends about 150° there: inside H_q): the
+    # automaton's flow comes to rest on ∂H_q short of it (INFEASIBLE). The segment to the goal
+    # is clear of the wall, so the supervisor drives straight at it (eq. 7).
+    prm = ControllerParams()
+    wall = Obstacles.from_segments(np.array([[0.0, -2.0]]), np.array([[0.0, 2.0]]),
+                                   np.array([0.23]), ids=[7])
+    x, goal = (1.0, 0.0), (1.5, 0.0)
+    alone = HybridController(prm, goal).tick(x, wall, 0.0)
+    assert alone.mode is Mode.INFEASIBLE
+    sup = Supervisor(HybridController(prm, goal))
+    out = sup.tick(x, wall, 0.0)
+    assert out.tick.mode is Mode.GO_TO_GOAL and out.status is Status.NAVIGATING
+    assert out.tick.u == pytest.approx((prm.v_max, 0.0))
+    assert sup.straight
+    # A post on the segment to the goal: no straight approach (the automaton's tick stands).
+    post = Obstacles(np.vstack((wall.centres, [[1.3, 0.3]])), np.array([0.23, 0.25]),
+                     (7, 8), np.vstack((wall.half_axes, [[0.0, 0.0]])))
+    sup.tick(x, post, 0.05)
+    assert not sup.straight

@@ -138,3 +138,26 @@ def test_free_space_is_the_straight_segment():
     plan = plan_path((0.0, 0.0), (3.0, 4.0), Obstacles())
     assert plan.length == pytest.approx(5.0)
     assert len(plan.points) == 2
+
+
+def test_narrow_door_is_crossed_in_its_middle_with_the_widest_clearance():
+    # Two rooms, a 0.9 m door centred at y = 1.1 (tb_rooms_door_09_off): the free width
+    # after inflation is 0.9 - 2·0.23 = 0.44 m. With clearance_m alone the path rounds the
+    # lower jamb's corner 0.1 m off its inflated cap; the widest clearance (about 0.21 m)
+    # leaves it the door's middle.
+    room = walls(((-1.0, -2.0), (7.0, -2.0)), ((7.0, -2.0), (7.0, 2.0)),
+                 ((7.0, 2.0), (-1.0, 2.0)), ((-1.0, 2.0), (-1.0, -2.0)),
+                 ((3.0, -2.0), (3.0, 0.65)), ((3.0, 1.55), (3.0, 2.0)))
+    tight = plan_path((0.0, 0.0), (5.5, 0.0), room,
+                      PlannerParams(clearance_m=0.1, max_clearance_m=0.1))
+    plan = plan_path((0.0, 0.0), (5.5, 0.0), room)
+    assert 0.18 < plan.clearance_m < 0.22
+    assert clearance_along(plan.points, room) >= plan.clearance_m - 1e-6
+    assert plan.length <= PlannerParams().max_detour * tight.length
+
+    def crossing(points):
+        for p, q in zip(points, points[1:]):
+            if (p[0] - 3.0) * (q[0] - 3.0) <= 0.0 and p[0] != q[0]:
+                return p[1] + (3.0 - p[0]) * (q[1] - p[1]) / (q[0] - p[0])
+    assert abs(crossing(tight.points) - 1.1) > 0.1
+    assert abs(crossing(plan.points) - 1.1) < 0.05

@@ -107,3 +107,16 @@ def test_a_stopped_robot_is_reported_blocked_and_a_baseline_runs_through_the_sca
     assert res.modes.get('INFEASIBLE', 0) > 0
     apf = run_scan_loop(load_world('tb_phys_1_single'), controller=CONTROLLERS['apf'], seed=0)
     assert apf.time_s > 0.0 and apf.path_length_m > 0.5
+
+
+@pytest.mark.parametrize('name, robot', [('tb_rooms_door_12_off', None),
+                                         ('tb_l_shape', ROBOT)])
+def test_rooms_scenes_are_reached_following_the_plan(name, robot):
+    """Issue 15: with the planner's plan the door off the line (point mass) and the L-shape
+    (unicycle) are reached without contact; before, near carrots infeasible for a room's walls
+    kept the robot dithering in the first room (STUCK) and the goal beside the L's wall left
+    the unicycle at rest on a wedge boundary (BLOCKED)."""
+    res = run_scan_loop(load_world(name), robot=robot, seed=0 if robot is None else 1,
+                        settings=ScanLoopSettings(plan=True))
+    assert res.outcome == 'reached' and res.contacts == 0
+    assert res.time_s < 40.0
