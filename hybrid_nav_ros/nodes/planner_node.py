@@ -14,7 +14,8 @@ it; the controller ignores a plan it already follows. A goal inside an obstacle,
 cannot be reached, is logged as an error and publishes nothing.
 
 Parameters: ``world``, ``frame_id`` and ``republish_period_s`` (read-only), and PlannerParams
-(``clearance_m``, ``quad_segs``; live).
+(``clearance_m``, ``quad_segs``, ``max_clearance_m``, ``clearance_tolerance_m``,
+``max_detour``; live).
 """
 
 from __future__ import annotations
