@@ -30,7 +30,8 @@ the candidate in sight (then any) of largest margin.
 
 Hysteresis: the carrot is piecewise constant. It moves only when the robot has come within
 ``reach_radius_m`` of it, has passed it along the path, an obstacle seen since hides a
-carrot chosen in sight, or it became infeasible for the obstacles now relevant and a
+carrot chosen in sight (its segment from x enters some Ō_i by more than δ), or it became
+infeasible for the obstacles now relevant (margin below −3°, :data:`KEEP_MARGIN`) and a
 feasible candidate exists; each move resets the hybrid state as
 a new target does, so :attr:`CarrotTracker.changes` counts them. The final goal is the path's
 last point; once it is the carrot it stays (the automaton's goal handling applies as for
@@ -51,6 +52,9 @@ from .geometry import (Obstacles, Vec, capsule_extra_margin, capsule_frame, segm
 from .params import check_fields, param_field
 
 HALF_PI = 0.5 * math.pi
+#: A kept carrot counts as infeasible only below this margin [rad] (3°): hysteresis, so the
+#: lidar's noise on a wall's fit does not move the carrot back and forth at 90°.
+KEEP_MARGIN = math.radians(3.0)
 
 
 @dataclass(frozen=True)
@@ -174,6 +178,7 @@ class CarrotTracker:
         self.changed = False                       # did the last update move the carrot?
         self._detection = math.inf                 # c0 + ε of the automaton (relevant())
         self._in_sight = False                     # was the carrot in sight when chosen?
+        self._hide_depth = 0.0                     # δ: how deep an obstacle must hide it
 
     # -- the plan ------------------------------------------------------------------------
     def set_params(self, params: CarrotParams) -> None:
@@ -240,11 +245,11 @@ class CarrotTracker:
         self.changed = False
         if self.points is None:
             return None
-        self._detection = detection
+        self._detection, self._hide_depth = detection, delta
         self.s_projection = self._project(x)
         if self.carrot is None or self._reached_or_passed(x) or self._sight_lost(x, obstacles):
             return self._choose(x, obstacles, delta)
-        if self.at_goal or self._feasible(self.carrot, x, obstacles, delta)[0]:
+        if self.at_goal or self._feasible(self.carrot, x, obstacles, delta)[1] > -KEEP_MARGIN:
             self.feasible = True
             return self.carrot
         s, ok = self._search(x, obstacles, delta)
@@ -271,7 +276,7 @@ class CarrotTracker:
         (a far carrot picked before the lidar saw a U's arm would lead into the U)."""
         if not self._in_sight or self.at_goal:
             return False
-        self._in_sight = in_sight(x, self.carrot, obstacles)
+        self._in_sight = in_sight(x, self.carrot, obstacles, -self._hide_depth)
         return not self._in_sight
 
     def _feasible(self, point: Vec, x: Sequence[float], obstacles: Obstacles,
