@@ -205,3 +205,17 @@ def test_without_a_feasible_carrot_in_sight_the_first_feasible_one_past_the_door
     carrot = t.update(x, wall, DELTA, DETECTION)
     assert t.feasible and carrot[0] > 2.3
     assert feasible(carrot, wall, DELTA, 0.05, x, DETECTION)[0]
+
+
+@pytest.mark.parametrize('width_deg, moves', [(91.0, False), (100.0, True)])
+def test_a_kept_carrot_moves_only_when_clearly_infeasible(width_deg, moves):
+    # Lidar noise on a fit moves a subtended angle by a degree or two about 90°: a kept carrot
+    # is infeasible only below a −3° margin, so it does not move back and forth.
+    t = tracker(lookahead_m=4.0, reach_radius_m=0.3)
+    t.update((0.0, 0.0), Obstacles(), DELTA)
+    assert t.carrot == pytest.approx((4.0, 0.0))
+    grown = 0.3 + DELTA + 0.05                    # ρ + δ + D_min
+    d = grown / math.sin(math.radians(0.5 * width_deg))
+    disk = Obstacles(np.array([[4.0, d]]), np.array([0.3]))
+    t.update((0.05, 0.0), disk, DELTA)
+    assert t.changed is moves
