@@ -68,6 +68,12 @@ MAX_SILHOUETTE_SIN = 0.95
 RESOLVED_RATIO = 1.5
 CIRCLE, SEGMENT, SPLIT, SMALL = 0, 1, 2, 3      # SMALL: a circle whose arc leaves r open
 ROUND = {CIRCLE, SMALL}
+#: Fewest returns whose circle residual can confirm a fitted radius: a circle has three
+#: parameters, so it passes through any three returns exactly (RMS 0). Three nearly
+#: collinear returns (a box side seen edge-on) gave exact circles of 0.8–1.1 m, closing the gap
+#: beside the box; a CIRCLE of fewer returns is therefore kept only up to the radius a SMALL
+#: circle of the same returns would get (:func:`_circle`), else it is that small circle.
+RESOLVING_RETURNS = 4
 
 
 class ScanError(HybridNavError):
@@ -257,10 +263,10 @@ def extract_obstacles(ranges: Sequence[float] | np.ndarray, angle_min: float,
     beam_index = returned.nonzero()[0]
     points = r[beam_index] * _beam_directions(float(angle_min), float(angle_increment),
                                               beams)[beam_index]
-    order, starts, sizes = _clusters(points, beam_index, beams, invalid,
-                                     _covers_full_circle(beams, angle_increment), params)
+    wraps = _covers_full_circle(beams, angle_increment)
+    order, starts, sizes = _clusters(points, beam_index, beams, invalid, wraps, params)
     if order is not None:
-        points = points[order]
+        points, beam_index = points[order], beam_index[order]
     least = params.min_cluster_points
     clusters = len([n for n in sizes if n >= least])
     shapes = _Shapes()
@@ -271,11 +277,13 @@ def extract_obstacles(ranges: Sequence[float] | np.ndarray, angle_min: float,
                                 sizes, least, keep)
         if keep is not None:                 # keep the tiling contiguous
             sizes = [n for n in np.add.reduceat(keep, np.array(starts)).tolist() if n]
-            points, starts = points[keep], [0] * len(sizes)
+            points, beam_index, starts = points[keep], beam_index[keep], [0] * len(sizes)
             for k in range(1, len(sizes)):
                 starts[k] = starts[k - 1] + sizes[k - 1]
+        sight = _Sight(r, beam_index, set(starts), {s + n - 1 for s, n in zip(starts, sizes)},
+                       float(angle_min), float(angle_increment), wraps)
         shapes = _fit_shapes(points, starts, sizes, abs(float(angle_increment)), params,
-                             float(inflation))
+                             float(inflation), sight)
     obstacles = _laser_to_odom(shapes, pose, params, float(inflation))
     return ScanResult(obstacles, beams, len(beam_index), clusters, nan_fraction, failure,
                       len(shapes.circles), len(shapes.segments))
@@ -593,8 +601,80 @@ def _may_be_good(centre: complex, mean: complex, smallest_radius: float, r_max: 
             and ((centre - mean) * mean.conjugate()).real > 0.0)
 
 
+@dataclass
+class _Sight:
+    """What the beams beside each tile saw: the free-space test of a circle (R3).
+
+    ``ranges`` holds every beam's range (+inf: no return, NaN: no information), ``beam`` the
+    beam number of each return in the order of the fitted points, ``firsts`` / ``lasts`` the
+    indices of the returns that start / end a cluster."""
+
+    ranges: np.ndarray
+    beam: np.ndarray
+    firsts: set[int]
+    lasts: set[int]
+    angle_min: float
+    increment: float
+    wraps: bool
+
+    def beside(self, i: int, step: int) -> tuple[complex, float] | None:
+        """(unit direction, range) of the beam beside return i on the side ``step`` (±1) when
+        i ends its cluster there: a no-return, or another cluster's return. None inside a
+        cluster (a return of the same surface, or an outlier of it, is no free space) and
+        when the beam says nothing (NaN, or past the end of a scan that is not a full
+        circle)."""
+        if i not in (self.lasts if step > 0 else self.firsts):
+            return None
+        b, count = int(self.beam[i]) + step, len(self.ranges)
+        if not 0 <= b < count:
+            if not self.wraps:
+                return None
+            b %= count
+        seen = float(self.ranges[b])
+        if math.isnan(seen):
+            return None
+        return cmath.exp(1j * (self.angle_min + b * self.increment)), seen
+
+
+def _refute_seen_through(fit: _Fit, sight: _Sight | None, params: ScanParams) -> _Fit:
+    """Mark a good circle not good when a beam beside its tile passes through it, deeper than
+    ``circle_residual_m``, and sees farther than where it would enter the disk (free space
+    where the disk would be: no disk is there). A flat face with one return of the next
+    surface (a box's far corner, the wall behind a box) fits a circle of 1 m within the
+    tolerance, yet the beams beside it see through that circle by 0.3–0.6 m; the beams beside
+    a real disk graze it at most (its silhouette lies between the last return and the next
+    beam), and a beam stopped nearer (an occluder) refutes nothing. Returns ``fit``."""
+    if sight is None:
+        return fit
+    tol = params.circle_residual_m
+    for k, ok in enumerate(fit.good):
+        if not ok:
+            continue
+        c, radius = fit.centre[k], fit.radius[k]
+        ends = (fit.starts[k], -1), (fit.starts[k] + fit.sizes[k] - 1, 1)
+        for i, step in ends:
+            ray = sight.beside(i, step)
+            if ray is None:
+                continue
+            local = c * ray[0].conjugate()                 # centre in the ray's frame
+            depth = radius - abs(local.imag)
+            if depth > tol and local.real > 0.0 and ray[1] > local.real - math.sqrt(
+                    depth * (2.0 * radius - depth)) + tol:
+                fit.good[k] = False
+                break
+    return fit
+
+
+def _fit_circles(points: np.ndarray, moments: np.ndarray, tiles: list[tuple[int, int]],
+                 params: ScanParams, sight: _Sight | None) -> _Fit:
+    """:func:`_fit_tiles` of ``tiles`` with the circles the scan sees through marked not good
+    (:func:`_refute_seen_through`)."""
+    fit = _fit_tiles(points, moments, [s for s, _ in tiles], [n for _, n in tiles], params)
+    return _refute_seen_through(fit, sight, params)
+
+
 def _fit_shapes(points: np.ndarray, starts: list[int], sizes: list[int], increment: float,
-                params: ScanParams, inflation: float) -> _Shapes:
+                params: ScanParams, inflation: float, sight: _Sight | None = None) -> _Shapes:
     """Circles and segments (laser frame) of the clusters: split, classify, merge.
 
     Every tile (at first: every cluster) is classified by :func:`_classify`; a tile that is
@@ -609,15 +689,16 @@ def _fit_shapes(points: np.ndarray, starts: list[int], sizes: list[int], increme
     cluster = list(range(len(tiles)))
     moments = _moments(points)
     for round_ in range(MAX_SPLIT_ROUNDS + 1):
-        fit = _fit_tiles(points, moments, [s for s, _ in tiles], [n for _, n in tiles],
-                         params)
+        fit = _fit_circles(points, moments, tiles, params, sight)
         kinds = [_classify(fit, k, params, splittable=round_ < MAX_SPLIT_ROUNDS)
                  for k in range(len(tiles))]
         if SPLIT not in kinds:
             break
         tiles, cluster = _split(points, tiles, cluster, kinds, params)
     if len(kinds) > len(starts) and ROUND & set(kinds):
-        fit, kinds, cluster = _merge_circles(points, moments, fit, kinds, cluster, params)
+        fit, kinds, cluster = _merge_circles(points, moments, fit, kinds, cluster, params,
+                                             sight)
+    kinds = _smalls_on_walls(fit, kinds, params, inflation)
     shapes = _Shapes()
     segments: list[int] = []
     for k, kind in enumerate(kinds):
@@ -631,16 +712,42 @@ def _fit_shapes(points: np.ndarray, starts: list[int], sizes: list[int], increme
     return shapes
 
 
+def _smalls_on_walls(fit: _Fit, kinds: list[int], params: ScanParams,
+                     inflation: float) -> list[int]:
+    """``kinds`` with every SMALL tile that lies on a segment's line made a SEGMENT piece.
+
+    A wall seen at a grazing angle returns a few widely spaced points that break into short
+    clusters of their own; each flat one became a small circle whose centre lies behind the
+    wall (0.15–0.25 m, from the chord bound of :func:`_circle`), which then merged with the
+    wall into a capsule 0.1–0.2 m fatter than the wall. A SMALL tile is flat, so it is a short
+    piece of a line: when both its end points lie within ``line_residual_m`` of a SEGMENT
+    piece's line and its capsule overlaps that segment's (gap at most 2ρ, :func:`_collinear`
+    for a short piece), it is that wall seen again and becomes a segment piece, which
+    :func:`_merge_segments` joins to the wall.
+    """
+    walls = [_segment_ends(fit, k) for k, kind in enumerate(kinds) if kind == SEGMENT]
+    if not walls or SMALL not in kinds:
+        return kinds
+    out = list(kinds)
+    for k, kind in enumerate(kinds):
+        if kind == SMALL and any(_collinear(_segment_ends(fit, k), wall, params, inflation)
+                                 for wall in walls):
+            out[k] = SEGMENT
+    return out
+
+
 def _classify(fit: _Fit, k: int, params: ScanParams, splittable: bool) -> int:
     """CIRCLE, SMALL, SEGMENT or SPLIT for tile k: the split test of R3.
 
     A circle fit is *good* when every return is within ``circle_residual_m`` of it, its radius
-    is at most ``r_max_m`` and its centre lies behind the returns (the surface bulges toward
-    the sensor: a concave surface is no disk); the tile is *flat* when every return is within
+    is at most ``r_max_m``, its centre lies behind the returns (the surface bulges toward
+    the sensor: a concave surface is no disk) and the beams beside it do not see through it
+    (:func:`_refute_seen_through`); the tile is *flat* when every return is within
     ``line_residual_m`` of its least-squares line.
 
     1. Good circle, and not flat or its curvature resolved (line RMS above
-       :data:`RESOLVED_RATIO` times the circle RMS): a CIRCLE of the fitted radius.
+       :data:`RESOLVED_RATIO` times the circle RMS): a CIRCLE of the fitted radius (of three
+       returns: at most the small circle's, :func:`_circle`).
     2. Flat: a SEGMENT if at least ``min_segment_length_m`` long, else SMALL, a circle whose
        arc does not determine its radius (:func:`_circle`).
     3. Else SPLIT (two touching disks, a corner, a curved wall), or, when the tile is too
@@ -696,13 +803,20 @@ def _cut_index(run: np.ndarray, params: ScanParams) -> int:
         best = int(np.argmax(concavity))
         if concavity[best] > params.line_residual_m:
             return min(max(reach + best, least), size - least)
+    return _end_point_cut(run, least)
+
+
+def _end_point_cut(run: np.ndarray, least: int) -> int:
+    """The iterative end-point fit's cut of a run: its return farthest from the chord of the
+    run, keeping ``least`` returns on either side."""
     chord = run[-1] - run[0]
     away = np.abs((np.conj(chord) * (run - run[0])).imag)
-    return min(max(int(np.argmax(away)), least), size - least)
+    return min(max(int(np.argmax(away)), least), len(run) - least)
 
 
 def _merge_circles(points: np.ndarray, moments: np.ndarray, fit: _Fit, kinds: list[int],
-                   cluster: list[int], params: ScanParams) -> tuple[_Fit, list[int], list[int]]:
+                   cluster: list[int], params: ScanParams,
+                   sight: _Sight | None = None) -> tuple[_Fit, list[int], list[int]]:
     """Merge adjacent pieces of one cluster that a single circle explains.
 
     The splits cut a disk wherever its returns are farthest from a chord, so one disk may end
@@ -714,7 +828,7 @@ def _merge_circles(points: np.ndarray, moments: np.ndarray, fit: _Fit, kinds: li
     """
     while True:
         for offset in (0, 1):
-            joined = _try_joins(points, moments, fit, kinds, cluster, params, offset)
+            joined = _try_joins(points, moments, fit, kinds, cluster, params, offset, sight)
             if joined is not None:
                 fit, kinds, cluster = joined
                 break
@@ -723,8 +837,8 @@ def _merge_circles(points: np.ndarray, moments: np.ndarray, fit: _Fit, kinds: li
 
 
 def _try_joins(points: np.ndarray, moments: np.ndarray, fit: _Fit, kinds: list[int],
-               cluster: list[int], params: ScanParams,
-               offset: int) -> tuple[_Fit, list[int], list[int]] | None:
+               cluster: list[int], params: ScanParams, offset: int,
+               sight: _Sight | None = None) -> tuple[_Fit, list[int], list[int]] | None:
     """One round of :func:`_merge_circles` with pairs starting at ``offset``; None when no
     join is accepted."""
     count = len(kinds)
@@ -739,7 +853,7 @@ def _try_joins(points: np.ndarray, moments: np.ndarray, fit: _Fit, kinds: list[i
         tiles.append((fit.starts[k], size))
         owners.append(cluster[k])
         k += 2 if k in first else 1
-    merged = _fit_tiles(points, moments, [s for s, _ in tiles], [n for _, n in tiles], params)
+    merged = _fit_circles(points, moments, tiles, params, sight)
     # splittable=True: a join is kept only when one circle explains it (SPLIT is not round)
     accepted = {fit.starts[k] for k in pairs
                 if _classify(merged, merged.starts.index(fit.starts[k]), params,
@@ -753,8 +867,7 @@ def _try_joins(points: np.ndarray, moments: np.ndarray, fit: _Fit, kinds: list[i
         join = fit.starts[k] in accepted and k in first
         final.append((fit.starts[k], fit.sizes[k] + (fit.sizes[k + 1] if join else 0)))
         final_owners.append(cluster[k])
-    refit = _fit_tiles(points, moments, [s for s, _ in final], [n for _, n in final],
-                       params)
+    refit = _fit_circles(points, moments, final, params, sight)
     return refit, [_classify(refit, j, params, False) for j in range(len(final))], final_owners
 
 
@@ -763,7 +876,9 @@ def _circle(fit: _Fit, k: int, kind: int, increment: float,
     """Centre and radius of the circle of tile k, clamped to [r_min_m, r_max_m].
 
     A CIRCLE keeps its fit; a radius below r_min_m is grown to it keeping the nearest point of
-    the circle (the surface the sensor sees) in place, so the centre moves back.
+    the circle (the surface the sensor sees) in place, so the centre moves back. A CIRCLE of
+    fewer than :data:`RESOLVING_RETURNS` returns keeps its fit only up to the SMALL radius
+    below, else it is built as a SMALL tile (its exact fit is not confirmed by any residual).
     A SMALL tile (a short flat arc, :func:`_classify`) does not determine r: any radius whose
     sagitta over the chord L stays within the line tolerance ε fits, i.e. r ≥ L²/(8ε) + ε/2.
     We take the side that keeps more clearance, the LARGER of that bound and of the
@@ -772,12 +887,6 @@ def _circle(fit: _Fit, k: int, kind: int, increment: float,
     last return and the next beam), capped at r_max_m; the circle passes through the chord's
     end points and its centre lies behind them, so the seen surface stays where it was seen.
     """
-    if kind == CIRCLE:
-        centre, radius = fit.centre[k], fit.radius[k]
-        if radius >= params.r_min_m:
-            return centre, radius
-        bearing = centre / abs(centre)
-        return centre + (params.r_min_m - radius) * bearing, params.r_min_m
     first, last, mean, d = fit.first[k], fit.last[k], fit.mean[k], fit.direction[k]
     a = mean + ((first - mean) * d.conjugate()).real * d       # chord ends on the line
     b = mean + ((last - mean) * d.conjugate()).real * d
@@ -788,6 +897,12 @@ def _circle(fit: _Fit, k: int, kind: int, increment: float,
     near = min(abs(first), abs(last), abs(mean))
     radius = max(half * half / (2.0 * tol) + 0.5 * tol, near * s / (1.0 - s), half)
     radius = min(max(radius, params.r_min_m), params.r_max_m)
+    if kind == CIRCLE and (fit.sizes[k] >= RESOLVING_RETURNS or fit.radius[k] <= radius):
+        centre, radius = fit.centre[k], fit.radius[k]
+        if radius >= params.r_min_m:
+            return centre, radius
+        bearing = centre / abs(centre)
+        return centre + (params.r_min_m - radius) * bearing, params.r_min_m
     mid = 0.5 * (a + b)
     normal = 1j * d if (1j * d * mid.conjugate()).real > 0.0 else -1j * d
     return mid + math.sqrt(max(radius * radius - half * half, 0.0)) * normal, radius
@@ -862,19 +977,29 @@ def _root(parent: list[int], i: int) -> int:
     return i
 
 
-def _collinear(s: list[complex], t: list[complex], params: ScanParams,
+def _collinear(s: Sequence[complex], t: Sequence[complex], params: ScanParams,
                inflation: float) -> bool:
-    """The merge test of :func:`_merge_segments` for segments s = (a, b) and t = (c, d)."""
+    """The merge test of :func:`_merge_segments` for segments s = (a, b) and t = (c, d).
+
+    A piece shorter than ``min_segment_length_m`` (a SMALL tile on a wall,
+    :func:`_smalls_on_walls`) has no direction of its own worth testing (over a chord of a few
+    cm the noise turns it by more than ``merge_angle_rad``, and its line, extended along the
+    longer segment, leaves that segment's returns): for it only its end points on the longer
+    one's line and the gap are tested."""
+    if abs(s[1] - s[0]) < abs(t[1] - t[0]):
+        s, t = t, s                                    # s the longer
     u, v = s[1] - s[0], t[1] - t[0]
-    if not (abs(u) > 0.0 and abs(v) > 0.0):
-        return False
-    angle = abs(math.asin(max(-1.0, min(1.0, (u.conjugate() * v).imag / (abs(u) * abs(v))))))
-    if angle > params.merge_angle_rad:
+    if not abs(u) > 0.0:
         return False
     tol = params.line_residual_m
-    if max(abs(((p - s[0]) * u.conjugate()).imag) / abs(u) for p in t) > tol \
-            or max(abs(((p - t[0]) * v.conjugate()).imag) / abs(v) for p in s) > tol:
+    if max(abs(((p - s[0]) * u.conjugate()).imag) / abs(u) for p in t) > tol:
         return False
+    if abs(v) >= params.min_segment_length_m:
+        sine = (u.conjugate() * v).imag / (abs(u) * abs(v))
+        angle = abs(math.asin(max(-1.0, min(1.0, sine))))
+        if angle > params.merge_angle_rad \
+                or max(abs(((p - t[0]) * v.conjugate()).imag) / abs(v) for p in s) > tol:
+            return False
     return segment_gap(s[0], s[1], t[0], t[1]) <= 2.0 * inflation + 1e-9
 
 

@@ -134,8 +134,10 @@ def test_centre_lies_behind_tiny_noisy_clusters():
         ranges[100:103] = 2.0 + rng.normal(0.0, 0.03, 3)
         res = extract(ranges, params=params)
         assert len(res.centres) == 1
-        # behind the returns (the circle is built with its centre away from the sensor)
-        assert np.hypot(*res.centres[0]) > ranges[100:103].mean()
+        # behind the returns (the circle is built with its centre away from the sensor); an
+        # exact 3-return circle larger than the small circle's bound is that small circle,
+        # whose centre lies behind the chord of the end returns, maybe not the middle one
+        assert np.hypot(*res.centres[0]) > ranges[100:103].min()
 
 
 def test_radius_is_fitted_not_configured():
