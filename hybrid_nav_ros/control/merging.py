@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .geometry import Obstacles, segment_segment_distances
+from .geometry import Obstacles, segment_distances, segment_segment_distances
 
 #: Two capsules are merged only if they overlap by more than this [m]: disjoint obstacles with
 #: a narrow gap (the paper's reduction scenario: 1 cm) seen through a noisy fit touch now and
@@ -76,8 +76,9 @@ def _tight(radius: float | np.ndarray, largest: float | np.ndarray) -> bool | np
     return radius <= TIGHT_RADIUS_RATIO * largest
 
 
-def _overlapping_pairs(obstacles: Obstacles) -> np.ndarray:
-    """(i, j) rows, i < j, whose capsules overlap: dist(S_i, S_j) < ρ_i + ρ_j − MERGE_DEPTH_M.
+def _overlapping_pairs(obstacles: Obstacles, depth: float = MERGE_DEPTH_M) -> np.ndarray:
+    """(i, j) rows, i < j, whose capsules overlap by more than ``depth``:
+    dist(S_i, S_j) < ρ_i + ρ_j − depth.
 
     The bounding disks pick the candidates; their segment distances are one vector call."""
     c, h, r = obstacles.centres, obstacles.half_axes, obstacles.radii
@@ -87,7 +88,7 @@ def _overlapping_pairs(obstacles: Obstacles) -> np.ndarray:
     if not len(i):
         return np.zeros((0, 2), dtype=int)
     a, b = obstacles.segment_starts, obstacles.segment_ends
-    overlap = segment_segment_distances(a[i], b[i], a[j], b[j]) < r[i] + r[j] - MERGE_DEPTH_M
+    overlap = segment_segment_distances(a[i], b[i], a[j], b[j]) < r[i] + r[j] - depth
     return np.column_stack((i[overlap], j[overlap]))
 
 
@@ -143,3 +144,42 @@ def _covers(ends: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.ndarray
     lo, hi = along.min(axis=1), along.max(axis=1)
     centres = origin + (0.5 * (lo + hi))[:, None] * u
     return centres, (across + radii).max(axis=1), (0.5 * (hi - lo))[:, None] * u
+
+
+def nearest_of_overlapping(obstacles: Obstacles, x: tuple[float, float],
+                           reach: float) -> Obstacles:
+    """``obstacles`` with every group of capsules that still overlap (a loose group that
+    :func:`merge_overlapping` left as it was) represented by its member nearest to x.
+
+    Two overlapping capsules are detected together at every c, so the jump D1b can never
+    separate them and the automaton would stop BLOCKED wherever both are within c_min —
+    for a box standing against a wall, all along the box. Within such a group only the
+    nearest member, dist(x, Ō_k) = dist(x, S_k) − ρ_k least, is given to the automaton; the
+    others are no nearer than it, and the step guard (|u|Δt ≤ β·d̃_q ≤ β·dist(x, Ō_k)) keeps
+    one step from entering them, so the next tick's nearest takes over (D1a) before x could
+    reach any member. The nearest keeps its own id. Only capsules that x may detect are
+    grouped: ``reach`` is the widest detection margin c0 + ε, to which a capsule adds at most
+    its half length |h_k| (its extra margin c0_k − c0 = L_k·max(0, cos 2φ_k) ≤ |h_k|); the
+    others, and capsules that overlap nothing, pass unchanged (the same object when nothing
+    is to drop: disk worlds that meet the paper's separation, eq. 3–4, are untouched).
+    """
+    if len(obstacles) < 2:
+        return obstacles
+    a, b, r = obstacles.segment_starts, obstacles.segment_ends, obstacles.radii
+    clearance = segment_distances(x, a, b) - r
+    h = obstacles.half_axes
+    near = np.flatnonzero(clearance <= reach + np.hypot(h[:, 0], h[:, 1]))
+    if len(near) < 2:
+        return obstacles
+    pairs = _overlapping_pairs(Obstacles(obstacles.centres[near], r[near],
+                                         tuple(obstacles.ids[k] for k in near), h[near]), 0.0)
+    if not len(pairs):
+        return obstacles
+    drop = set()
+    for members in _groups(len(near), pairs.tolist()):
+        if len(members) > 1:
+            best = min(members, key=lambda k: clearance[near[k]])
+            drop.update(int(near[k]) for k in members if k != best)
+    keep = [k for k in range(len(obstacles)) if k not in drop]
+    return Obstacles(obstacles.centres[keep], r[keep], tuple(obstacles.ids[k] for k in keep),
+                     obstacles.half_axes[keep])

@@ -79,7 +79,7 @@ from ..errors import HybridNavError, ParameterError
 from .final_approach import APPROACH, ApproachCommand, FinalApproach
 from .gate import GateParams, GateResult, gate_command, returns_in_odom
 from .geometry import Obstacles, Vec
-from .merging import merge_overlapping
+from .merging import merge_overlapping, nearest_of_overlapping
 from .moving import MovingParams, inflate_moving
 from .params import ControllerParams, check_fields, param_field
 from ..perception.tracker import ObstacleTracker
@@ -664,9 +664,11 @@ class ControlPipeline:
         if problem:
             return Command.stop(STOPPED, problem)
         yaw = self.pose.value[2]
-        seen = self._tick_seen = self._tick_obstacles()
+        point, prm = self.control_point(), self.control_params
+        seen = self._tick_seen = nearest_of_overlapping(self._tick_obstacles(), point,
+                                                        prm.c0 + prm.epsilon)
         try:
-            sup = self.supervisor.tick(self.control_point(), seen, t)
+            sup = self.supervisor.tick(point, seen, t)
         except HybridNavError as err:
             return Command.stop(STOPPED, f'controller rejected its input: {err}')
         self.last_supervision = sup
@@ -700,7 +702,10 @@ class ControlPipeline:
     def _tick_obstacles(self) -> Obstacles:
         """The automaton's obstacles: the perceived ones, grown by l for a unicycle (§7a),
         with every group that overlaps once grown merged into one capsule
-        (:func:`~.merging.merge_overlapping`: D1b could never separate them).
+        (:func:`~.merging.merge_overlapping`: D1b could never separate them) where the
+        cover is tight; :meth:`_step` then gives the automaton every group that still
+        overlaps as its member nearest to the controlled point
+        (:func:`~.merging.nearest_of_overlapping`), which depends on the tick's position.
 
         Once per input: a tick with the same scan, PoseArray and settings as the previous
         one (the control rate is above the scan rate) gets the same object back, so the

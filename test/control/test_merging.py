@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hybrid_nav_ros.control.geometry import Obstacles
-from hybrid_nav_ros.control.merging import merge_overlapping
+from hybrid_nav_ros.control.merging import merge_overlapping, nearest_of_overlapping
 
 
 def test_separated_obstacles_are_returned_unchanged():
@@ -44,3 +44,23 @@ def test_the_cover_contains_every_merged_member(disks, seed):
         radii = r * np.sqrt(rng.uniform(0, 1, 20))
         for p in np.column_stack((x + radii * np.cos(angles), y + radii * np.sin(angles))):
             assert merged.distances(p).min() <= 1e-9
+
+
+def test_overlapping_obstacles_are_represented_by_the_nearest():
+    """A box face against a wall: the two capsules overlap, D1b could never separate them, so
+    the automaton gets the member nearest to the robot only, with its own id."""
+    scene = Obstacles.from_segments([[-1, 0.75], [3, 0.1], [-1, -0.75]],
+                                    [[3, 0.75], [3, 0.7], [8, -0.75]], [0.23, 0.23, 0.23],
+                                    ids=(4, 9, 2))
+    near_face = nearest_of_overlapping(scene, (2.7, 0.2), 0.5)
+    assert near_face.ids == (9, 2)
+    near_wall = nearest_of_overlapping(scene, (2.3, 0.45), 0.5)
+    assert near_wall.ids == (4, 2)
+    np.testing.assert_allclose(near_wall.segment_starts[0], [-1, 0.75])
+    # the face 1.77 m away cannot be detected (reach 0.5 + its half length 0.3): kept as it is
+    assert nearest_of_overlapping(scene, (1.0, 0.3), 0.5) is scene
+
+
+def test_nothing_overlapping_is_returned_unchanged_by_the_nearest_rule():
+    disks = Obstacles.from_points([(0.0, 0.0), (2.0, 0.0)], 0.5)
+    assert nearest_of_overlapping(disks, (1.0, 1.0), 0.5) is disks
