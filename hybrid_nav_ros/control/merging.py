@@ -157,18 +157,20 @@ def nearest_of_overlapping(obstacles: Obstacles, x: tuple[float, float],
     nearest member, dist(x, Ō_k) = dist(x, S_k) − ρ_k least, is given to the automaton; the
     others are no nearer than it, and the step guard (|u|Δt ≤ β·d̃_q ≤ β·dist(x, Ō_k)) keeps
     one step from entering them, so the next tick's nearest takes over (D1a) before x could
-    reach any member. The nearest keeps its own id. Only capsules that x may detect are
-    grouped: ``reach`` is the widest detection margin c0 + ε, to which a capsule adds at most
-    its half length |h_k| (its extra margin c0_k − c0 = L_k·max(0, cos 2φ_k) ≤ |h_k|); the
-    others, and capsules that overlap nothing, pass unchanged (the same object when nothing
-    is to drop: disk worlds that meet the paper's separation, eq. 3–4, are untouched).
+    reach any member. The nearest keeps its own id. Only capsules within ``reach`` of x
+    (dist(x, Ō_k) ≤ c0 + ε, the reset band of a capsule without extra margin) are grouped:
+    counting the extra margins c0_k − c0 = L_k·max(0, cos 2φ_k) too dropped the walls of a
+    room's doorway while the robot was still far from them (measured: tb_rooms_door_12_on
+    went from 10/10 reached to 0/10, stuck). The others, and capsules that overlap nothing,
+    pass unchanged (the same object when nothing is to drop: disk worlds that meet the
+    paper's separation, eq. 3–4, are untouched).
     """
     if len(obstacles) < 2:
         return obstacles
     a, b, r = obstacles.segment_starts, obstacles.segment_ends, obstacles.radii
     clearance = segment_distances(x, a, b) - r
     h = obstacles.half_axes
-    near = np.flatnonzero(clearance <= reach + np.hypot(h[:, 0], h[:, 1]))
+    near = np.flatnonzero(clearance <= reach)
     if len(near) < 2:
         return obstacles
     pairs = _overlapping_pairs(Obstacles(obstacles.centres[near], r[near],

@@ -57,7 +57,7 @@ def test_overlapping_obstacles_are_represented_by_the_nearest():
     near_wall = nearest_of_overlapping(scene, (2.3, 0.45), 0.5)
     assert near_wall.ids == (4, 2)
     np.testing.assert_allclose(near_wall.segment_starts[0], [-1, 0.75])
-    # the face 1.77 m away cannot be detected (reach 0.5 + its half length 0.3): kept as it is
+    # the face 1.77 m away is beyond the reach 0.5: nothing is grouped, all kept as they are
     assert nearest_of_overlapping(scene, (1.0, 0.3), 0.5) is scene
 
 
