@@ -698,7 +698,6 @@ def _fit_shapes(points: np.ndarray, starts: list[int], sizes: list[int], increme
     if len(kinds) > len(starts) and ROUND & set(kinds):
         fit, kinds, cluster = _merge_circles(points, moments, fit, kinds, cluster, params,
                                              sight)
-    kinds = _smalls_on_walls(fit, kinds, params, inflation)
     shapes = _Shapes()
     segments: list[int] = []
     for k, kind in enumerate(kinds):
@@ -710,30 +709,6 @@ def _fit_shapes(points: np.ndarray, starts: list[int], sizes: list[int], increme
         shapes.segments = _merge_segments(
             fit, _join_corners(fit, segments, cluster, params), params, inflation)
     return shapes
-
-
-def _smalls_on_walls(fit: _Fit, kinds: list[int], params: ScanParams,
-                     inflation: float) -> list[int]:
-    """``kinds`` with every SMALL tile that lies on a segment's line made a SEGMENT piece.
-
-    A wall seen at a grazing angle returns a few widely spaced points that break into short
-    clusters of their own; each flat one became a small circle whose centre lies behind the
-    wall (0.15–0.25 m, from the chord bound of :func:`_circle`), which then merged with the
-    wall into a capsule 0.1–0.2 m fatter than the wall. A SMALL tile is flat, so it is a short
-    piece of a line: when both its end points lie within ``line_residual_m`` of a SEGMENT
-    piece's line and its capsule overlaps that segment's (gap at most 2ρ, :func:`_collinear`
-    for a short piece), it is that wall seen again and becomes a segment piece, which
-    :func:`_merge_segments` joins to the wall.
-    """
-    walls = [_segment_ends(fit, k) for k, kind in enumerate(kinds) if kind == SEGMENT]
-    if not walls or SMALL not in kinds:
-        return kinds
-    out = list(kinds)
-    for k, kind in enumerate(kinds):
-        if kind == SMALL and any(_collinear(_segment_ends(fit, k), wall, params, inflation)
-                                 for wall in walls):
-            out[k] = SEGMENT
-    return out
 
 
 def _classify(fit: _Fit, k: int, params: ScanParams, splittable: bool) -> int:
@@ -977,29 +952,19 @@ def _root(parent: list[int], i: int) -> int:
     return i
 
 
-def _collinear(s: Sequence[complex], t: Sequence[complex], params: ScanParams,
+def _collinear(s: list[complex], t: list[complex], params: ScanParams,
                inflation: float) -> bool:
-    """The merge test of :func:`_merge_segments` for segments s = (a, b) and t = (c, d).
-
-    A piece shorter than ``min_segment_length_m`` (a SMALL tile on a wall,
-    :func:`_smalls_on_walls`) has no direction of its own worth testing (over a chord of a few
-    cm the noise turns it by more than ``merge_angle_rad``, and its line, extended along the
-    longer segment, leaves that segment's returns): for it only its end points on the longer
-    one's line and the gap are tested."""
-    if abs(s[1] - s[0]) < abs(t[1] - t[0]):
-        s, t = t, s                                    # s the longer
+    """The merge test of :func:`_merge_segments` for segments s = (a, b) and t = (c, d)."""
     u, v = s[1] - s[0], t[1] - t[0]
-    if not abs(u) > 0.0:
+    if not (abs(u) > 0.0 and abs(v) > 0.0):
+        return False
+    angle = abs(math.asin(max(-1.0, min(1.0, (u.conjugate() * v).imag / (abs(u) * abs(v))))))
+    if angle > params.merge_angle_rad:
         return False
     tol = params.line_residual_m
-    if max(abs(((p - s[0]) * u.conjugate()).imag) / abs(u) for p in t) > tol:
+    if max(abs(((p - s[0]) * u.conjugate()).imag) / abs(u) for p in t) > tol \
+            or max(abs(((p - t[0]) * v.conjugate()).imag) / abs(v) for p in s) > tol:
         return False
-    if abs(v) >= params.min_segment_length_m:
-        sine = (u.conjugate() * v).imag / (abs(u) * abs(v))
-        angle = abs(math.asin(max(-1.0, min(1.0, sine))))
-        if angle > params.merge_angle_rad \
-                or max(abs(((p - t[0]) * v.conjugate()).imag) / abs(v) for p in s) > tol:
-            return False
     return segment_gap(s[0], s[1], t[0], t[1]) <= 2.0 * inflation + 1e-9
 
 

@@ -151,8 +151,8 @@ def test_a_box_gives_at_most_four_sides(yaw):
             assert abs(edge) < 0.05
 
 
-CORRIDOR = [segment((-1.0, 0.75), (8.0, 0.75)), segment((-1.0, -0.75), (8.0, -0.75))]
-CORRIDOR_BOX = CORRIDOR + box((3.3, 0.4), 0.6, 0.6)     # tb_corridor_box: a 0.85 m gap
+CORRIDOR_BOX = [segment((-1.0, 0.75), (8.0, 0.75)), segment((-1.0, -0.75), (8.0, -0.75))] \
+    + box((3.3, 0.4), 0.6, 0.6)                         # tb_corridor_box: a 0.85 m gap
 
 
 def test_a_box_against_a_wall_is_rarely_a_large_circle():
@@ -173,19 +173,6 @@ def test_a_box_against_a_wall_is_rarely_a_large_circle():
                 disks = ~res.obstacles.half_axes.any(axis=1)
                 big += bool((res.obstacles.radii[disks] > RHO + 0.3).any())
     assert big <= 4
-
-
-def test_corridor_walls_are_one_capsule_each():
-    # seen from inside, far along a wall the returns are sparse (grazing) and break into short
-    # clusters; each flat one lies on the wall's line and is merged into it, not a small
-    # circle behind the wall that would merge with the wall into a fatter capsule
-    for seed in range(5):
-        rng = np.random.default_rng(seed)
-        ranges = cast(CORRIDOR, pose=(3.0, -0.3, 0.0), sigma=0.01, dropout=0.05, rng=rng)
-        res = extract(ranges, pose=(3.0, -0.3, 0.0))
-        assert res.segments == 2 and res.circles == 0, seed
-        for a, b in zip(res.obstacles.segment_starts, res.obstacles.segment_ends):
-            assert abs(abs(a[1]) - 0.75) < 0.02 and abs(abs(b[1]) - 0.75) < 0.02
 
 
 def test_clusters_of_circles_stay_circles():
