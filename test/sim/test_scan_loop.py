@@ -114,9 +114,9 @@ def test_the_gap_between_two_boxes_is_passed_through_the_scan():
     ghost circles of the box faces (0.6–1.2 m, a face plus one return of the box's side)
     closed the gap and every run stopped BLOCKED in front of it; now the beams beside such a
     circle refute it, and a group of capsules that overlap reaches the automaton as its
-    nearest member. (tb_corridor_box gets through its gap too, but about half its runs end
-    INFEASIBLE near the target, where the lower wall running past it is ℓ: docs/design.md
-    "Boxes and walls together".)"""
+    nearest member. (tb_corridor_box gets through its gap too, but some runs end INFEASIBLE
+    near the target, where the lower wall running past it is ℓ: docs/design.md "Boxes and
+    walls together".)"""
     res = run_scan_loop(load_world('tb_two_boxes_gap'), seed=0)
     assert res.outcome == 'reached', (res.outcome, res.modes)
     assert res.contacts == 0 and res.min_body_clearance_m > 0.0
