@@ -539,12 +539,20 @@ def _grown_capsule(st: HybridState, centre: Vec, radius: float, half_axis: Vec
     shorter wall it first saw and cut its real end (measured: a 4 m wall at 30°, body inside
     the wall by 0.09–0.18 m in every run). ℓ is replaced by the current capsule rather than
     by the union of the two: the union keeps the largest noisy end of every scan and grows a
-    wall by several cm per end, enough to make a target just behind it infeasible. Disks are
-    left as they are (the paper's ℓ).
+    wall by several cm per end, enough to make a target just behind it infeasible.
+
+    A disk follows its track the same way (REAL_WORLD R5): the paper's ℓ is a static disk, but
+    a person's track moves out of the stored disk. Left frozen, the hold rule keeps the stale
+    ℓ detected wherever the person has gone while its id lives, so the robot kept circling
+    the empty spot on the person's line until the person walked back into it (measured:
+    crossing at 0.5 m/s, unicycle, 2 of 20 seeds in contact). A static disk's fit stays
+    inside the tolerance, so its ℓ (and frame) stays frozen.
     """
     stored_h, stored_c = st.ell_half_axis, st.ell
     if stored_h == (0.0, 0.0) and half_axis == (0.0, 0.0):
-        return None
+        outside = math.hypot(centre[0] - stored_c[0], centre[1] - stored_c[1]) + radius
+        return (centre, radius, half_axis) \
+            if outside > st.ell_radius + CAPSULE_COVER_TOL_M else None
     a = (stored_c[0] - stored_h[0], stored_c[1] - stored_h[1])
     b = (stored_c[0] + stored_h[0], stored_c[1] + stored_h[1])
     ends = ((centre[0] - half_axis[0], centre[1] - half_axis[1]),
