@@ -156,6 +156,10 @@
       stop_margin_m: 0.0
       # inside the stop margin a command must recede from every return within this of the nearest one; keep it above v_max*dt (one tick of travel) [m] [0, 0.2]
       inside_tolerance_m: 0.02
+      # a return of a moving track is predicted this far ahead along its tracked velocity (G4): about the time the body needs to leave a person's path [s] [0.05, 10]
+      moving_horizon_s: 2.0
+      # a return of a moving track is predicted along its tracked velocity over the horizon, one point every this far (the body keeps stop_margin minus half of it from the moving return); 0 = moving returns are treated as static [m] [0, 0.5]
+      sweep_step_m: 0.02
     moving:
       # tau: a track moving at |v| is grown by tau*|v| before the hybrid law sees it (the gap it can close in tau); 0 = moving obstacles are treated as static [s] [0, 5]
       inflation_s: 0.5

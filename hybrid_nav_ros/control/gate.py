@@ -30,10 +30,24 @@ Nav2's collision monitor, with its "stop" behaviour as the limit:
 * **Rotation.** The body is a disk about base_link, so turning in place never collides; when
   translation stops a unicycle keeps its ω (it may need to turn away).
 
-The returns are what the lidar saw *now*; a moving obstacle can still close the gap after the
-command (the gate cannot push the robot away from a person walking into it), which is why the
-prediction horizon is long compared with the tick (default 1 s vs 0.05 s): at 0.5 m/s a
-person covers 0.05 m per tick, inside the default stop margin.
+* **Moving returns (G4, relative motion).** A return on a moving track (the tracker's
+  velocity w, handed in per return) is predicted along w over the moving horizon T_m
+  (``moving_horizon_s`` ≥ T): the gate adds ``p + w·t_k``, t_k = k·T_m/K (k = 1..K,
+  K = ⌈|w|·T_m/sweep_step⌉ ≤ MAX_SWEEP_SAMPLES), and treats the swept set as static. The
+  body then keeps ``stop_margin − sweep_step/2`` from where the return really is at every
+  t ≤ T of the scaled command (p + w·t lies within half a step of a sample; the property
+  test checks it). This is the choice of R5's "inflate or shorten": the moving return is
+  *stretched* along its velocity and the horizon is lengthened, not shortened. T_m is the
+  time the body needs to leave a person's path (≈ (r_person + reach)/v_max = 1.7 s at
+  TurtleBot scale); at 1 s the gate noticed a person walking in from the side too late.
+* **Yield (G5).** Inside the reach with a moving return in the nearest band, stopping may
+  not help (the person walks into a stopped robot). Where G3 would stop, the gate compares
+  standing still with moving at ``yield_speed`` (the pipeline passes the robot's v_max) in
+  each direction the model can take — a unicycle forward or backward (``can_reverse``)
+  along its heading with ω = 0, a holonomic robot in eight directions — by the least
+  centre-to-return distance over T_m under relative motion (every return, static ones at
+  w = 0, so backing into a wall counts), and yields along the best one if it beats standing
+  still by YIELD_GAIN_M. Static scans keep G3 unchanged.
 
 The gate never makes a command non-finite: s is clipped to [0, 1] and a non-finite input
 command is stopped.
@@ -51,6 +65,12 @@ from .params import check_fields, param_field
 
 #: |ω|·(horizon path) below which an arc is treated as a line [rad] (curvature negligible).
 STRAIGHT_TURN_RAD = 1e-6
+#: Most predicted points per moving return (G4): bounds the gate's work per tick to
+#: (1 + MAX_SWEEP_SAMPLES) times the returns of the scan.
+MAX_SWEEP_SAMPLES = 64
+#: A yield (G5) must keep this much more least clearance than standing still [m] (so sensor
+#: noise does not make the robot shuffle back and forth when both are equal).
+YIELD_GAIN_M = 0.01
 
 
 @dataclass(frozen=True)
@@ -71,6 +91,15 @@ class GateParams:
         0.02, 'm', 'inside the stop margin a command must recede from every return within '
         'this of the nearest one; keep it above v_max*dt (one tick of travel)',
         low=0.0, high=0.2)
+    moving_horizon_s: float = param_field(
+        2.0, 's', 'a return of a moving track is predicted this far ahead along its tracked '
+        'velocity (G4): about the time the body needs to leave a person\'s path',
+        low=0.05, high=10.0)
+    sweep_step_m: float = param_field(
+        0.02, 'm', 'a return of a moving track is predicted along its tracked velocity over '
+        'the horizon, one point every this far (the body keeps stop_margin minus half of '
+        'it from the moving return); 0 = moving returns are treated as static',
+        low=0.0, high=0.5)
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -83,7 +112,7 @@ class GateResult:
     vx: float
     vy: float
     wz: float
-    scale: float              # applied scale s ∈ [0, 1] of the translation
+    scale: float              # applied scale s ∈ [0, 1] of the translation (0 after a yield)
     contact_distance: float   # σ_c [m] along the predicted path (inf: free over the horizon)
     reason: str               # '' when the command passed unchanged
 
@@ -94,12 +123,16 @@ class GateResult:
 
 
 def gate_command(vx: float, vy: float, wz: float, points: np.ndarray, body_radius: float,
-                 params: GateParams, unicycle: bool) -> GateResult:
+                 params: GateParams, unicycle: bool, velocities: np.ndarray | None = None,
+                 can_reverse: bool = True, yield_speed: float | None = None) -> GateResult:
     """Scale the body-frame command so the body keeps ``stop_margin`` from every return.
 
     ``points`` are the valid returns in base_link, shape (n, 2). Holonomic: ``(vx, vy)`` is
     the translation and ``wz`` is passed through. Unicycle: ``vx = v``, ``vy`` must be 0, and
-    the path is the arc of (v, ω).
+    the path is the arc of (v, ω). ``velocities`` (n, 2), row for row with ``points``, are
+    the tracked velocities of moving returns in base_link axes (zero rows: static; None: all
+    static); ``can_reverse`` allows the yield of G5 to drive a unicycle backward, at
+    ``yield_speed`` (None: the command's speed; keep it within the model's limits).
     """
     if not all(math.isfinite(c) for c in (vx, vy, wz)):
         return GateResult(0.0, 0.0, 0.0, 0.0, 0.0, 'non-finite command')
@@ -109,12 +142,19 @@ def gate_command(vx: float, vy: float, wz: float, points: np.ndarray, body_radiu
     if speed == 0.0 or len(points) == 0:
         return GateResult(vx, vy, wz, 1.0, math.inf, '')
     reach = body_radius + params.stop_margin_m
-    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    pts, moving = swept_returns(np.asarray(points, dtype=float).reshape(-1, 2), velocities,
+                                params.moving_horizon_s, params.sweep_step_m, reach)
     squared = np.einsum('ij,ij->i', pts, pts)
     nearest = math.sqrt(float(squared.min()))
     if nearest < reach:
         band = nearest + params.inside_tolerance_m
-        return _inside(vx, vy, wz, pts[squared <= band * band])
+        near = squared <= band * band
+        result = _inside(vx, vy, wz, pts[near])
+        if result.scale == 0.0 and moving[near].any():
+            return _yield(pts[:len(points)], velocities, params.moving_horizon_s, unicycle,
+                          can_reverse, speed if yield_speed is None else yield_speed,
+                          wz) or result
+        return result
     travel = speed * params.horizon_s
     # The body centre stays within ``travel`` of the origin over the horizon, so a return
     # beyond reach + travel cannot be met before the horizon: exact to leave it out.
@@ -176,6 +216,85 @@ def arc_contact_distance(v: float, omega: float, points: np.ndarray, reach: floa
     if not len(entry):
         return math.inf
     return float(entry.min() * rho_a)
+
+
+def swept_returns(points: np.ndarray, velocities: np.ndarray | None, horizon: float,
+                  step: float, reach: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """G4: the returns plus each moving return predicted along its velocity over the horizon,
+    ``p + w·k·T/K`` (k = 1..K, K = min(⌈|w|·T/step⌉, MAX_SWEEP_SAMPLES)), and the mask of
+    the points that belong to a moving return (the originals included).
+
+    Consecutive samples are at most ``step`` apart below the cap, so p + w·t (t ∈ [0, T]) is
+    always within step/2 of one of them. A return's prediction ends at its first sample
+    within ``reach`` of the origin (the body now): what it does after reaching the body does
+    not matter, and a person walking straight through the body's place would otherwise put
+    predicted points on both sides of it (no way to recede from both). ``step`` 0 or no
+    velocities: the returns as given.
+    """
+    static = np.zeros(len(points), dtype=bool)
+    if velocities is None or step <= 0.0 or not len(points):
+        return points, static
+    w = np.asarray(velocities, dtype=float).reshape(-1, 2)
+    travel = np.hypot(w[:, 0], w[:, 1]) * horizon
+    rows = np.nonzero(np.isfinite(travel) & (travel > 0.0))[0]
+    if not len(rows):
+        return points, static
+    counts = np.minimum(np.ceil(travel[rows] / step), MAX_SWEEP_SAMPLES).astype(int)
+    owner = np.repeat(rows, counts)                          # the return of each sample
+    k = np.arange(len(owner)) - np.repeat(np.cumsum(counts) - counts, counts) + 1
+    t = horizon * k / np.repeat(counts, counts)
+    samples = points[owner] + w[owner] * t[:, None]
+    inside = np.einsum('ij,ij->i', samples, samples) < reach * reach
+    if inside.any():
+        first = np.full(len(points), MAX_SWEEP_SAMPLES + 1)
+        np.minimum.at(first, owner[inside], k[inside])
+        keep = k <= first[owner]
+        samples = samples[keep]
+    moving = static.copy()
+    moving[rows] = True
+    return (np.concatenate((points, samples)),
+            np.concatenate((moving, np.ones(len(samples), dtype=bool))))
+
+
+def _yield(points: np.ndarray, velocities: np.ndarray, horizon: float, unicycle: bool,
+           can_reverse: bool, speed: float, wz: float) -> GateResult | None:
+    """G5: the translation at ``speed`` with the largest least clearance over the moving
+    horizon (:func:`least_clearance`, relative motion against every return), if it beats
+    standing still by more than YIELD_GAIN_M; None otherwise (G3's stop stands).
+
+    Unicycle: forward or (``can_reverse``) backward along the heading with ω = 0, the
+    straightest way off a person's path (turning would rotate the only axis it can move
+    along). Holonomic: the eight directions 45° apart, ω kept.
+    """
+    if speed <= 0.0:
+        return None
+    if unicycle:
+        options = [(1.0, 0.0), (-1.0, 0.0)] if can_reverse else [(1.0, 0.0)]
+    else:
+        options = [(math.cos(a), math.sin(a)) for a in np.arange(8) * (math.pi / 4.0)]
+    w = np.asarray(velocities, dtype=float).reshape(-1, 2)
+    still = least_clearance(points, w, 0.0, 0.0, horizon)
+    gains = [least_clearance(points, w, ux * speed, uy * speed, horizon) for ux, uy in options]
+    best = int(np.argmax(gains))
+    if gains[best] <= still + YIELD_GAIN_M:
+        return None
+    ux, uy = options[best]
+    return GateResult(ux * speed, uy * speed, 0.0 if unicycle else wz, 0.0, 0.0,
+                      f'a moving return is about to reach the body: yielding at {speed:.2f} '
+                      f'm/s (least clearance {gains[best]:.2f} m instead of {still:.2f} m)')
+
+
+def least_clearance(points: np.ndarray, velocities: np.ndarray, vx: float, vy: float,
+                    horizon: float) -> float:
+    """min over returns and t ∈ [0, T] of |p + (w − u)·t|: the least centre-to-return
+    distance when the body moves at u = (vx, vy) and each return at its velocity w (relative
+    motion; the closest time t* = clip(−p·q/|q|², 0, T) with q = w − u, in closed form)."""
+    q = velocities - np.array([vx, vy])
+    qq = np.einsum('ij,ij->i', q, q)
+    with np.errstate(divide='ignore', invalid='ignore'):
+        t = np.where(qq > 0.0, -np.einsum('ij,ij->i', points, q) / qq, 0.0)
+    rel = points + q * np.clip(t, 0.0, horizon)[:, None]
+    return float(np.sqrt(np.einsum('ij,ij->i', rel, rel).min()))
 
 
 def _inside(vx: float, vy: float, wz: float, near: np.ndarray) -> GateResult:

@@ -329,9 +329,11 @@ class ControlPipeline:
         self.gate_params = gate if gate is not None else default_gate(params)
         check_gate_margin(self.gate_params, params)
         self.moving = moving if moving is not None else MovingParams()
-        #: Valid returns of the latest accepted scan in odom (the gate's points) and the
-        #: tracked velocities row for row with ``self.scan.value``.
+        #: Valid returns of the latest accepted scan in odom (the gate's points), the
+        #: velocity of the moving track each lies on (odom, zero: static) and the tracked
+        #: velocities row for row with ``self.scan.value``.
         self.gate_points = np.zeros((0, 2))
+        self.gate_velocities = np.zeros((0, 2))
         self.scan_velocities = np.zeros((0, 2))
         self.gate_interventions = 0                  # ticks the gate changed the command
         self.last_gate: GateResult | None = None     # the gate's result of the latest tick
@@ -583,15 +585,40 @@ class ControlPipeline:
         self.gate_points = returns_in_odom(ranges, angle_min, angle_increment, range_min,
                                            range_max, self.scan_params, self.pose.value)
         self.scan_velocities = self.tracker.velocities()
+        self.gate_velocities = self._return_velocities(self.gate_points)
+
+    def _return_velocities(self, points: np.ndarray) -> np.ndarray:
+        """Velocity (odom) of the moving disk track each return lies on, zero elsewhere.
+
+        A return belongs to a track when it lies inside the track's disk of radius ρ_i (the
+        physical radius grown by ρ: generous, a return beside a person is predicted along
+        with it, which only makes the gate more careful). Moving as in :mod:`.moving`:
+        |v_i| ≥ ``moving.min_speed_mps``, disks only. Work: returns × moving tracks.
+        """
+        out = np.zeros((len(points), 2))
+        scan, v = self.scan.value, self.scan_velocities
+        if not len(points) or len(v) != len(scan):
+            return out
+        speed = np.hypot(v[:, 0], v[:, 1])
+        moving = (speed >= self.moving.min_speed_mps) & ~np.any(scan.half_axes, axis=1)
+        for k in np.nonzero(moving)[0]:
+            d = points - scan.centres[k]
+            out[np.einsum('ij,ij->i', d, d) <= scan.radii[k] ** 2] = v[k]
+        return out
 
     def gate_points_in_base(self) -> np.ndarray:
         """The gate's points in the current base_link (pose required); none without scans."""
         if not self.safety.uses_scan or not len(self.gate_points):
             return np.zeros((0, 2))
         x, y, yaw = self.pose.value
-        c, s = math.cos(yaw), math.sin(yaw)
-        dx, dy = self.gate_points[:, 0] - x, self.gate_points[:, 1] - y
-        return np.column_stack((c * dx + s * dy, -s * dx + c * dy))
+        return _to_base(self.gate_points[:, 0] - x, self.gate_points[:, 1] - y, yaw)
+
+    def gate_velocities_in_base(self) -> np.ndarray:
+        """The gate points' track velocities in the current base_link axes (pose required)."""
+        if not self.safety.uses_scan or not len(self.gate_velocities):
+            return np.zeros((0, 2))
+        return _to_base(self.gate_velocities[:, 0], self.gate_velocities[:, 1],
+                        self.pose.value[2])
 
     def _gated(self, command: Command) -> Command:
         """The collision gate as the last stage: scale or stop the translation so the body
@@ -606,7 +633,10 @@ class ControlPipeline:
             return command
         gate = gate_command(command.vx, command.vy, command.wz, self.gate_points_in_base(),
                             self.params.robot_radius, self.gate_params,
-                            unicycle=self.robot is not None)
+                            unicycle=self.robot is not None,
+                            velocities=self.gate_velocities_in_base(),
+                            can_reverse=self.robot is None or self.robot.allow_reverse,
+                            yield_speed=self._yield_speed())
         self.last_gate = gate
         if not gate.intervened:
             return command
@@ -617,6 +647,11 @@ class ControlPipeline:
             command, vx=gate.vx, vy=gate.vy, wz=gate.wz, gate_reason=gate.reason,
             gate_scale=gate.scale,
             stop_reason=f'collision gate: {gate.reason}' if stopped else command.stop_reason)
+
+    def _yield_speed(self) -> float:
+        """The gate's yield speed (G5): v_max of the controller, and of the body if slower."""
+        v_max = self.control_params.v_max
+        return v_max if self.robot is None else min(v_max, self.robot.v_max)
 
     def _scan_obstacles(self) -> Obstacles:
         """The scan tracks the automaton sees: moving disks grown by τ·|v| (:mod:`.moving`)."""
@@ -1024,3 +1059,9 @@ def merge_obstacles(known: Obstacles, scanned: Obstacles, same_within: float) ->
                      tuple(POSE_ARRAY_ID_OFFSET + i for i in known.ids)
                      + tuple(i for i, k in zip(scanned.ids, keep) if k),
                      np.vstack((known.half_axes, scanned.half_axes[keep])))
+
+
+def _to_base(dx: np.ndarray, dy: np.ndarray, yaw: float) -> np.ndarray:
+    """Odom-axis vectors (dx, dy) in the axes of a base_link at heading ``yaw``: R(−yaw)."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.column_stack((c * dx + s * dy, -s * dx + c * dy))

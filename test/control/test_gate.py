@@ -10,8 +10,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hybrid_nav_ros.control.gate import (GateParams, arc_contact_distance, gate_command,
-                                         line_contact_distance)
+from hybrid_nav_ros.control.gate import (MAX_SWEEP_SAMPLES, GateParams, arc_contact_distance,
+                                         gate_command, least_clearance,
+                                         line_contact_distance, swept_returns)
 from hybrid_nav_ros.errors import ParameterError
 
 BODY = 0.18
@@ -141,3 +142,93 @@ def test_gate_points_keep_returns_and_too_close_beams_in_base_link():
     pts = returns_in_base(ranges, 0.0, math.pi / 2, 0.1, 12.0, mount)
     # beam 0 (laser +x = base +y) at 1 m; beam 3 (−inf, laser −y = base +x) at range_min
     np.testing.assert_allclose(pts, [[0.1, 1.0], [0.2, 0.0]], atol=1e-12)
+
+
+# -- moving returns: G4 (prediction along the tracked velocity) and G5 (yield) ---------------
+
+def test_a_moving_return_is_swept_along_its_velocity_one_point_per_step_capped():
+    points = np.array([[1.0, 0.0], [2.0, 0.0], [3.0, 0.0]])
+    velocities = np.array([[0.0, -0.5], [0.0, 0.0], [100.0, 0.0]])
+    swept, moving = swept_returns(points, velocities, 1.0, 0.02)
+    first = swept[3:3 + 25]                             # 0.5 m in 0.02 m steps: 25 samples
+    assert first[:, 0] == pytest.approx(1.0) and first[-1, 1] == pytest.approx(-0.5)
+    assert np.abs(np.diff(np.r_[0.0, first[:, 1]])).max() <= 0.02 + 1e-12
+    assert len(swept) == 3 + 25 + MAX_SWEEP_SAMPLES           # the fast one is capped
+    assert moving.tolist() == [True, False, True] + [True] * (25 + MAX_SWEEP_SAMPLES)
+    static, mask = swept_returns(points, np.zeros((3, 2)), 1.0, 0.02)
+    assert static is points and not mask.any()
+    assert swept_returns(points, velocities, 1.0, 0.0)[0] is points       # step 0: off
+
+
+def test_a_person_crossing_ahead_slows_the_robot_that_the_static_gate_lets_through():
+    # a person's front 0.45 m ahead and 0.5 m to the left, walking right at 0.5 m/s
+    person = np.array([[0.45, 0.5]])
+    walking = np.array([[0.0, -0.5]])
+    static = gate_command(0.3, 0.0, 0.0, person, BODY, PARAMS, unicycle=True)
+    moving = gate_command(0.3, 0.0, 0.0, person, BODY, PARAMS, unicycle=True,
+                          velocities=walking)
+    assert not static.intervened
+    assert moving.intervened and 0.0 <= moving.vx < 0.3
+
+
+def test_a_person_walking_into_the_robot_makes_it_back_off_not_freeze():
+    ahead = np.array([[0.6, 0.0]])                  # 0.6 m ahead, walking at the robot
+    toward = np.array([[-0.5, 0.0]])
+    res = gate_command(0.2, 0.0, 0.4, ahead, BODY, PARAMS, unicycle=True, velocities=toward,
+                       yield_speed=0.25)
+    assert (res.vx, res.wz) == (-0.25, 0.0) and 'yielding' in res.reason   # straight back
+    held = gate_command(0.2, 0.0, 0.4, ahead, BODY, PARAMS, unicycle=True, velocities=toward,
+                        can_reverse=False)
+    assert (held.vx, held.wz) == (0.0, 0.4)                   # no reverse: G3's stop
+    wall = np.array([[-0.35, 0.0]])               # a wall behind: backing off would hit it
+    boxed = gate_command(0.2, 0.0, 0.4, np.vstack((ahead, wall)), BODY, PARAMS, unicycle=True,
+                         velocities=np.vstack((toward, [[0.0, 0.0]])))
+    assert (boxed.vx, boxed.wz) == (0.0, 0.4)
+    side = gate_command(0.2, 0.0, 0.0, ahead, BODY, PARAMS, unicycle=False, velocities=toward)
+    assert 'yielding' in side.reason and abs(side.vy) > 0.1            # off the person's line
+    assert least_clearance(ahead, toward, side.vx, side.vy, 2.0) > 0.2
+
+
+def test_least_clearance_is_the_closest_approach_under_relative_motion():
+    person = np.array([[1.0, 1.0]])
+    assert least_clearance(person, np.array([[0.0, -1.0]]), 0.0, 0.0, 3.0) == pytest.approx(1.0)
+    assert least_clearance(person, np.array([[0.0, -1.0]]), 0.0, 0.0, 0.5) == pytest.approx(
+        math.hypot(1.0, 0.5))                                   # not yet there at T
+    assert least_clearance(person, np.zeros((1, 2)), 1.0, 1.0, 2.0) == pytest.approx(0.0)
+
+
+velocity_sets = st.lists(st.tuples(st.floats(-0.8, 0.8), st.floats(-0.8, 0.8)),
+                         min_size=12, max_size=12).map(np.array)
+
+
+@settings(max_examples=200, deadline=None)
+@given(vx=st.floats(-0.5, 0.5), vy=st.floats(-0.5, 0.5), w=st.floats(-2.0, 2.0),
+       unicycle=st.booleans(), points=point_sets, velocities=velocity_sets,
+       still=st.lists(st.booleans(), min_size=12, max_size=12))
+def test_the_gated_command_keeps_the_margin_from_where_moving_returns_will_be(
+        vx, vy, w, unicycle, points, velocities, still):
+    """G4: over the horizon of the gated command the body keeps reach − step/2 from every
+    return at its predicted position p + w·t (relative motion), or the command recedes."""
+    if unicycle:
+        vy = 0.0
+    vel = velocities[:len(points)] * ~np.array(still[:len(points)])[:, None]
+    res = gate_command(vx, vy, w, points, BODY, PARAMS, unicycle, velocities=vel)
+    assert all(math.isfinite(c) for c in (res.vx, res.vy, res.wz))
+    assert math.hypot(res.vx, res.vy) <= math.hypot(vx, vy) + 1e-12
+    t = np.linspace(0.0, PARAMS.horizon_s, 400)
+    centres = path_centres(res.vx, res.vy, res.wz, unicycle, PARAMS.horizon_s, samples=400)
+    where = points[None, :, :] + vel[None, :, :] * t[:, None, None]          # (time, point)
+    clear = np.linalg.norm(centres[:, None, :] - where, axis=2).min(axis=1)
+    swept, _ = swept_returns(points, vel, PARAMS.moving_horizon_s, PARAMS.sweep_step_m,
+                             REACH)
+    d = np.hypot(swept[:, 0], swept[:, 1])
+    if d.min() >= REACH:                           # G1/G2: outside every predicted reach
+        assert clear.min() >= REACH - PARAMS.sweep_step_m / 2 - 1e-6
+    elif 'yielding' in res.reason:                 # G5: closer to no return than standing still
+        t_m = np.linspace(0.0, PARAMS.moving_horizon_s, 801)[:, None, None]
+        moved = np.linalg.norm(points + (vel - [res.vx, res.vy]) * t_m, axis=2).min()
+        still = np.linalg.norm(points + vel * t_m, axis=2).min()
+        assert moved > still
+    elif vx or vy:                                 # G3 inside: the motion recedes from
+        near = swept[d <= d.min() + PARAMS.inside_tolerance_m]     # the nearest ones
+        assert (near @ np.array([res.vx, res.vy]) < 0.0).all() or res.vx == res.vy == 0.0
