@@ -9,12 +9,12 @@ import math
 import numpy as np
 import pytest
 
-from hybrid_nav_ros.control.gate import GateParams
+from hybrid_nav_ros.control.gate import GateParams, gate_command
 from hybrid_nav_ros.control.geometry import Obstacles
 from hybrid_nav_ros.control.moving import MovingParams, inflate_moving
 from hybrid_nav_ros.control.params import profile
-from hybrid_nav_ros.control.pipeline import (ControlPipeline, SafetyParams, check_gate_margin,
-                                             default_gate)
+from hybrid_nav_ros.control.pipeline import (Command, ControlPipeline, SafetyParams,
+                                             check_gate_margin, default_gate)
 from hybrid_nav_ros.control.unicycle_mapping import UnicycleParams
 from hybrid_nav_ros.errors import ParameterError
 
@@ -177,6 +177,35 @@ def test_a_tracked_moving_disk_reaches_the_automaton_grown_and_state_lists_capsu
     assert person['radius'] == pytest.approx(perceived + 0.5 * math.hypot(*person['velocity']))
     assert perceived == pytest.approx(0.25 + rho, abs=0.03)
     assert {'ell_half_axis', 'ell_radius'} <= set(state) and cmd.mode
+
+
+def test_the_gate_sees_a_crossing_person_move_and_yields_where_it_would_have_stopped():
+    """The returns on a moving track carry its velocity into the gate (G4), rotated into
+    base_link; a person walking at the robot from ahead makes the unicycle back off (G5)."""
+    robot = UnicycleParams()
+    pipe = ControlPipeline(PARAMS, robot=robot)
+    pipe.set_goal(3.0, 0.0)
+    yaw = 0.5
+    for k in range(12):                                    # walking at -0.4 m/s along odom x
+        t = 0.1 * k
+        pipe.on_odom(t, 0.0, 0.0, yaw)
+        centre = (1.2 - 0.4 * t, 0.0)
+        local = (math.cos(yaw) * centre[0], -math.sin(yaw) * centre[0])    # in base_link
+        assert scan(pipe, t, disk_ranges(local, 0.25)) is None
+    moving = np.abs(pipe.gate_velocities).sum(axis=1) > 0.0
+    assert moving.all() and len(moving) >= 3
+    np.testing.assert_allclose(pipe.gate_velocities[:, 0], -0.4, atol=0.08)
+    np.testing.assert_allclose(pipe.gate_velocities_in_base(),
+                               np.outer(pipe.gate_velocities[:, 0], [math.cos(yaw),
+                                                                     -math.sin(yaw)]),
+                               atol=1e-12)
+    # the person's front is now ~0.5 m from the body centre: forward is unsafe, so is stopping
+    gate = dataclasses.replace(pipe.gate_params, sweep_step_m=0.0)
+    ahead = pipe.gate_points_in_base()
+    assert not gate_command(0.2, 0.0, 0.0, ahead, PARAMS.robot_radius, gate, True).intervened
+    cmd = pipe._gated(Command(0.2, 0.0, 0.0, (0.2, 0.0), 'GO_TO_GOAL', None, ''))
+    assert cmd.vx < 0.0 and cmd.wz == 0.0 and 'yielding' in cmd.gate_reason
+    assert pipe.gate_interventions == 1
 
 
 def test_overlay_wedge_is_the_stored_capsule_boundary_and_carries_obstacles():
