@@ -59,8 +59,10 @@ disk grown by min(τ·|v_i|, Δρ_max) (:mod:`~.moving`, :class:`~.moving.Moving
 last stage of :meth:`ControlPipeline.step`, after the hybrid tick, the unicycle mapping and the
 final approach, is the collision gate (:mod:`~.gate`) on the valid returns of the latest
 accepted scan: kept in odom with the pose the scan was placed with and brought into the
-current base_link at each tick, so the robot's motion since the scan is accounted for. It
-scales (or stops) the translation, counts its interventions and reports them in the
+current base_link at each tick, so the robot's motion since the scan is accounted for; each
+return inside a moving disk track carries the track's velocity, so the gate predicts it
+forward. It scales (or stops) the translation, or yields to a moving return where stopping
+would not avoid it, counts its interventions and reports them in the
 :class:`Command` (``gate_reason``, ``gate_scale``); the mode stays the automaton's. With
 ``obstacle_source`` ``obstacles`` there is no scan, so the gate has no points and passes."""
 
@@ -622,9 +624,10 @@ class ControlPipeline:
 
     def _gated(self, command: Command) -> Command:
         """The collision gate as the last stage: scale or stop the translation so the body
-        (radius ``robot_radius``) keeps ``gate.stop_margin_m`` from every return.
+        (radius ``robot_radius``) keeps ``gate.stop_margin_m`` from every return, or yield
+        to a moving one (G5) with each return's track velocity and the robot's limits.
 
-        A zero command passes untouched (the gate only ever slows down); the mode stays
+        A zero command passes untouched (a robot told to stand is left standing); the mode stays
         the automaton's, the gate's reason and scale go into the command, and a command
         the gate stops completely gets the gate's reason as its stop reason.
         """
