@@ -52,6 +52,10 @@ JUMP_KINDS = ('D1a', 'D1b', 'D2', 'D3')
 #: A capsule reported for the stored id that sticks out of ℓ by more than this [m] grows ℓ
 #: (about 3σ of a lidar's range noise, so noise alone does not refresh it every scan).
 CAPSULE_COVER_TOL_M = 0.03
+#: A disk reported for the stored id whose centre moved this far from ℓ replaces ℓ [m]: a
+#: moving track (0.2 s of a person at 0.5 m/s, within the growth of :mod:`.moving`), well
+#: above the filtered fit jitter of a static disk.
+DISK_FOLLOW_M = 0.1
 
 
 @dataclass(frozen=True)
@@ -541,18 +545,19 @@ def _grown_capsule(st: HybridState, centre: Vec, radius: float, half_axis: Vec
     by the union of the two: the union keeps the largest noisy end of every scan and grows a
     wall by several cm per end, enough to make a target just behind it infeasible.
 
-    A disk follows its track the same way (REAL_WORLD R5): the paper's ℓ is a static disk, but
-    a person's track moves out of the stored disk. Left frozen, the hold rule keeps the stale
-    ℓ detected wherever the person has gone while its id lives, so the robot kept circling
-    the empty spot on the person's line until the person walked back into it (measured:
-    crossing at 0.5 m/s, unicycle, 2 of 20 seeds in contact). A static disk's fit stays
-    inside the tolerance, so its ℓ (and frame) stays frozen.
+    A disk follows its track when its centre has moved by more than
+    :data:`DISK_FOLLOW_M` (REAL_WORLD R5): the paper's ℓ is a static disk, but a person's
+    track moves away from the stored one. Left frozen, the hold rule keeps the stale ℓ
+    detected wherever the person has gone while its id lives, so the robot kept circling the
+    empty spot on the person's line until the person walked back into it (measured: crossing
+    at 0.5 m/s, unicycle, 2 of 20 seeds in contact). A static disk keeps its ℓ: a radius that
+    grows as more of the arc comes into view does not refresh it (refreshing the frame then
+    turned a reached 0.9 m door into BLOCKED).
     """
     stored_h, stored_c = st.ell_half_axis, st.ell
     if stored_h == (0.0, 0.0) and half_axis == (0.0, 0.0):
-        outside = math.hypot(centre[0] - stored_c[0], centre[1] - stored_c[1]) + radius
-        return (centre, radius, half_axis) \
-            if outside > st.ell_radius + CAPSULE_COVER_TOL_M else None
+        moved = math.hypot(centre[0] - stored_c[0], centre[1] - stored_c[1])
+        return (centre, radius, half_axis) if moved > DISK_FOLLOW_M else None
     a = (stored_c[0] - stored_h[0], stored_c[1] - stored_h[1])
     b = (stored_c[0] + stored_h[0], stored_c[1] + stored_h[1])
     ends = ((centre[0] - half_axis[0], centre[1] - half_axis[1]),
