@@ -229,3 +229,26 @@ def test_a_wall_seen_longer_for_the_stored_id_grows_the_stored_capsule():
     assert ctl.state.ell_half_axis[1] == pytest.approx(1.25)
     assert grown.events[0].after.q == q                       # the growth keeps q
     assert ctl.state.ell == pytest.approx((2.0, 0.25))
+
+
+def test_a_stored_disk_follows_its_track_when_the_centre_moves_not_when_the_fit_grows():
+    """ℓ of a disk is frozen at D1a, but a person walks on: once the reported centre of the
+    stored id is DISK_FOLLOW_M from ℓ, ℓ takes it (D1a, q kept) and the hold is measured from
+    there; a static disk's radius growing as more arc is seen leaves ℓ (and its frame) alone."""
+    from hybrid_nav_ros.control.automaton import DISK_FOLLOW_M, HybridController
+    from hybrid_nav_ros.control.geometry import Obstacles
+    from hybrid_nav_ros.control.params import profile
+    params = profile('turtlebot')
+    ctl = HybridController(params, (4.5, 0.0))
+    x = (1.6, 0.0)
+    first = ctl.tick(x, Obstacles([[2.5, 0.1]], [0.5], (7,)))
+    assert first.events[0].kind == 'D1a' and ctl.state.ell == pytest.approx((2.5, 0.1))
+    q = ctl.state.q
+    grown = ctl.tick(x, Obstacles([[2.5, 0.1 + DISK_FOLLOW_M / 2]], [0.6], (7,)))
+    assert 'D1a' not in [e.kind for e in grown.events]
+    assert ctl.state.ell == pytest.approx((2.5, 0.1)) and ctl.state.ell_radius == 0.5
+    moved = ctl.tick(x, Obstacles([[2.5, 0.1 + 2 * DISK_FOLLOW_M]], [0.5], (7,)))
+    assert [e.kind for e in moved.events][:1] == ['D1a'] and moved.events[0].after.q == q
+    assert ctl.state.ell == pytest.approx((2.5, 0.1 + 2 * DISK_FOLLOW_M))
+    gone = ctl.tick(x, Obstacles([[2.5, 3.0]], [0.5], (7,)))    # walked away: no stale hold
+    assert ctl.state.p == 0 and gone.mode.value == 'GO_TO_GOAL'
