@@ -59,8 +59,10 @@ disk grown by min(τ·|v_i|, Δρ_max) (:mod:`~.moving`, :class:`~.moving.Moving
 last stage of :meth:`ControlPipeline.step`, after the hybrid tick, the unicycle mapping and the
 final approach, is the collision gate (:mod:`~.gate`) on the valid returns of the latest
 accepted scan: kept in odom with the pose the scan was placed with and brought into the
-current base_link at each tick, so the robot's motion since the scan is accounted for. It
-scales (or stops) the translation, counts its interventions and reports them in the
+current base_link at each tick, so the robot's motion since the scan is accounted for; each
+return inside a moving disk track carries the track's velocity, so the gate predicts it
+forward. It scales (or stops) the translation, or yields to a moving return where stopping
+would not avoid it, counts its interventions and reports them in the
 :class:`Command` (``gate_reason``, ``gate_scale``); the mode stays the automaton's. With
 ``obstacle_source`` ``obstacles`` there is no scan, so the gate has no points and passes."""
 
@@ -329,9 +331,11 @@ class ControlPipeline:
         self.gate_params = gate if gate is not None else default_gate(params)
         check_gate_margin(self.gate_params, params)
         self.moving = moving if moving is not None else MovingParams()
-        #: Valid returns of the latest accepted scan in odom (the gate's points) and the
-        #: tracked velocities row for row with ``self.scan.value``.
+        #: Valid returns of the latest accepted scan in odom (the gate's points), the
+        #: velocity of the moving track each lies on (odom, zero: static) and the tracked
+        #: velocities row for row with ``self.scan.value``.
         self.gate_points = np.zeros((0, 2))
+        self.gate_velocities = np.zeros((0, 2))
         self.scan_velocities = np.zeros((0, 2))
         self.gate_interventions = 0                  # ticks the gate changed the command
         self.last_gate: GateResult | None = None     # the gate's result of the latest tick
@@ -585,21 +589,47 @@ class ControlPipeline:
         self.gate_points = returns_in_odom(ranges, angle_min, angle_increment, range_min,
                                            range_max, self.scan_params, self.pose.value)
         self.scan_velocities = self.tracker.velocities()
+        self.gate_velocities = self._return_velocities(self.gate_points)
+
+    def _return_velocities(self, points: np.ndarray) -> np.ndarray:
+        """Velocity (odom) of the moving disk track each return lies on, zero elsewhere.
+
+        A return belongs to a track when it lies inside the track's disk of radius ρ_i (the
+        physical radius grown by ρ: generous, a return beside a person is predicted along
+        with it, which only makes the gate more careful). Moving as in :mod:`.moving`:
+        |v_i| ≥ ``moving.min_speed_mps``, disks only. Work: returns × moving tracks.
+        """
+        out = np.zeros((len(points), 2))
+        scan, v = self.scan.value, self.scan_velocities
+        if not len(points) or len(v) != len(scan):
+            return out
+        speed = np.hypot(v[:, 0], v[:, 1])
+        moving = (speed >= self.moving.min_speed_mps) & ~np.any(scan.half_axes, axis=1)
+        for k in np.nonzero(moving)[0]:
+            d = points - scan.centres[k]
+            out[np.einsum('ij,ij->i', d, d) <= scan.radii[k] ** 2] = v[k]
+        return out
 
     def gate_points_in_base(self) -> np.ndarray:
         """The gate's points in the current base_link (pose required); none without scans."""
         if not self.safety.uses_scan or not len(self.gate_points):
             return np.zeros((0, 2))
         x, y, yaw = self.pose.value
-        c, s = math.cos(yaw), math.sin(yaw)
-        dx, dy = self.gate_points[:, 0] - x, self.gate_points[:, 1] - y
-        return np.column_stack((c * dx + s * dy, -s * dx + c * dy))
+        return _to_base(self.gate_points[:, 0] - x, self.gate_points[:, 1] - y, yaw)
+
+    def gate_velocities_in_base(self) -> np.ndarray:
+        """The gate points' track velocities in the current base_link axes (pose required)."""
+        if not self.safety.uses_scan or not len(self.gate_velocities):
+            return np.zeros((0, 2))
+        return _to_base(self.gate_velocities[:, 0], self.gate_velocities[:, 1],
+                        self.pose.value[2])
 
     def _gated(self, command: Command) -> Command:
         """The collision gate as the last stage: scale or stop the translation so the body
-        (radius ``robot_radius``) keeps ``gate.stop_margin_m`` from every return.
+        (radius ``robot_radius``) keeps ``gate.stop_margin_m`` from every return, or yield
+        to a moving one (G5) with each return's track velocity and the robot's limits.
 
-        A zero command passes untouched (the gate only ever slows down); the mode stays
+        A zero command passes untouched (a robot told to stand is left standing); the mode stays
         the automaton's, the gate's reason and scale go into the command, and a command
         the gate stops completely gets the gate's reason as its stop reason.
         """
@@ -608,7 +638,10 @@ class ControlPipeline:
             return command
         gate = gate_command(command.vx, command.vy, command.wz, self.gate_points_in_base(),
                             self.params.robot_radius, self.gate_params,
-                            unicycle=self.robot is not None)
+                            unicycle=self.robot is not None,
+                            velocities=self.gate_velocities_in_base(),
+                            can_reverse=self.robot is None or self.robot.allow_reverse,
+                            yield_speed=self._yield_speed())
         self.last_gate = gate
         if not gate.intervened:
             return command
@@ -619,6 +652,11 @@ class ControlPipeline:
             command, vx=gate.vx, vy=gate.vy, wz=gate.wz, gate_reason=gate.reason,
             gate_scale=gate.scale,
             stop_reason=f'collision gate: {gate.reason}' if stopped else command.stop_reason)
+
+    def _yield_speed(self) -> float:
+        """The gate's yield speed (G5): v_max of the controller, and of the body if slower."""
+        v_max = self.control_params.v_max
+        return v_max if self.robot is None else min(v_max, self.robot.v_max)
 
     def _scan_obstacles(self) -> Obstacles:
         """The scan tracks the automaton sees: moving disks grown by τ·|v| (:mod:`.moving`)."""
@@ -1042,3 +1080,9 @@ def merge_obstacles(known: Obstacles, scanned: Obstacles, same_within: float) ->
                      tuple(POSE_ARRAY_ID_OFFSET + i for i in known.ids)
                      + tuple(i for i, k in zip(scanned.ids, keep) if k),
                      np.vstack((known.half_axes, scanned.half_axes[keep])))
+
+
+def _to_base(dx: np.ndarray, dy: np.ndarray, yaw: float) -> np.ndarray:
+    """Odom-axis vectors (dx, dy) in the axes of a base_link at heading ``yaw``: R(−yaw)."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.column_stack((c * dx + s * dy, -s * dx + c * dy))
