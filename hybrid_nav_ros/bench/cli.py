@@ -104,11 +104,12 @@ def _run_suite(suite: str, results: BenchResults, n: int, seeds: int,
 
 def _print_headline(results: BenchResults) -> None:
     if results.montecarlo:
-        print('Monte Carlo: family controller success collision ratio-median ratio-p90')
+        print('Monte Carlo: family controller success collision ratio-median ratio-p90 '
+              'ratio-worst')
         for (family, ctl), recs in group(results.montecarlo, 'tag', 'controller').items():
             s = summarize(recs)
             print(f'  {family:5s} {ctl:13s} {s.reached:6.1%} {s.collided:6.1%} '
-                  f'{s.ratio_median:6.3f} {s.ratio_p90:6.3f}')
+                  f'{s.ratio_median:6.3f} {s.ratio_p90:6.3f} {s.ratio_worst:6.3f}')
     if results.compute:
         figures = results.compute[1]
         print(f'compute: hybrid/bare = {figures["hybrid_over_bare"]:.2f}, scan→command '

@@ -96,7 +96,7 @@ def _preamble(results: BenchResults) -> list[str]:
              f'{STALL_WINDOW_S:g} s; the run is cut there); **timeout** (none of these '
              'before the horizon). *ratio* = path length / exact shortest path among the '
              'disks (tangent graph, `planning.shortest_path`), into the goal-tolerance disk, over '
-             'reached runs; runs stop when the *measured* position is within tol_goal, so '
+             'reached runs (*ratio worst*: the largest of them); runs stop when the *measured* position is within tol_goal, so '
              'with noise a ratio can dip below 1 by about σ/(path length). For '
              '`vortex-cross` and `cbt-hybrid` the *q sw.* column counts flips of their '
              'side choice (σ_i, j).', '']
@@ -106,11 +106,11 @@ def _preamble(results: BenchResults) -> list[str]:
 def _stats_row(label: Sequence[str], s: Stats) -> list[str]:
     return [*label, str(s.runs), _pct(s.reached), _pct(s.collided), _pct(s.blocked),
             _pct(s.stuck), _pct(s.timeout), _num(s.ratio_median), _num(s.ratio_p90),
-            _num(s.clearance_min), _num(s.q_switches_mean, '.1f')]
+            _num(s.ratio_worst), _num(s.clearance_min), _num(s.q_switches_mean, '.1f')]
 
 
 STATS_HEADER = ['runs', 'reached', 'collided', 'blocked', 'stuck', 'timeout', 'ratio median',
-                'ratio p90', 'min clearance [m]', 'q sw.']
+                'ratio p90', 'ratio worst', 'min clearance [m]', 'q sw.']
 
 
 def _montecarlo_section(records: list[RunRecord], out_dir: Path) -> list[str]:

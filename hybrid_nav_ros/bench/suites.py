@@ -47,6 +47,7 @@ class Stats:
     timeout: float
     ratio_median: float
     ratio_p90: float
+    ratio_worst: float
     time_mean: float
     clearance_min: float
     q_switches_mean: float
@@ -54,7 +55,8 @@ class Stats:
 
 
 def summarize(records: Sequence[RunRecord]) -> Stats:
-    """Rates (fractions), ratio median/p90 over reached runs, means and the worst clearance."""
+    """Rates (fractions), ratio median/p90/worst over reached runs, means and the worst
+    clearance."""
     n = len(records)
 
     def rate(name: str) -> float:
@@ -68,6 +70,7 @@ def summarize(records: Sequence[RunRecord]) -> Stats:
         stuck=rate('stuck'), timeout=rate('timeout'),
         ratio_median=float(np.median(ratios)) if len(ratios) else math.nan,
         ratio_p90=float(np.percentile(ratios, 90)) if len(ratios) else math.nan,
+        ratio_worst=float(ratios.max()) if len(ratios) else math.nan,
         time_mean=float(np.mean(times)) if times else math.nan,
         clearance_min=min((r.min_clearance_m for r in records), default=math.nan),
         q_switches_mean=float(np.mean([r.q_switches for r in records])) if n else math.nan,

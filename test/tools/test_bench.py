@@ -34,10 +34,12 @@ def test_quick_bench_writes_tables_with_numbers(tmp_path):
     mc = (tmp_path / 'montecarlo' / 'benchmarks.md').read_text()
     header, rows = table_rows(mc, 'family')
     assert 'ratio median' in header and 'reached' in header and 'collided' in header
+    assert '| ratio p90 | ratio worst |' in header
     assert {r[0] for r in rows} == {'a2', 'hard'} and len(rows) == 12
     for row in rows:
         assert re.fullmatch(r'\d+%', row[3])
         assert row[8] == '–' or float(row[8]) >= 1.0 - 1e-9      # ratio never below 1
+        assert row[10] == '–' or float(row[8]) <= float(row[9]) <= float(row[10])
     assert (tmp_path / 'montecarlo' / 'bench_montecarlo.png').stat().st_size > 0
     sc = (tmp_path / 'scenarios' / 'benchmarks.md').read_text()
     header, rows = table_rows(sc, 'world')
