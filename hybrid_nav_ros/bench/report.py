@@ -96,8 +96,9 @@ def _preamble(results: BenchResults) -> list[str]:
              f'{STALL_WINDOW_S:g} s; the run is cut there); **timeout** (none of these '
              'before the horizon). *ratio* = path length / exact shortest path among the '
              'disks (tangent graph, `planning.shortest_path`), into the goal-tolerance disk, over '
-             'reached runs (*ratio worst*: the largest of them); runs stop when the *measured* position is within tol_goal, so '
-             'with noise a ratio can dip below 1 by about σ/(path length). For '
+             'reached runs (*ratio worst*: the largest of them); runs stop when the '
+             '*measured* position is within tol_goal, so with noise a ratio can dip below 1 by '
+             'about σ/(path length). For '
              '`vortex-cross` and `cbt-hybrid` the *q sw.* column counts flips of their '
              'side choice (σ_i, j).', '']
     return lines
