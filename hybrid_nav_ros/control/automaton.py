@@ -247,23 +247,23 @@ class HybridController:
             if stored.feasible:
                 return TickResult(u, Mode.ESCAPE, st, events, math.inf, detected)
             return self._infeasible(u, st, events, math.inf, detected)
-        length = stored.length
+        length, weight = stored.scale(st.c, prm)                       # L_b(c), §4.2
         ga = attraction_gradient(x, self.target, prm.attraction_cap)
-        s = barrier_slope(d, length, stored.weight)                    # eq. (13)
+        s = barrier_slope(d, length, weight)                           # eq. (13)
         u = (-prm.k * (ga[0] + s * g[0]), -prm.k * (ga[1] + s * g[1]))  # eq. (12)
         speed = math.hypot(*u)
         if not math.isfinite(speed):          # d/L_b so small that the barrier term overflows:
             u, speed = g, 1.0                 # it dominates, so keep its direction, +∇d̃
         if speed * prm.dt > prm.beta * d:                              # step guard
             u = (u[0] * prm.beta * d / (speed * prm.dt), u[1] * prm.beta * d / (speed * prm.dt))
-        v = scene.attraction + barrier_term(d, length, stored.weight)  # eq. (8)
+        v = scene.attraction + barrier_term(d, length, weight)         # eq. (8)
         self._flow_obstacle = stored
         if stored.feasible:
             return TickResult(saturate(u, prm.v_max), Mode.AVOIDING, st, events, v, detected)
-        return self._infeasible(self._settled(x, saturate(u, prm.v_max), v, stored, st.q),
+        return self._infeasible(self._settled(x, saturate(u, prm.v_max), v, stored, st),
                                 st, events, v, detected)
 
-    def _settled(self, x: Vec, u: Vec, v: float, stored: '_Stored', q: int) -> Vec:
+    def _settled(self, x: Vec, u: Vec, v: float, stored: '_Stored', st: HybridState) -> Vec:
         """The INFEASIBLE flow: V_q never increases over a step, and at rest the robot stays.
 
         With the target inside H_q the flow's rest point is where −∇V_o meets the barrier
@@ -274,6 +274,7 @@ class HybridController:
         make the robot follow it at the barrier's stiffness.
         """
         prm, dt = self.params, self.params.dt
+        length, weight = stored.scale(st.c, prm)
         rest = stored.rest
         if rest is not None and math.hypot(x[0] - rest[0], x[1] - rest[1]) \
                 <= prm.epsilon_hold + prm.v_max * dt:
@@ -281,9 +282,9 @@ class HybridController:
         stored.rest = None
         for _ in range(30):
             nxt = (x[0] + dt * u[0], x[1] + dt * u[1])
-            d, _ = stored.distance(nxt, q)
+            d, _ = stored.distance(nxt, st.q)
             if attraction(nxt, self.target, prm.attraction_cap) \
-                    + barrier_term(d, stored.length, stored.weight) <= v:
+                    + barrier_term(d, length, weight) <= v:
                 return u
             stored.rest = x
             u = (0.5 * u[0], 0.5 * u[1])
@@ -311,9 +312,9 @@ class HybridController:
         return stored
 
     def _potential(self, scene: '_Scene', stored: '_Stored', q: int) -> float:
-        """V_q(x, ℓ) of eq. (8) for |P(x, c)| = 1 (+inf where d̃_q ≤ 0)."""
+        """V_q(x, ℓ) of eq. (8) for |P(x, c)| = 1 at the current c (+inf where d̃_q ≤ 0)."""
         d, _ = scene.wedge(stored, q)
-        return scene.attraction + barrier_term(d, stored.length, stored.weight)
+        return scene.attraction + barrier_term(d, *stored.scale(self.state.c, self.params))
 
     def _capsule_extras(self, obstacles: Obstacles) -> list[float]:
         """c0_i − c0 for every obstacle (R2), memoised per capsule and target."""
@@ -358,7 +359,7 @@ class HybridController:
             return v
         stored = self._flow_obstacle
         d, _ = stored.distance(x, self.state.q)
-        return v + barrier_term(d, stored.length, stored.weight)
+        return v + barrier_term(d, *stored.scale(self.state.c, prm))
 
 
 class _Stored:
@@ -390,6 +391,25 @@ class _Stored:
         self.start = (self.ell[0] - hx, self.ell[1] - hy)
         self.end = (self.ell[0] + hx, self.ell[1] + hy)
         self.rest: Vec | None = None          # where the INFEASIBLE flow came to rest
+
+    def scale(self, c: float, params: ControllerParams) -> tuple[float, float]:
+        """L_b and the weight of :func:`barrier_term` at the detection margin c (§4.2).
+
+        A disk detected at a reduced c is entered on the circle |y| = b_o + c, where d̃_q is
+        at most c − δ (the arc facing away from C0_q, where d̃_q = |y| − r_s). L_b0 is sized
+        for c0 (§3.5: the barrier is zero where detection starts); kept at a reduced c it is
+        far from zero there, pushes x back out of the hold band, C3 pulls it in again, and
+        AVOIDING ↔ GO_TO_GOAL alternate tick by tick (issue 15). So the scale is
+        L_b(c) = min(L_b,i, max(c_i − δ, c_min)) at the same weight k_B = κ_B·L_b0, with the
+        capsule's margin c_i = c + (c0_i − c0)·c/c0 (R2; c_i = c for a disk). At c = c0 it
+        is L_b,i.
+        """
+        if c >= params.c0:
+            return self.length, self.weight
+        cap = max(c + self.extra * c / params.c0 - params.delta, params.c_min)
+        if cap >= self.length:
+            return self.length, self.weight
+        return cap, self.weight * self.length / cap
 
     def distance(self, x: Vec, q: int) -> tuple[float, Vec]:
         """d̃_q(x, ℓ) and its gradient: controller.md §3.4 for a disk, R2 for a capsule."""

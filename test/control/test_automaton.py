@@ -100,6 +100,20 @@ def test_reduction_never_goes_below_c_min():
         res.state.c < BO + 1.5 * P.c_min
 
 
+def test_barrier_vanishes_where_a_disk_is_entered_at_a_reduced_c():
+    """L_b(c) = min(L_b0, max(c − δ, c_min)) (controller.md §4.2): on the arc of the detection
+    circle facing away from C0_q, d̃_q = c − δ, so the command there is the attraction's and
+    continuous with C3 outside (issue 15); at c0 the same point is within the barrier's reach."""
+    c = 0.2
+    x = (0.0, -(BO + c))                                   # q = 1 passes below: d̃_1 = c − δ
+    reduced = controller(stored(c=c)).tick(x, one())
+    free = controller().tick(x, Obstacles())
+    assert reduced.mode == Mode.AVOIDING and not reduced.events
+    assert reduced.u == pytest.approx(free.u)
+    nominal = controller(stored()).tick(x, one())          # c = c0: L_b0 ≈ 0.18 > d̃ = 0.1
+    assert nominal.mode == Mode.AVOIDING and nominal.u[1] < free.u[1] - 1e-3
+
+
 # -- D2 ----------------------------------------------------------------------------------
 def potentials_at(x, q=1):
     ctl = controller(stored(q=q))

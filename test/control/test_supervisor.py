@@ -80,11 +80,12 @@ def test_dense_065_dithering_is_stuck_within_the_window(monkeypatch):
 
 
 def test_dense_065_is_crossed_without_dithering():
-    # With the tangential ESCAPE at a reduced c (automaton.tangential_escape).
+    # With the tangential ESCAPE at a reduced c (automaton.tangential_escape); 590 ESCAPE
+    # episodes without it, 3 with it, 6 since the barrier scale follows c (controller.md §4.2).
     world = world_from_dict(DENSE_065)
     run = simulate(world)
     assert run.reached and not run.collided
-    assert run.time_s < 40.0 and run.escapes <= 5
+    assert run.time_s < 40.0 and run.escapes <= 8
     for seed in range(3):
         noisy = simulate(world, noise_sigma=0.01, seed=seed)
         assert noisy.reached and not noisy.collided and noisy.time_s < 45.0

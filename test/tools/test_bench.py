@@ -10,6 +10,7 @@ from hybrid_nav_ros.baselines import CONTROLLERS
 from hybrid_nav_ros.bench.compute import NOISY_PIPELINE, bare_hybrid_flow
 from hybrid_nav_ros.bench.report import _goal_text
 from hybrid_nav_ros.bench.runner import RunSpec, run_one
+from hybrid_nav_ros.bench.suites import MC_NOISE, MC_PROFILE
 from hybrid_nav_ros.cli import main
 from hybrid_nav_ros.control.automaton import HybridController, Mode
 from hybrid_nav_ros.sim.worlds import load_world
@@ -75,6 +76,18 @@ def test_stall_guard_cuts_the_apf_saddle_and_records_the_ratio():
     assert stuck.time_s < load_world('paper_1_single').max_time_s
     ok = run_one(RunSpec('paper_1_single', 'hybrid'))
     assert ok.reached and not ok.stuck and ok.ratio >= 1.0
+
+
+#: The five worst `hard` Monte Carlo worlds (suite 2 seeds) while the barrier kept L_b0 at a
+#: reduced c: ratios 1.62–1.66 from AVOIDING ↔ GO_TO_GOAL at the hold band (issue 15).
+WORST_HARD_SEEDS = (955, 651, 578, 466, 407)
+
+
+def test_worst_hard_worlds_no_longer_dither_their_way_through():
+    for seed in WORST_HARD_SEEDS:
+        rec = run_one(RunSpec(f'random:hard:{MC_PROFILE}:{seed}', 'hybrid', MC_NOISE, seed))
+        assert rec.reached and not rec.collided
+        assert rec.ratio < 1.45, (seed, rec.ratio)          # 1.17–1.31 with L_b(c)
 
 
 def test_quick_compute_bench_times_every_case_in_interleaved_passes(tmp_path):
