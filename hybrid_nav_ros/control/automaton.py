@@ -400,13 +400,15 @@ class _Stored:
         for c0 (§3.5: the barrier is zero where detection starts); kept at a reduced c it is
         far from zero there, pushes x back out of the hold band, C3 pulls it in again, and
         AVOIDING ↔ GO_TO_GOAL alternate tick by tick (issue 15). So the scale is
-        L_b(c) = min(L_b,i, max(c_i − δ, c_min)) at the same weight k_B = κ_B·L_b0, with the
-        capsule's margin c_i = c + (c0_i − c0)·c/c0 (R2; c_i = c for a disk). At c = c0 it
-        is L_b,i.
+        L_b(c) = min(L_b,i, max(c_i − δ, c_min) + |S|) at the same weight k_B = κ_B·L_b0,
+        with the capsule's margin c_i = c + (c0_i − c0)·c/c0 (R2) and |S| the length of its
+        segment: a disk (|S| = 0, c_i = c) takes the rule, a short capsule tends to it, and a
+        wall longer than L_b0 keeps L_b,i (measured on disks only). At c = c0 it is L_b,i.
         """
         if c >= params.c0:
             return self.length, self.weight
-        cap = max(c + self.extra * c / params.c0 - params.delta, params.c_min)
+        cap = max(c + self.extra * c / params.c0 - params.delta, params.c_min) \
+            + 2.0 * math.hypot(*self.half_axis)
         if cap >= self.length:
             return self.length, self.weight
         return cap, self.weight * self.length / cap
