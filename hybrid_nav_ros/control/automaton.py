@@ -29,9 +29,9 @@ from dataclasses import dataclass, field
 from typing import Sequence
 
 from ..errors import HybridNavError
-from .geometry import (CapsuleWedge, Obstacles, Vec, capsule_extra_margin, capsule_frame,
-                       nearest_on_segment, nearest_on_segments, segment_distances,
-                       wedge_distance)
+from .geometry import (CapsuleWedge, Obstacles, Vec, capsule_extra_margin,
+                       capsule_extra_margin_toward, nearest_on_segment,
+                       nearest_on_segments, segment_distances, wedge_distance)
 from .params import ControllerParams
 from .potentials import attraction, attraction_gradient, barrier_slope, barrier_term
 
@@ -335,11 +335,8 @@ class HybridController:
             key = (centre[0], centre[1], h[0], h[1], rho)
             extra = cache.get(key)
             if extra is None:
-                frame, _ = capsule_frame(centre, h, self.params.safety_radius(rho),
-                                         self.target)
-                c, s = frame.e1
-                extra = cache[key] = capsule_extra_margin((c * h[0] + s * h[1],
-                                                           -s * h[0] + c * h[1]))
+                extra = cache[key] = capsule_extra_margin_toward(
+                    centre, h, self.params.safety_radius(rho), self.target)
             extras.append(extra)
         return extras
 

@@ -47,7 +47,7 @@ from typing import Sequence
 import numpy as np
 
 from ..errors import ParameterError
-from .geometry import (Obstacles, Vec, capsule_extra_margin, capsule_frame, segment_distances,
+from .geometry import (Obstacles, Vec, capsule_extra_margin_toward, segment_distances,
                        segment_segment_distances)
 from .params import check_fields, param_field
 
@@ -139,10 +139,8 @@ def relevant(x: Sequence[float], target: Sequence[float], obstacles: Obstacles, 
     mask = dist <= detection
     far = ~mask & np.any(obstacles.half_axes != 0.0, axis=1) & np.isfinite(detection)
     for k in np.flatnonzero(far):
-        centre, h = obstacles.centres[k], obstacles.half_axes[k]
-        frame, _ = capsule_frame(centre, h, float(obstacles.radii[k]) + delta, target)
-        c, s = frame.e1
-        extra = capsule_extra_margin((c * h[0] + s * h[1], -s * h[0] + c * h[1]))
+        extra = capsule_extra_margin_toward(obstacles.centres[k], obstacles.half_axes[k],
+                                            float(obstacles.radii[k]) + delta, target)
         mask[k] = dist[k] <= detection + extra
     return mask
 

@@ -509,6 +509,19 @@ def capsule_extra_margin(half_axis: Vec) -> float:
     return max(0.0, (h2 * h2 - h1 * h1) / length) if length > 0.0 else 0.0
 
 
+def capsule_extra_margin_toward(centre: Sequence[float], half_axis: Sequence[float],
+                                r_s: float, target: Sequence[float]) -> float:
+    """c0_i − c0 of R2 for the capsule (centre, half axis, r_s = ρ_i + δ) with target x_t:
+    :func:`capsule_extra_margin` of the half axis expressed in the capsule's frame
+    (:func:`capsule_frame`) toward x_t; 0 for a disk."""
+    if half_axis[0] == 0.0 and half_axis[1] == 0.0:
+        return 0.0
+    frame, _ = capsule_frame(centre, half_axis, r_s, target)
+    c, s = frame.e1
+    h1, h2 = float(half_axis[0]), float(half_axis[1])
+    return capsule_extra_margin((c * h1 + s * h2, -s * h1 + c * h2))
+
+
 def capsule_outline(centre: Sequence[float], half_axis: Sequence[float], radius: float,
                     n_arc: int = 16) -> np.ndarray:
     """Closed boundary polyline of the capsule [c − h, c + h] ⊕ radius·B̄ (a circle for h = 0),
