@@ -36,8 +36,9 @@ from __future__ import annotations
 
 import cmath
 import functools
+import itertools
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Sequence
 
 import numpy as np
@@ -421,18 +422,21 @@ class _Fit:
     good: list[bool]                # circle finite, r <= r_max_m, centre behind the returns
 
 
+FIT_FIELDS = tuple(f.name for f in fields(_Fit))
+
+
 def _moments(points: np.ndarray) -> np.ndarray:
     """The per-return quantities whose tile sums :func:`_fit_tiles` needs, concatenated:
-    p, p², |p|², p|p|² (computed once per scan, shared by every round of splits and merges)."""
+    p, p², |p|², p|p|²."""
     square = np.abs(points)
     square *= square
     return np.concatenate((points, points * points, square, points * square))
 
 
-def _fit_tiles(points: np.ndarray, moments: np.ndarray, starts: list[int], sizes: list[int],
+def _fit_tiles(points: np.ndarray, starts: list[int], sizes: list[int],
                params: ScanParams) -> _Fit:
-    """Circle and line fits of every tile, vectorised over the tiles (``moments``: the
-    :func:`_moments` of ``points``).
+    """Circle and line fits of every tile, vectorised over the tiles, which cover ``points``
+    in order (tile sums of the :func:`_moments`).
 
     Line: the total-least-squares line through the mean, direction ½·arg Σw² (w = p − mean),
     RMS residual √((Σ|w|² − |Σw²|)/2n) (the smaller eigenvalue of the scatter matrix).
@@ -446,7 +450,7 @@ def _fit_tiles(points: np.ndarray, moments: np.ndarray, starts: list[int], sizes
     count, tiles = len(points), len(starts)
     size_arr = np.array(sizes)
     index = np.array(_stacked(starts, count, 4))
-    raw = np.add.reduceat(moments, index).tolist()
+    raw = np.add.reduceat(_moments(points), index).tolist()
     totals = raw[:tiles]
     mean, direction, centre, line_rms, spread = [], [], [], [], []
     for k in range(tiles):
@@ -665,12 +669,31 @@ def _refute_seen_through(fit: _Fit, sight: _Sight | None, params: ScanParams) ->
     return fit
 
 
-def _fit_circles(points: np.ndarray, moments: np.ndarray, tiles: list[tuple[int, int]],
-                 params: ScanParams, sight: _Sight | None) -> _Fit:
-    """:func:`_fit_tiles` of ``tiles`` with the circles the scan sees through marked not good
-    (:func:`_refute_seen_through`)."""
-    fit = _fit_tiles(points, moments, [s for s, _ in tiles], [n for _, n in tiles], params)
+def _fit_circles(points: np.ndarray, tiles: list[tuple[int, int]], params: ScanParams,
+                 sight: _Sight | None) -> _Fit:
+    """:func:`_fit_tiles` of ``tiles`` (start, size: disjoint runs of ``points`` in scan
+    order, not necessarily all of them) with the circles the scan sees through marked not
+    good (:func:`_refute_seen_through`).
+
+    A tile's fit depends on its own returns only, so a split or a merge fits just the tiles
+    it makes and keeps the fits of the others (:func:`_spliced`): the returns of ``tiles``
+    are gathered into one contiguous run when they do not already cover ``points``.
+    """
+    starts, sizes = [s for s, _ in tiles], [n for _, n in tiles]
+    if starts[0] == 0 and sum(sizes) == len(points):
+        fit = _fit_tiles(points, starts, sizes, params)
+    else:
+        run = np.concatenate([points[s:s + n] for s, n in tiles])
+        fit = _fit_tiles(run, list(itertools.accumulate(sizes[:-1], initial=0)), sizes, params)
+        fit.starts = starts
     return _refute_seen_through(fit, sight, params)
+
+
+def _spliced(old: _Fit, new: _Fit, order: list[int]) -> _Fit:
+    """The fit whose tile j is tile ``order[j]`` of old's tiles followed by new's (both fits of
+    tiles of one scan)."""
+    return _Fit(*(list(map((getattr(old, name) + getattr(new, name)).__getitem__, order))
+                  for name in FIT_FIELDS))
 
 
 def _fit_shapes(points: np.ndarray, starts: list[int], sizes: list[int], increment: float,
@@ -687,17 +710,15 @@ def _fit_shapes(points: np.ndarray, starts: list[int], sizes: list[int], increme
     """
     tiles = list(zip(starts, sizes))
     cluster = list(range(len(tiles)))
-    moments = _moments(points)
-    for round_ in range(MAX_SPLIT_ROUNDS + 1):
-        fit = _fit_circles(points, moments, tiles, params, sight)
-        kinds = [_classify(fit, k, params, splittable=round_ < MAX_SPLIT_ROUNDS)
-                 for k in range(len(tiles))]
+    fit = _fit_circles(points, tiles, params, sight)
+    kinds = [_classify(fit, k, params, MAX_SPLIT_ROUNDS > 0) for k in range(len(tiles))]
+    for round_ in range(1, MAX_SPLIT_ROUNDS + 1):
         if SPLIT not in kinds:
             break
-        tiles, cluster = _split(points, tiles, cluster, kinds, params)
+        fit, kinds, cluster = _split(points, fit, kinds, cluster, params,
+                                     round_ < MAX_SPLIT_ROUNDS, sight)
     if len(kinds) > len(starts) and ROUND & set(kinds):
-        fit, kinds, cluster = _merge_circles(points, moments, fit, kinds, cluster, params,
-                                             sight)
+        fit, kinds, cluster = _merge_circles(points, fit, kinds, cluster, params, sight)
     shapes = _Shapes()
     segments: list[int] = []
     for k, kind in enumerate(kinds):
@@ -742,19 +763,31 @@ def _classify(fit: _Fit, k: int, params: ScanParams, splittable: bool) -> int:
     return CIRCLE if good and fit.circle_rms[k] < fit.line_rms[k] else SEGMENT
 
 
-def _split(points: np.ndarray, tiles: list[tuple[int, int]], cluster: list[int],
-           kinds: list[int], params: ScanParams) -> tuple[list[tuple[int, int]], list[int]]:
-    """Cut every SPLIT tile in two at :func:`_cut_index`."""
-    new_tiles, new_cluster = [], []
-    for (start, size), owner, kind in zip(tiles, cluster, kinds):
+def _split(points: np.ndarray, fit: _Fit, kinds: list[int], cluster: list[int],
+           params: ScanParams, splittable: bool,
+           sight: _Sight | None) -> tuple[_Fit, list[int], list[int]]:
+    """Cut every SPLIT tile in two at :func:`_cut_index`; fit and classify the new pieces
+    (the other tiles keep their fits and kinds: a kind other than SPLIT does not depend on
+    ``splittable``)."""
+    pieces, order, new_kinds, new_cluster = [], [], [], []
+    count = len(kinds)
+    for k, kind in enumerate(kinds):
         if kind != SPLIT:
-            new_tiles.append((start, size))
-            new_cluster.append(owner)
+            order.append(k)
+            new_kinds.append(kind)
+            new_cluster.append(cluster[k])
             continue
+        start, size = fit.starts[k], fit.sizes[k]
         cut = _cut_index(points[start:start + size], params)
-        new_tiles += [(start, cut), (start + cut, size - cut)]
-        new_cluster += [owner, owner]
-    return new_tiles, new_cluster
+        order += [count + len(pieces), count + len(pieces) + 1]
+        pieces += [(start, cut), (start + cut, size - cut)]
+        new_kinds += [SPLIT, SPLIT]                    # classified below
+        new_cluster += [cluster[k], cluster[k]]
+    fit = _spliced(fit, _fit_circles(points, pieces, params, sight), order)
+    for j, k in enumerate(order):
+        if k >= count:
+            new_kinds[j] = _classify(fit, j, params, splittable)
+    return fit, new_kinds, new_cluster
 
 
 def _cut_index(run: np.ndarray, params: ScanParams) -> int:
@@ -789,8 +822,8 @@ def _end_point_cut(run: np.ndarray, least: int) -> int:
     return min(max(int(np.argmax(away)), least), len(run) - least)
 
 
-def _merge_circles(points: np.ndarray, moments: np.ndarray, fit: _Fit, kinds: list[int],
-                   cluster: list[int], params: ScanParams,
+def _merge_circles(points: np.ndarray, fit: _Fit, kinds: list[int], cluster: list[int],
+                   params: ScanParams,
                    sight: _Sight | None = None) -> tuple[_Fit, list[int], list[int]]:
     """Merge adjacent pieces of one cluster that a single circle explains.
 
@@ -803,7 +836,7 @@ def _merge_circles(points: np.ndarray, moments: np.ndarray, fit: _Fit, kinds: li
     """
     while True:
         for offset in (0, 1):
-            joined = _try_joins(points, moments, fit, kinds, cluster, params, offset, sight)
+            joined = _try_joins(points, fit, kinds, cluster, params, offset, sight)
             if joined is not None:
                 fit, kinds, cluster = joined
                 break
@@ -811,39 +844,30 @@ def _merge_circles(points: np.ndarray, moments: np.ndarray, fit: _Fit, kinds: li
             return fit, kinds, cluster
 
 
-def _try_joins(points: np.ndarray, moments: np.ndarray, fit: _Fit, kinds: list[int],
-               cluster: list[int], params: ScanParams, offset: int,
+def _try_joins(points: np.ndarray, fit: _Fit, kinds: list[int], cluster: list[int],
+               params: ScanParams, offset: int,
                sight: _Sight | None = None) -> tuple[_Fit, list[int], list[int]] | None:
     """One round of :func:`_merge_circles` with pairs starting at ``offset``; None when no
-    join is accepted."""
+    join is accepted. Only the joined pairs are fitted (:func:`_fit_circles`)."""
     count = len(kinds)
     pairs = [k for k in range(offset, count - 1, 2)
              if (kinds[k] in ROUND or kinds[k + 1] in ROUND) and cluster[k] == cluster[k + 1]]
     if not pairs:
         return None
-    first = set(pairs)
-    tiles, owners, k = [], [], 0
-    while k < count:
-        size = fit.sizes[k] + (fit.sizes[k + 1] if k in first else 0)
-        tiles.append((fit.starts[k], size))
-        owners.append(cluster[k])
-        k += 2 if k in first else 1
-    merged = _fit_circles(points, moments, tiles, params, sight)
+    joined = _fit_circles(points, [(fit.starts[k], fit.sizes[k] + fit.sizes[k + 1])
+                                   for k in pairs], params, sight)
     # splittable=True: a join is kept only when one circle explains it (SPLIT is not round)
-    accepted = {fit.starts[k] for k in pairs
-                if _classify(merged, merged.starts.index(fit.starts[k]), params,
-                             True) in ROUND}
+    accepted = {k: count + j for j, k in enumerate(pairs)
+                if _classify(joined, j, params, True) in ROUND}
     if not accepted:
         return None
-    final, final_owners = [], []
-    for k in range(count):
-        if k > 0 and fit.starts[k - 1] in accepted and (k - 1) in first:
-            continue                                   # the second half of an accepted join
-        join = fit.starts[k] in accepted and k in first
-        final.append((fit.starts[k], fit.sizes[k] + (fit.sizes[k + 1] if join else 0)))
-        final_owners.append(cluster[k])
-    refit = _fit_circles(points, moments, final, params, sight)
-    return refit, [_classify(refit, j, params, False) for j in range(len(final))], final_owners
+    order, owners, k = [], [], 0
+    while k < count:
+        order.append(accepted.get(k, k))
+        owners.append(cluster[k])
+        k += 2 if k in accepted else 1
+    fit = _spliced(fit, joined, order)
+    return fit, [_classify(fit, j, params, False) for j in range(len(order))], owners
 
 
 def _circle(fit: _Fit, k: int, kind: int, increment: float,

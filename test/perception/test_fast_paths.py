@@ -99,8 +99,7 @@ def test_short_arcs_classified_as_with_exact_residuals(monkeypatch):
     sizes = [len(t) for t in tiles]
 
     def kinds():
-        fit = scan_module._fit_tiles(points, scan_module._moments(points), starts, sizes,
-                                     params)
+        fit = scan_module._fit_tiles(points, starts, sizes, params)
         return fit, [(scan_module._classify(fit, k, params, True),
                       scan_module._classify(fit, k, params, False), fit.good[k])
                      for k in range(len(sizes))]
