@@ -629,12 +629,12 @@ class _Sight:
         circle)."""
         if i not in (self.lasts if step > 0 else self.firsts):
             return None
-        b, count = int(self.beam[i]) + step, len(self.ranges)
+        b, count = self.beam.item(i) + step, len(self.ranges)
         if not 0 <= b < count:
             if not self.wraps:
                 return None
             b %= count
-        seen = float(self.ranges[b])
+        seen = self.ranges.item(b)
         if math.isnan(seen):
             return None
         return cmath.exp(1j * (self.angle_min + b * self.increment)), seen
@@ -886,6 +886,8 @@ def _circle(fit: _Fit, k: int, kind: int, increment: float,
     last return and the next beam), capped at r_max_m; the circle passes through the chord's
     end points and its centre lies behind them, so the seen surface stays where it was seen.
     """
+    if kind == CIRCLE and fit.sizes[k] >= RESOLVING_RETURNS:
+        return _grown(fit.centre[k], fit.radius[k], params.r_min_m)
     first, last, mean, d = fit.first[k], fit.last[k], fit.mean[k], fit.direction[k]
     a = mean + ((first - mean) * d.conjugate()).real * d       # chord ends on the line
     b = mean + ((last - mean) * d.conjugate()).real * d
@@ -896,15 +898,19 @@ def _circle(fit: _Fit, k: int, kind: int, increment: float,
     near = min(abs(first), abs(last), abs(mean))
     radius = max(half * half / (2.0 * tol) + 0.5 * tol, near * s / (1.0 - s), half)
     radius = min(max(radius, params.r_min_m), params.r_max_m)
-    if kind == CIRCLE and (fit.sizes[k] >= RESOLVING_RETURNS or fit.radius[k] <= radius):
-        centre, radius = fit.centre[k], fit.radius[k]
-        if radius >= params.r_min_m:
-            return centre, radius
-        bearing = centre / abs(centre)
-        return centre + (params.r_min_m - radius) * bearing, params.r_min_m
+    if kind == CIRCLE and fit.radius[k] <= radius:
+        return _grown(fit.centre[k], fit.radius[k], params.r_min_m)
     mid = 0.5 * (a + b)
     normal = 1j * d if (1j * d * mid.conjugate()).real > 0.0 else -1j * d
     return mid + math.sqrt(max(radius * radius - half * half, 0.0)) * normal, radius
+
+
+def _grown(centre: complex, radius: float, r_min: float) -> tuple[complex, float]:
+    """A fitted circle, its radius grown to at least ``r_min`` keeping its point nearest the
+    sensor (the seen surface) in place: the centre moves back along its bearing."""
+    if radius >= r_min:
+        return centre, radius
+    return centre + (r_min - radius) * (centre / abs(centre)), r_min
 
 
 def _segment_ends(fit: _Fit, k: int) -> tuple[complex, complex]:
@@ -1034,18 +1040,22 @@ def _laser_to_odom(shapes: _Shapes, pose: Sequence[float], params: ScanParams,
     (none are expected) are dropped. A handful of shapes: Python complex numbers."""
     position, yaw = params.laser_in_odom(pose)
     heading = cmath.exp(1j * yaw)
-    items = [(start, c, 0j, r + inflation) for start, c, r in shapes.circles]
     if shapes.segments:
-        items = sorted(items + [(start, 0.5 * (a + b), 0.5 * (b - a), inflation)
-                                for start, a, b in shapes.segments], key=lambda item: item[0])
-    centres = [position + heading * c for _, c, _, _ in items]
-    halves = [heading * h for _, _, h, _ in items]
-    radii = [r for _, _, _, r in items]
+        items = sorted([(start, c, 0j, r + inflation) for start, c, r in shapes.circles]
+                       + [(start, 0.5 * (a + b), 0.5 * (b - a), inflation)
+                          for start, a, b in shapes.segments], key=lambda item: item[0])
+        centres = [position + heading * c for _, c, _, _ in items]
+        halves = [heading * h for _, _, h, _ in items]
+        radii = [r for _, _, _, r in items]
+    else:
+        centres = [position + heading * c for _, c, _ in shapes.circles]
+        halves = []
+        radii = [r + inflation for _, _, r in shapes.circles]
     if not cmath.isfinite(sum(centres) + sum(halves)):     # NaN and ±inf propagate
-        keep = [k for k, (c, h) in enumerate(zip(centres, halves))
-                if cmath.isfinite(c) and cmath.isfinite(h)]
-        centres, halves = [centres[k] for k in keep], [halves[k] for k in keep]
-        radii = [radii[k] for k in keep]
+        keep = [k for k, c in enumerate(centres)
+                if cmath.isfinite(c) and (not halves or cmath.isfinite(halves[k]))]
+        centres, radii = [centres[k] for k in keep], [radii[k] for k in keep]
+        halves = [halves[k] for k in keep] if halves else []
     return Obstacles.trusted(np.array(centres, dtype=complex).view(float).reshape(-1, 2),
                              np.array(radii, dtype=float), tuple(range(len(radii))),
                              np.array(halves, dtype=complex).view(float).reshape(-1, 2)
