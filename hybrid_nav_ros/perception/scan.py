@@ -671,8 +671,8 @@ def _refute_seen_through(fit: _Fit, sight: _Sight | None, params: ScanParams) ->
 
 def _fit_circles(points: np.ndarray, tiles: list[tuple[int, int]], params: ScanParams,
                  sight: _Sight | None) -> _Fit:
-    """:func:`_fit_tiles` of ``tiles`` (start, size: disjoint runs of ``points`` in scan
-    order, not necessarily all of them) with the circles the scan sees through marked not
+    """:func:`_fit_tiles` of ``tiles`` (start, size: runs of ``points``, not necessarily all
+    of them, possibly overlapping) with the circles the scan sees through marked not
     good (:func:`_refute_seen_through`).
 
     A tile's fit depends on its own returns only, so a split or a merge fits just the tiles
@@ -680,11 +680,12 @@ def _fit_circles(points: np.ndarray, tiles: list[tuple[int, int]], params: ScanP
     are gathered into one contiguous run when they do not already cover ``points``.
     """
     starts, sizes = [s for s, _ in tiles], [n for _, n in tiles]
-    if starts[0] == 0 and sum(sizes) == len(points):
+    packed = list(itertools.accumulate(sizes[:-1], initial=0))
+    if starts == packed and packed[-1] + sizes[-1] == len(points):
         fit = _fit_tiles(points, starts, sizes, params)
     else:
         run = np.concatenate([points[s:s + n] for s, n in tiles])
-        fit = _fit_tiles(run, list(itertools.accumulate(sizes[:-1], initial=0)), sizes, params)
+        fit = _fit_tiles(run, packed, sizes, params)
         fit.starts = starts
     return _refute_seen_through(fit, sight, params)
 
@@ -832,42 +833,34 @@ def _merge_circles(points: np.ndarray, fit: _Fit, kinds: list[int], cluster: lis
     Adjacent pairs of pieces of which at least one is round are fitted as one tile and stay
     joined iff that fit is round by :func:`_classify`: pairs (0, 1), (2, 3), … and, when none
     of those joins, pairs (1, 2), (3, 4), …; repeated while some join is accepted (each
-    accepted join removes a piece, so it ends).
+    accepted join removes a piece, so it ends). Both sets of pairs are fitted in one call.
     """
     while True:
-        for offset in (0, 1):
-            joined = _try_joins(points, fit, kinds, cluster, params, offset, sight)
-            if joined is not None:
-                fit, kinds, cluster = joined
-                break
-        else:
+        count = len(kinds)
+        candidates = [[k for k in range(offset, count - 1, 2)
+                       if (kinds[k] in ROUND or kinds[k + 1] in ROUND)
+                       and cluster[k] == cluster[k + 1]] for offset in (0, 1)]
+        pairs = candidates[0] + candidates[1]
+        if not pairs:
             return fit, kinds, cluster
-
-
-def _try_joins(points: np.ndarray, fit: _Fit, kinds: list[int], cluster: list[int],
-               params: ScanParams, offset: int,
-               sight: _Sight | None = None) -> tuple[_Fit, list[int], list[int]] | None:
-    """One round of :func:`_merge_circles` with pairs starting at ``offset``; None when no
-    join is accepted. Only the joined pairs are fitted (:func:`_fit_circles`)."""
-    count = len(kinds)
-    pairs = [k for k in range(offset, count - 1, 2)
-             if (kinds[k] in ROUND or kinds[k + 1] in ROUND) and cluster[k] == cluster[k + 1]]
-    if not pairs:
-        return None
-    joined = _fit_circles(points, [(fit.starts[k], fit.sizes[k] + fit.sizes[k + 1])
-                                   for k in pairs], params, sight)
-    # splittable=True: a join is kept only when one circle explains it (SPLIT is not round)
-    accepted = {k: count + j for j, k in enumerate(pairs)
-                if _classify(joined, j, params, True) in ROUND}
-    if not accepted:
-        return None
-    order, owners, k = [], [], 0
-    while k < count:
-        order.append(accepted.get(k, k))
-        owners.append(cluster[k])
-        k += 2 if k in accepted else 1
-    fit = _spliced(fit, joined, order)
-    return fit, [_classify(fit, j, params, False) for j in range(len(order))], owners
+        joined = _fit_circles(points, [(fit.starts[k], fit.sizes[k] + fit.sizes[k + 1])
+                                       for k in pairs], params, sight)
+        # splittable=True: a join is kept only when one circle explains it (SPLIT is not round)
+        accepted = {}
+        for j, k in enumerate(pairs):
+            if j == len(candidates[0]) and accepted:
+                break                                   # pairs (1, 2), … only when none joined
+            if _classify(joined, j, params, True) in ROUND:
+                accepted[k] = count + j
+        if not accepted:
+            return fit, kinds, cluster
+        order, owners, k = [], [], 0
+        while k < count:
+            order.append(accepted.get(k, k))
+            owners.append(cluster[k])
+            k += 2 if k in accepted else 1
+        fit, cluster = _spliced(fit, joined, order), owners
+        kinds = [_classify(fit, j, params, False) for j in range(len(order))]
 
 
 def _circle(fit: _Fit, k: int, kind: int, increment: float,
