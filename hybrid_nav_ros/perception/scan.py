@@ -29,7 +29,10 @@ centre deeper than the surface.
 Points are complex numbers (x + iy). At a few hundred returns numpy's per-call overhead, not
 the per-point work, sets the cost, so every per-point step is one numpy call for all clusters
 (reduceat over contiguous tiles) and the per-cluster algebra (a handful) is on Python
-scalars.
+scalars. Work per scan is bounded: the first fit covers every return once, each of the
+:data:`MAX_SPLIT_ROUNDS` split rounds fits only the pieces it cuts, each merge pass fits
+only its candidate pairs (:func:`_fit_circles`), so no return is fitted more than
+1 + MAX_SPLIT_ROUNDS times before the merges.
 """
 
 from __future__ import annotations
@@ -38,6 +41,7 @@ import cmath
 import functools
 import itertools
 import math
+import operator
 from dataclasses import dataclass, field, fields
 from typing import Sequence
 
@@ -422,7 +426,8 @@ class _Fit:
     good: list[bool]                # circle finite, r <= r_max_m, centre behind the returns
 
 
-FIT_FIELDS = tuple(f.name for f in fields(_Fit))
+#: The columns (one list per field) of a :class:`_Fit`, in field order.
+FIT_COLUMNS = operator.attrgetter(*(f.name for f in fields(_Fit)))
 
 
 def _moments(points: np.ndarray) -> np.ndarray:
@@ -693,8 +698,8 @@ def _fit_circles(points: np.ndarray, tiles: list[tuple[int, int]], params: ScanP
 def _spliced(old: _Fit, new: _Fit, order: list[int]) -> _Fit:
     """The fit whose tile j is tile ``order[j]`` of old's tiles followed by new's (both fits of
     tiles of one scan)."""
-    return _Fit(*(list(map((getattr(old, name) + getattr(new, name)).__getitem__, order))
-                  for name in FIT_FIELDS))
+    rows = list(zip(*FIT_COLUMNS(old))) + list(zip(*FIT_COLUMNS(new)))   # one tuple per tile
+    return _Fit(*map(list, zip(*map(rows.__getitem__, order))))
 
 
 def _fit_shapes(points: np.ndarray, starts: list[int], sizes: list[int], increment: float,
@@ -703,11 +708,11 @@ def _fit_shapes(points: np.ndarray, starts: list[int], sizes: list[int], increme
 
     Every tile (at first: every cluster) is classified by :func:`_classify`; a tile that is
     neither a circle nor flat is split in two (:func:`_cut_index`: at its most concave
-    return, else iterative end-point fit), for at most :data:`MAX_SPLIT_ROUNDS` rounds.
-    Then adjacent pieces of one cluster that one circle explains are merged back
-    (:func:`_merge_circles`), adjacent
-    segment pieces meet at their corner (:func:`_join_corners`) and collinear segments whose
-    capsules overlap are merged (:func:`_merge_segments`), so a straight wall is one capsule.
+    return, else iterative end-point fit), for at most :data:`MAX_SPLIT_ROUNDS` rounds; only
+    the new pieces are fitted and classified in a round. Then adjacent pieces of one cluster
+    that one circle explains are merged back (:func:`_merge_circles`), adjacent segment
+    pieces meet at their corner (:func:`_join_corners`) and collinear segments whose capsules
+    overlap are merged (:func:`_merge_segments`), so a straight wall is one capsule.
     """
     tiles = list(zip(starts, sizes))
     cluster = list(range(len(tiles)))
@@ -804,10 +809,11 @@ def _cut_index(run: np.ndarray, params: ScanParams) -> int:
     size, least = len(run), params.min_cluster_points
     reach = max(least, size // 4)
     if size > 2 * reach:
-        middle = run[reach:size - reach]
-        before, chord = run[:size - 2 * reach], run[2 * reach:] - run[:size - 2 * reach]
-        beyond = (np.conj(chord) * (middle - before)).imag
-        sensor = (np.conj(chord) * -before).imag
+        middle, before = run[reach:size - reach], run[:size - 2 * reach]
+        chord = run[2 * reach:] - before
+        flipped = np.conj(chord)
+        beyond = (flipped * (middle - before)).imag
+        sensor = (flipped * -before).imag
         concavity = -beyond * np.sign(sensor) / np.maximum(np.abs(chord), 1e-12)
         best = int(np.argmax(concavity))
         if concavity[best] > params.line_residual_m:
