@@ -15,9 +15,10 @@ overlapping capsules is replaced by one capsule that covers the group:
   convex along [a, b]), and a, b project inside S, so the cover holds exactly.
 
 A group is merged only when its cover is *tight*: radius at most :data:`TIGHT_RADIUS_RATIO`
-times the largest member's (legs side by side, a leg beside a pillar, a capsule beside a disk
-on its axis). A loose cover — the walls of a corridor joined through a box, an L-corner, the
-walls of a room — would swallow the free space between them (and the goal with it); such
+times the largest member's and at most :data:`TIGHT_RADIUS_SLACK_M` above it (legs side by
+side, a leg beside a pillar, a capsule beside a disk on its axis). A loose cover — the walls of
+a corridor joined through a box, an L-corner (the two sides of a box), the walls of a room —
+would swallow the free space between them (and the goal with it); such
 groups stay as they are, for the global plan and the recovery to handle (R4).
 
 The group takes its smallest member id, so ℓ keeps its identity while the group's membership
@@ -36,8 +37,14 @@ from .geometry import Obstacles, segment_distances, segment_segment_distances
 #: then, and merging them would toggle ids and shapes from scan to scan.
 MERGE_DEPTH_M = 0.05
 #: A group is merged only if its covering capsule's radius is at most this many times the
-#: largest member radius (1.25: two disks side by side across the axis still merge).
+#: largest member radius (1.25: two disks side by side across the axis still merge) ...
 TIGHT_RADIUS_RATIO = 1.25
+#: ... and exceeds it by at most this [m]: the cover reaches up to its radius minus a
+#: member's beyond that member on the far side of the axis, into free space. The two sides of
+#: a box meeting at a corner (0.38 m capsules for a unicycle) passed the ratio with a cover
+#: 0.08 m wider, tilted along the L's diagonal: at the box's far end it reached 0.16 m past
+#: the side into the 0.9 m gap between two boxes, closed it, and the robot stopped BLOCKED.
+TIGHT_RADIUS_SLACK_M = 0.05
 
 
 def merge_overlapping(obstacles: Obstacles) -> Obstacles:
@@ -71,9 +78,9 @@ def merge_overlapping(obstacles: Obstacles) -> Obstacles:
 
 
 def _tight(radius: float | np.ndarray, largest: float | np.ndarray) -> bool | np.ndarray:
-    """True when a cover's radius is within TIGHT_RADIUS_RATIO of its largest member's
-    radius ``largest`` (element-wise for arrays)."""
-    return radius <= TIGHT_RADIUS_RATIO * largest
+    """True when a cover's radius is within TIGHT_RADIUS_RATIO and TIGHT_RADIUS_SLACK_M of
+    its largest member's radius ``largest`` (element-wise for arrays)."""
+    return (radius <= TIGHT_RADIUS_RATIO * largest) & (radius <= largest + TIGHT_RADIUS_SLACK_M)
 
 
 def _overlapping_pairs(obstacles: Obstacles, depth: float = MERGE_DEPTH_M) -> np.ndarray:

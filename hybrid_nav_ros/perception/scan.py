@@ -698,6 +698,7 @@ def _fit_shapes(points: np.ndarray, starts: list[int], sizes: list[int], increme
     if len(kinds) > len(starts) and ROUND & set(kinds):
         fit, kinds, cluster = _merge_circles(points, moments, fit, kinds, cluster, params,
                                              sight)
+    kinds = _corner_fragments(points, fit, kinds, cluster, params)
     shapes = _Shapes()
     segments: list[int] = []
     for k, kind in enumerate(kinds):
@@ -709,6 +710,43 @@ def _fit_shapes(points: np.ndarray, starts: list[int], sizes: list[int], increme
         shapes.segments = _merge_segments(
             fit, _join_corners(fit, segments, cluster, params), params, inflation)
     return shapes
+
+
+def _corner_fragments(points: np.ndarray, fit: _Fit, kinds: list[int], cluster: list[int],
+                      params: ScanParams) -> list[int]:
+    """``kinds`` with every flat round tile that meets a neighbouring SEGMENT of its cluster
+    at a corner turned into a SEGMENT: the face of a box (or a wall) seen at a grazing angle.
+
+    Seen edge-on, a face shows a few returns beside the corner: a flat run shorter than
+    ``min_segment_length_m`` (SMALL), or one whose few returns a circle fits a little better
+    than the line (CIRCLE of 3–8 returns, r ≈ 0.1–0.25 m). As a circle its disk bulges
+    sideways past the chord's ends into the free space beside the box (measured at the
+    0.9 m gap between two boxes: up to 15 cm past the side, and more once merged with that
+    side), where the robot is meant to pass. The corner test is :func:`_join_corners`' (the
+    lines cross within 3·line_residual_m of the return where the tiles were cut), and the
+    tile must be flat (every return within ``line_residual_m`` of its line), so a round post
+    standing free of the wall stays a circle. The segment lies on its returns: the capsule
+    still contains the seen surface grown by ρ.
+    """
+    out = list(kinds)
+    for k in range(len(kinds) - 1):
+        j = k + 1
+        if cluster[j] != cluster[k] or SEGMENT not in (kinds[k], kinds[j]):
+            continue
+        fragment = j if kinds[k] == SEGMENT else k
+        if kinds[fragment] not in ROUND or not _flat(points, fit, fragment, params):
+            continue
+        corner = _crossing(*_segment_ends(fit, k), *_segment_ends(fit, j))
+        if corner is not None and abs(corner - fit.first[j]) <= 3.0 * params.line_residual_m:
+            out[fragment] = SEGMENT
+    return out
+
+
+def _flat(points: np.ndarray, fit: _Fit, k: int, params: ScanParams) -> bool:
+    """Every return of tile k within ``line_residual_m`` of the tile's least-squares line."""
+    run = points[fit.starts[k]:fit.starts[k] + fit.sizes[k]] - fit.mean[k]
+    return float(np.abs((run * fit.direction[k].conjugate()).imag).max()) \
+        <= params.line_residual_m
 
 
 def _classify(fit: _Fit, k: int, params: ScanParams, splittable: bool) -> int:
