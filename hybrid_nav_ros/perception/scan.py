@@ -66,6 +66,9 @@ MAX_SILHOUETTE_SIN = 0.95
 #: straight wall both are the noise σ, ratio ≈ 1; an arc of sagitta s gives about
 #: sqrt(σ² + s²/12)/σ).
 RESOLVED_RATIO = 1.5
+#: Least sin of the angle at which two pieces meet to count as a box's corner (45°): pieces
+#: of one disk seen from afar (a flat piece beside three returns) meet at a shallower angle.
+CORNER_SIN = math.sin(math.pi / 4)
 CIRCLE, SEGMENT, SPLIT, SMALL = 0, 1, 2, 3      # SMALL: a circle whose arc leaves r open
 ROUND = {CIRCLE, SMALL}
 #: Fewest returns whose circle residual can confirm a fitted radius: a circle has three
@@ -719,14 +722,17 @@ def _corner_fragments(points: np.ndarray, fit: _Fit, kinds: list[int], cluster: 
 
     Seen edge-on, a face shows a few returns beside the corner: a flat run shorter than
     ``min_segment_length_m`` (SMALL), or one whose few returns a circle fits a little better
-    than the line (CIRCLE of 3–8 returns, r ≈ 0.1–0.25 m). As a circle its disk bulges
+    than the line (CIRCLE of 4–8 returns, r ≈ 0.1–0.25 m; a CIRCLE of three returns stays:
+    the silhouette edge of a disk seen from 2.5 m beside a flat piece of its arc looks the
+    same, :func:`_fragment_kind`). As a circle its disk bulges
     sideways past the chord's ends into the free space beside the box (measured at the
     0.9 m gap between two boxes: up to 15 cm past the side, and more once merged with that
     side), where the robot is meant to pass. The corner test is :func:`_join_corners`' (the
-    lines cross within 3·line_residual_m of the return where the tiles were cut), and the
-    tile must be flat (every return within ``line_residual_m`` of its line), so a round post
-    standing free of the wall stays a circle. The segment lies on its returns: the capsule
-    still contains the seen surface grown by ρ.
+    lines cross within 3·line_residual_m of the return where the tiles were cut), the corner
+    must be convex (:func:`_convex`: two disks side by side meet at a concave junction) and
+    the tile flat (every return within ``line_residual_m`` of its line), so round objects
+    stay circles. The segment lies on its returns: the capsule still contains the seen
+    surface grown by ρ.
     """
     out = list(kinds)
     for k in range(len(kinds) - 1):
@@ -734,12 +740,40 @@ def _corner_fragments(points: np.ndarray, fit: _Fit, kinds: list[int], cluster: 
         if cluster[j] != cluster[k] or SEGMENT not in (kinds[k], kinds[j]):
             continue
         fragment = j if kinds[k] == SEGMENT else k
-        if kinds[fragment] not in ROUND or not _flat(points, fit, fragment, params):
+        if not (_fragment_kind(fit, fragment, kinds[fragment])
+                and _flat(points, fit, fragment, params)):
             continue
-        corner = _crossing(*_segment_ends(fit, k), *_segment_ends(fit, j))
-        if corner is not None and abs(corner - fit.first[j]) <= 3.0 * params.line_residual_m:
+        left, right = _segment_ends(fit, k), _segment_ends(fit, j)
+        corner = _crossing(*left, *right)
+        if corner is not None and abs(corner - fit.first[j]) <= 3.0 * params.line_residual_m \
+                and _convex(left, right):
             out[fragment] = SEGMENT
     return out
+
+
+def _convex(left: tuple[complex, complex], right: tuple[complex, complex]) -> bool:
+    """Do two consecutive pieces (laser frame, the sensor at 0) meet at a convex corner, the
+    corner of a box seen from outside? Their lines cross at :data:`CORNER_SIN` or more (two
+    pieces of one arc meet at a shallow angle), and each piece's far end lies beyond the
+    other's line from the sensor (at a concave junction, two disks side by side or a room's
+    inner corner, it lies on the sensor's side)."""
+    u, v = left[1] - left[0], right[1] - right[0]
+    if abs((u.conjugate() * v).imag) < CORNER_SIN * abs(u) * abs(v):
+        return False
+
+    def beyond(line: tuple[complex, complex], point: complex) -> bool:
+        a, b = line
+        side = ((b - a).conjugate() * (point - a)).imag
+        sensor = ((b - a).conjugate() * -a).imag
+        return side * sensor < 0.0
+
+    return beyond(left, right[1]) and beyond(right, left[0])
+
+
+def _fragment_kind(fit: _Fit, k: int, kind: int) -> bool:
+    """May tile k be a face seen edge-on: SMALL, or a CIRCLE of at least RESOLVING_RETURNS
+    returns (three returns fit any circle exactly, and a disk's silhouette edge gives them)."""
+    return kind == SMALL or (kind == CIRCLE and fit.sizes[k] >= RESOLVING_RETURNS)
 
 
 def _flat(points: np.ndarray, fit: _Fit, k: int, params: ScanParams) -> bool:

@@ -32,6 +32,15 @@ def test_a_loose_group_is_left_alone():
     assert merge_overlapping(corridor) is corridor
 
 
+def test_the_two_sides_of_a_box_are_not_merged_into_a_tilted_cover():
+    """A box's bottom side and the start of its front face (seen edge-on), grown for a
+    unicycle: the cover along the L's diagonal passed the radius ratio but reached 0.16 m past
+    the side into the 0.9 m gap between two boxes; it is 8 cm wider than the sides, so loose."""
+    sides = Obstacles.from_segments([[3.784, 0.450], [3.023, 0.448]],
+                                    [[3.023, 0.448], [2.993, 0.621]], [0.38, 0.38])
+    assert merge_overlapping(sides) is sides
+
+
 @settings(max_examples=60, deadline=None)
 @given(st.lists(st.tuples(st.floats(-1, 1), st.floats(-1, 1), st.floats(0.2, 0.5)),
                 min_size=2, max_size=5), st.integers(0, 10_000))

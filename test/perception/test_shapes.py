@@ -175,6 +175,30 @@ def test_a_box_against_a_wall_is_rarely_a_large_circle():
     assert big <= 4
 
 
+TWO_BOXES = box((3.4, 0.85), 0.8, 0.8) + box((3.4, -0.85), 0.8, 0.8)   # tb_two_boxes_gap
+
+
+def test_box_faces_seen_edge_on_do_not_bulge_into_the_gap():
+    # at the entrance of the 0.9 m gap between two boxes the front faces are seen at a
+    # grazing angle: a few flat returns beside the corner. As circles they bulged past the
+    # boxes' sides into the gap: 20 of these 75 scans reached within ρ + 2 cm of the side,
+    # 26 held a circle; as segments meeting the side at the corner, 1 and 6 (measured; the
+    # rest are faces seen by three returns, which stay circles)
+    edge = 0.45 - RHO - 0.02
+    band = [(x, s * edge) for x in np.linspace(3.0, 3.8, 17) for s in (1, -1)]
+    rng = np.random.default_rng(0)
+    intruding = circles = 0
+    for x in (2.9, 2.95, 3.0):
+        for y in (-0.1, -0.05, 0.0, 0.05, 0.1):
+            for yaw in np.linspace(-0.8, 0.8, 5):
+                pose = (x, y, float(yaw))
+                res = extract(cast(TWO_BOXES, pose=pose, sigma=0.01, dropout=0.05, rng=rng),
+                              pose=pose)
+                intruding += any(res.obstacles.distances(p).min() <= 0.0 for p in band)
+                circles += res.circles > 0
+    assert intruding <= 2 and circles <= 8
+
+
 def test_clusters_of_circles_stay_circles():
     # legs of a table 0.3 m apart and a bin against a pillar: circles, never segments
     shapes = [circle((1.5, y), 0.03) for y in (-0.45, -0.15, 0.15, 0.45)]
