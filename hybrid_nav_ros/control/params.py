@@ -227,9 +227,9 @@ PROFILES: dict[str, dict[str, float]] = {
         'goal_tolerance': 0.02,
     },
     # TurtleBot 4 (controller.md §7): b_o = r_obs 0.2 + robot 0.18 + margin 0.05, before the
-    # look-ahead
-    # inflation by l = 0.15 (b_o + l + c0 > sqrt(2)(b_o + l + delta) holds for b_o + l < 0.91);
-    # v_max 0.28 keeps v_max/l <= omega_max = 1.9, so the look-ahead map never saturates.
+    # look-ahead inflation by l = 0.1 (b_o + l + c0 > sqrt(2)(b_o + l + delta) holds for
+    # b_o + l < 0.91); v_max/l = 2.8 > omega_max = 1.9, so the look-ahead map scales sharp
+    # turns down to no less than 68 % (controller.md §7a, eq. 7a.1: the guarantees hold).
     'turtlebot': {
         'obstacle_radius': 0.43, 'robot_radius': 0.18, 'safety_margin': 0.05,
         'delta': 0.05, 'c0': 0.45, 'c_min': 0.02, 'eta': 0.9,

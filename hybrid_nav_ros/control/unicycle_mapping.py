@@ -37,7 +37,9 @@ Speed check (controller.md §7a, "check that v_max/l ≤ ω_max"): decided as a 
 (:func:`feasibility_warnings`), not an error. When the controller's v_max exceeds
 l·ω_max (or the body v_max), the direction-preserving saturation only slows p down; every
 property of controller.md §3–§5 that holds for ṗ = u holds for ṗ = s·u with s ∈ (0, 1], but the
-controller's own speed figure is no longer what the robot does.
+controller's own speed figure is no longer what the robot does. The TurtleBot default
+l = 0.1 m is below v_max/ω_max = 0.147 m on purpose (controller.md §7a, "Look-ahead at
+TurtleBot scale"): with l = 0.15 the grown obstacles left no room in 0.85 m gaps.
 """
 
 from __future__ import annotations
@@ -65,8 +67,9 @@ class UnicycleParams:
         "diffeomorphism, controller.md §7a) or 'heading' (heading alignment, §7b)",
         dynamic=False)
     lookahead_m: float = param_field(
-        0.15, 'm', 'l: distance of the controlled point p ahead of the axle; b_o is '
-        'inflated by l (controller.md §7a)', low=0.0, low_open=True, dynamic=False)
+        0.1, 'm', 'l: distance of the controlled point p ahead of the axle; b_o is '
+        'inflated by l (controller.md §7a; 0.1 m lets the TurtleBot through 0.85 m gaps)',
+        low=0.0, low_open=True, dynamic=False)
     v_max: float = param_field(
         0.31, 'm/s', 'body speed limit |v| (TurtleBot 4: 0.31)', low=0.0, low_open=True)
     omega_max: float = param_field(
@@ -251,16 +254,20 @@ def feasibility_warnings(params: ControllerParams, uparams: UnicycleParams) -> l
     """Why the robot may move slower than the controller commands (controller.md §7a checks).
 
     The controller's |u| ≤ v_max_ctrl; the look-ahead map gives |v| ≤ |u| and |ω| ≤ |u|/l,
-    so saturation never acts if v_max_ctrl ≤ v_max and v_max_ctrl/l ≤ ω_max.
+    so saturation never acts if v_max_ctrl ≤ v_max and v_max_ctrl/l ≤ ω_max; otherwise the
+    scale s of :func:`lookahead_command` stays at least min(1, v_max/v_max_ctrl,
+    l·ω_max/v_max_ctrl) (controller.md eq. 7a.1: a slower, not a different, flow).
     """
     out = []
     if params.v_max > uparams.v_max:
         out.append(f'controller v_max = {params.v_max:g} m/s exceeds the body v_max = '
                    f'{uparams.v_max:g} m/s: the command is scaled down')
     if uparams.mapping == 'lookahead' and params.v_max / uparams.lookahead_m > uparams.omega_max:
+        floor = uparams.lookahead_m * uparams.omega_max / params.v_max
         out.append(f'v_max/l = {params.v_max / uparams.lookahead_m:.3g} rad/s exceeds '
-                   f'omega_max = {uparams.omega_max:g} rad/s: turns are scaled down (keep '
-                   f'l >= {params.v_max / uparams.omega_max:.3g} m or lower v_max)')
+                   f'omega_max = {uparams.omega_max:g} rad/s: turns are scaled down, to no '
+                   f'less than {floor:.0%} of the commanded speed (keep '
+                   f'l >= {params.v_max / uparams.omega_max:.3g} m or lower v_max to avoid it)')
     return out
 
 

@@ -309,13 +309,14 @@ def _point_velocity(cmd, yaw, lookahead):
 
 
 def test_unicycle_command_has_only_v_and_omega_and_is_exact_unsaturated():
+    unsaturated = dataclasses.replace(TB, lookahead_m=0.15)
     for yaw in np.linspace(-3.0, 3.0, 13):
-        pipe = _unicycle_pipe(yaw=yaw)
+        pipe = _unicycle_pipe(robot=unsaturated, yaw=yaw)
         cmd = pipe.step(0.05)
         assert cmd.mode == Mode.GO_TO_GOAL.value and cmd.vy == 0.0
         # |u| = 0.28 <= v_max 0.31 and 0.28/l = 1.87 <= omega_max 1.9: no scaling, ṗ = u.
         assert np.hypot(*cmd.u) == pytest.approx(TB_PRM.v_max)
-        assert _point_velocity(cmd, yaw, TB.lookahead_m) == pytest.approx(cmd.u, abs=1e-12)
+        assert _point_velocity(cmd, yaw, 0.15) == pytest.approx(cmd.u, abs=1e-12)
 
 
 def test_unicycle_ticks_at_the_lookahead_point_on_grown_disks():

@@ -133,3 +133,15 @@ def test_the_gap_between_two_boxes_is_passed_through_the_scan():
     res = run_scan_loop(load_world('tb_two_boxes_gap'), seed=0)
     assert res.outcome == 'reached', (res.outcome, res.modes)
     assert res.contacts == 0 and res.min_body_clearance_m > 0.0
+
+
+@pytest.mark.parametrize('name', ['tb_corridor_box', 'tb_two_boxes_gap'])
+def test_the_unicycle_passes_the_gaps_beside_boxes_through_the_scan(name):
+    """The 0.85 m gap beside the corridor's box and the 0.9 m gap between two boxes, for the
+    TurtleBot: before, every run stopped BLOCKED in front of the gap (obstacles grown by the
+    look-ahead l = 0.15 m: 2(ρ + l + δ) = 0.86 m, no room for the controlled point; a box's
+    face seen edge-on as a circle bulging into the gap; the L of a box's two sides merged into
+    a tilted cover across it). docs/controller.md §7a "Look-ahead at TurtleBot scale"."""
+    res = run_scan_loop(load_world(name), robot=ROBOT, seed=0)
+    assert res.outcome == 'reached', (res.outcome, res.modes)
+    assert res.contacts == 0 and res.min_body_clearance_m > 0.0

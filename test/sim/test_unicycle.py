@@ -19,6 +19,8 @@ from hybrid_nav_ros.sim.unicycle_model import (UnicycleModel, arc_sagitta, arc_s
 from hybrid_nav_ros.sim.worlds import load_world
 
 TB = UnicycleParams()
+#: l = 0.15 ≥ v_max/ω_max = 0.28/1.9: the look-ahead map never saturates (the default 0.1 does)
+UNSATURATED = dataclasses.replace(TB, lookahead_m=0.15)
 TURTLEBOT_WORLDS = ('turtlebot_1_single', 'turtlebot_2_two', 'turtlebot_3_four_down',
                     'turtlebot_4_reduction')
 # Robot-scale worlds (b_o = 0.5, robot profile v_max 0.3) and the look-ahead that keeps the
@@ -51,12 +53,13 @@ def test_lookahead_map_is_exact_when_unsaturated() -> None:
     h = 1e-6
     for u, theta in random_commands(300, 0.28, seed=1):
         pose = (0.4, -1.2, theta)
-        v, omega = lookahead_command(u, theta, TB)
-        p0 = np.array(control_point(pose, TB))
-        p1 = np.array(control_point(arc_step(pose, v, omega, h), TB))
+        v, omega = lookahead_command(u, theta, UNSATURATED)
+        p0 = np.array(control_point(pose, UNSATURATED))
+        p1 = np.array(control_point(arc_step(pose, v, omega, h), UNSATURATED))
         # Forward difference along the exact model: error O(h |u| |omega|) ~ 1e-6.
         assert np.allclose((p1 - p0) / h, u, atol=1e-5)
-        assert point_velocity(v, omega, theta, TB.lookahead_m) == pytest.approx(u, abs=1e-12)
+        assert point_velocity(v, omega, theta, UNSATURATED.lookahead_m) \
+            == pytest.approx(u, abs=1e-12)
 
 
 def test_lookahead_chord_over_one_control_step_deviates_by_half_the_turn() -> None:
@@ -64,9 +67,9 @@ def test_lookahead_chord_over_one_control_step_deviates_by_half_the_turn() -> No
     dt = 0.05
     for u, theta in random_commands(100, 0.28, seed=2):
         pose = (0.0, 0.0, theta)
-        v, omega = lookahead_command(u, theta, TB)
-        moved = (np.array(control_point(arc_step(pose, v, omega, dt), TB))
-                 - np.array(control_point(pose, TB)))
+        v, omega = lookahead_command(u, theta, UNSATURATED)
+        moved = (np.array(control_point(arc_step(pose, v, omega, dt), UNSATURATED))
+                 - np.array(control_point(pose, UNSATURATED)))
         bound = dt * np.hypot(*u) * abs(omega) * dt / 2.0
         assert np.hypot(*(moved - dt * u)) <= bound * (1.0 + 1e-9) + 1e-15
 
@@ -101,7 +104,7 @@ def test_no_reverse_never_backs_up_and_never_opposes_u() -> None:
 
 
 def test_no_reverse_turns_on_the_spot_when_u_is_straight_behind() -> None:
-    forward = dataclasses.replace(TB, allow_reverse=False)
+    forward = dataclasses.replace(UNSATURATED, allow_reverse=False)
     v, omega = lookahead_command((-0.2, 0.0), 0.0, forward)
     assert v == 0.0
     assert omega == pytest.approx(0.2 / forward.lookahead_m)          # the exact tie turns left
@@ -204,9 +207,11 @@ def test_body_obstacles_remove_the_margin_and_reject_a_too_small_world() -> None
 
 
 def test_speed_check_warns_when_turns_would_saturate() -> None:
-    assert feasibility_warnings(profile('turtlebot'), TB) == []
-    (msg,) = feasibility_warnings(profile('robot'), TB)              # 0.3/0.15 = 2 > 1.9
-    assert 'omega_max' in msg and '0.158' in msg
+    assert feasibility_warnings(profile('turtlebot'), UNSATURATED) == []
+    (msg,) = feasibility_warnings(profile('robot'), UNSATURATED)     # 0.3/0.15 = 2 > 1.9
+    assert 'omega_max' in msg and '0.158' in msg and '95%' in msg
+    (msg,) = feasibility_warnings(profile('turtlebot'), TB)          # 0.28/0.1 = 2.8 > 1.9
+    assert 'no less than 68%' in msg                                 # 0.1·1.9/0.28
     assert feasibility_warnings(profile('robot'), dataclasses.replace(TB, mapping='heading')) \
         == []
     assert len(feasibility_warnings(profile('paper'), TB)) == 2      # v_max 0.5 > 0.31 too
