@@ -170,7 +170,7 @@
     unicycle:
       # u -> (v, omega) mapping: 'lookahead' (near-identity diffeomorphism, controller.md §7a) or 'heading' (heading alignment, §7b) (read-only)
       mapping: 'lookahead'
-      # l: distance of the controlled point p ahead of the axle; b_o is inflated by l (controller.md §7a; 0.1 m lets the TurtleBot through 0.85 m gaps) [m] (0, inf) (read-only)
+      # l: distance of the controlled point p ahead of the axle; b_o is inflated by l (controller.md §7a.2: 0.1 lets the TurtleBot through 0.85 m gaps) [m] (0, inf) (read-only)
       lookahead_m: 0.1
       # body speed limit |v| (TurtleBot 4: 0.31) [m/s] (0, inf)
       v_max: 0.31

@@ -38,8 +38,9 @@ Speed check (controller.md §7a, "check that v_max/l ≤ ω_max"): decided as a 
 l·ω_max (or the body v_max), the direction-preserving saturation only slows p down; every
 property of controller.md §3–§5 that holds for ṗ = u holds for ṗ = s·u with s ∈ (0, 1], but the
 controller's own speed figure is no longer what the robot does. The TurtleBot default
-l = 0.1 m is below v_max/ω_max = 0.147 m on purpose (controller.md §7a, "Look-ahead at
-TurtleBot scale"): with l = 0.15 the grown obstacles left no room in 0.85 m gaps.
+l = 0.1 m is below v_max/ω_max = 0.147 m on purpose (controller.md §7a.2): with l = 0.15
+the grown obstacles left no room in 0.85 m gaps; by controller.md eq. (7a.1) the saturation
+only slows the flow of p down, to no less than l·ω_max/v_max = 68 %.
 """
 
 from __future__ import annotations
@@ -68,7 +69,7 @@ class UnicycleParams:
         dynamic=False)
     lookahead_m: float = param_field(
         0.1, 'm', 'l: distance of the controlled point p ahead of the axle; b_o is '
-        'inflated by l (controller.md §7a; 0.1 m lets the TurtleBot through 0.85 m gaps)',
+        'inflated by l (controller.md §7a.2: 0.1 lets the TurtleBot through 0.85 m gaps)',
         low=0.0, low_open=True, dynamic=False)
     v_max: float = param_field(
         0.31, 'm/s', 'body speed limit |v| (TurtleBot 4: 0.31)', low=0.0, low_open=True)
@@ -256,7 +257,7 @@ def feasibility_warnings(params: ControllerParams, uparams: UnicycleParams) -> l
     The controller's |u| ≤ v_max_ctrl; the look-ahead map gives |v| ≤ |u| and |ω| ≤ |u|/l,
     so saturation never acts if v_max_ctrl ≤ v_max and v_max_ctrl/l ≤ ω_max; otherwise the
     scale s of :func:`lookahead_command` stays at least min(1, v_max/v_max_ctrl,
-    l·ω_max/v_max_ctrl) (controller.md eq. 7a.1: a slower, not a different, flow).
+    l·ω_max/v_max_ctrl) (controller.md eq. 7a.1: a slower flow, not a different one).
     """
     out = []
     if params.v_max > uparams.v_max:

@@ -141,7 +141,7 @@ def test_the_unicycle_passes_the_gaps_beside_boxes_through_the_scan(name):
     TurtleBot: before, every run stopped BLOCKED in front of the gap (obstacles grown by the
     look-ahead l = 0.15 m: 2(ρ + l + δ) = 0.86 m, no room for the controlled point; a box's
     face seen edge-on as a circle bulging into the gap; the L of a box's two sides merged into
-    a tilted cover across it). docs/controller.md §7a "Look-ahead at TurtleBot scale"."""
+    a tilted cover across it). docs/controller.md §7a.2, docs/design.md "Boxes and walls"."""
     res = run_scan_loop(load_world(name), robot=ROBOT, seed=0)
     assert res.outcome == 'reached', (res.outcome, res.modes)
     assert res.contacts == 0 and res.min_body_clearance_m > 0.0
