@@ -30,7 +30,7 @@ def unicycle_section(table: list[dict]) -> list[str]:
     lines = ['## Suite 6: differential drive (unicycle)', '',
              'TurtleBot 4 scale (`turtlebot` profile: v ≤ 0.28 m/s, ω ≤ 1.9 rad/s, robot radius '
              '0.18 m). *lookahead*: the hybrid steers the point p = (x, y) + l(cos θ, sin θ), '
-             'l = 0.15 m, mapped exactly to (v, ω) with b_o inflated by l (controller.md §7a); '
+             'l = 0.1 m, mapped exactly to (v, ω) with b_o inflated by l (controller.md §7a); '
              '*heading*: heading alignment (controller.md §7b). Body clearance = distance from '
              'the axle to each physical obstacle minus the robot radius, over every arc.', '']
     for sigma in sorted({row['noise_m'] for row in table}):

@@ -102,7 +102,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--noise', type=finite_float(0.0, MAX_NOISE_M), default=0.0,
                         help='std. dev. of the measured axle position [m]')
     parser.add_argument('--lookahead', type=finite_float(0.0, low_open=True), default=None,
-                        help='look-ahead l [m] (default: UnicycleParams, 0.15)')
+                        help='look-ahead l [m] (default: UnicycleParams, 0.1)')
     args = parser.parse_args(argv)
     robot = UnicycleParams()
     try:
