@@ -724,10 +724,10 @@ def _corner_fragments(points: np.ndarray, fit: _Fit, kinds: list[int], cluster: 
     ``min_segment_length_m`` (SMALL), or one whose few returns a circle fits a little better
     than the line (CIRCLE of 4–8 returns, r ≈ 0.1–0.25 m; a CIRCLE of three returns stays:
     the silhouette edge of a disk seen from 2.5 m beside a flat piece of its arc looks the
-    same, :func:`_fragment_kind`). As a circle its disk bulges
-    sideways past the chord's ends into the free space beside the box (measured at the
-    0.9 m gap between two boxes: up to 15 cm past the side, and more once merged with that
-    side), where the robot is meant to pass. The corner test is :func:`_join_corners`' (the
+    same, :func:`_fragment_kind`). As a circle its disk bulges sideways past the chord's ends
+    into the free space beside the box (measured at the 0.9 m gap between two boxes: up to
+    15 cm past the side, and more once merged with that side), where the robot is meant to
+    pass. The corner test is :func:`_join_corners`' (the
     lines cross within 3·line_residual_m of the return where the tiles were cut), the corner
     must be convex (:func:`_convex`: two disks side by side meet at a concave junction) and
     the tile flat (every return within ``line_residual_m`` of its line), so round objects
