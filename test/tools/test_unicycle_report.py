@@ -33,7 +33,7 @@ def test_noisy_seeds_take_the_worst_clearance_and_the_mean_time():
 
 
 def test_world_that_does_not_fit_the_lookahead_is_a_noted_row():
-    table = rows(['robot_3_four_down'], seeds=(0,))
+    table = rows(['robot_code_4_second_evasion'], seeds=(0,))     # gaps 0.13 m < 2l = 0.2 m
     lookahead, heading = table
     assert lookahead['runs'] == 0 and 'lookahead_m' in lookahead['note']
     assert math.isnan(lookahead['success_rate'])
