@@ -337,5 +337,7 @@ def _returns(ranges: np.ndarray, angle_min: float, angle_increment: float, range
     index = ((r >= range_min) & (r <= range_max)).nonzero()[0]
     angles = (angle_min + heading) + angle_increment * index
     rr = r[index]
-    return np.column_stack((origin.real + rr * np.cos(angles),
-                            origin.imag + rr * np.sin(angles)))
+    out = np.empty((len(index), 2))
+    out[:, 0] = origin.real + rr * np.cos(angles)
+    out[:, 1] = origin.imag + rr * np.sin(angles)
+    return out

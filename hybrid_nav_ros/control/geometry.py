@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Iterable, Sequence
+from typing import Callable, Iterable, Sequence, TypeVar
 
 import numpy as np
 
@@ -28,6 +28,7 @@ from ..errors import HybridNavError
 
 INV_SQRT2 = 1.0 / math.sqrt(2.0)
 Vec = tuple[float, float]
+T = TypeVar('T')
 
 
 @dataclass(frozen=True)
@@ -130,6 +131,20 @@ class Obstacles:
             segments = bool(len(self) and self.half_axes.any())
             object.__setattr__(self, '_segments', segments)
         return segments
+
+    def memo(self, key: str, compute: Callable[['Obstacles'], T]) -> T:
+        """``compute(self)``, computed on the first call with ``key`` and kept with the object
+        (it is immutable): per-scan figures that several ticks on one scan share."""
+        kept = self.__dict__.setdefault('_memo', {})
+        if key not in kept:
+            kept[key] = compute(self)
+        return kept[key]
+
+    def surface_distances(self, x: Sequence[float]) -> np.ndarray:
+        """dist(x, S_i) for every obstacle (the centre distance for disks: S_i = {o_i})."""
+        if not self.has_segments():
+            return np.hypot(x[0] - self.centres[:, 0], x[1] - self.centres[:, 1])
+        return segment_distances(x, self.segment_starts, self.segment_ends)
 
     def distances(self, x: Sequence[float]) -> np.ndarray:
         """dist(x, Ō_i) for every obstacle: distance to S_i minus ρ_i, negative inside (R2)."""

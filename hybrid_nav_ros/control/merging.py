@@ -27,6 +27,8 @@ object when nothing overlaps: disk worlds that satisfy the paper's separation ar
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from .geometry import Obstacles, segment_distances, segment_segment_distances
@@ -38,6 +40,8 @@ MERGE_DEPTH_M = 0.05
 #: A group is merged only if its covering capsule's radius is at most this many times the
 #: largest member radius (1.25: two disks side by side across the axis still merge).
 TIGHT_RADIUS_RATIO = 1.25
+#: The index pairs i < j of up to this many obstacles are kept per count (:func:`_upper_pairs`).
+KEPT_PAIR_COUNT = 128
 
 
 def merge_overlapping(obstacles: Obstacles) -> Obstacles:
@@ -53,21 +57,22 @@ def merge_overlapping(obstacles: Obstacles) -> Obstacles:
     tight = pairs[_tight(pair_radii, np.maximum(rho[pairs[:, 0]], rho[pairs[:, 1]]))]
     if not len(tight):
         return obstacles
-    centres, radii, ids, half_axes = [], [], [], []
+    rows, covers = [], []               # output rows: an input row, or n + a cover's index
     for members in _groups(n, tight.tolist()):
         cover = _cover(obstacles, members) if len(members) > 1 else None
         if cover is None or not _tight(cover[1], float(rho[members].max())):
-            for k in members:
-                centres.append(obstacles.centres[k])
-                radii.append(obstacles.radii[k])
-                half_axes.append(obstacles.half_axes[k])
-                ids.append(obstacles.ids[k])
+            rows.extend(members)
             continue
-        centres.append(cover[0])
-        radii.append(cover[1])
-        half_axes.append(cover[2])
-        ids.append(min(obstacles.ids[k] for k in members))
-    return Obstacles(np.array(centres), np.array(radii), tuple(ids), np.array(half_axes))
+        rows.append(n + len(covers))
+        covers.append((*cover, min(obstacles.ids[k] for k in members)))
+    centres, radii, half_axes = obstacles.centres, rho, obstacles.half_axes
+    ids = obstacles.ids + tuple(cover[3] for cover in covers)
+    if covers:
+        centres = np.vstack((centres, [cover[0] for cover in covers]))
+        radii = np.concatenate((radii, [cover[1] for cover in covers]))
+        half_axes = np.vstack((half_axes, [cover[2] for cover in covers]))
+    return _derived(obstacles, centres[rows], radii[rows], tuple(ids[k] for k in rows),
+                    half_axes[rows])
 
 
 def _tight(radius: float | np.ndarray, largest: float | np.ndarray) -> bool | np.ndarray:
@@ -78,18 +83,41 @@ def _tight(radius: float | np.ndarray, largest: float | np.ndarray) -> bool | np
 
 def _overlapping_pairs(obstacles: Obstacles, depth: float = MERGE_DEPTH_M) -> np.ndarray:
     """(i, j) rows, i < j, whose capsules overlap by more than ``depth``:
-    dist(S_i, S_j) < ρ_i + ρ_j − depth.
+    dist(S_i, S_j) < ρ_i + ρ_j − depth."""
+    return _pairs_of(obstacles.centres, obstacles.half_axes, obstacles.radii, depth)
 
-    The bounding disks pick the candidates; their segment distances are one vector call."""
-    c, h, r = obstacles.centres, obstacles.half_axes, obstacles.radii
+
+def _pairs_of(c: np.ndarray, h: np.ndarray, r: np.ndarray, depth: float) -> np.ndarray:
+    """:func:`_overlapping_pairs` of the capsules with centres ``c``, half axes ``h`` and radii
+    ``r`` (row-major order of (i, j)).
+
+    The bounding disks pick the candidates among the n(n − 1)/2 pairs i < j; their segment
+    distances are one vector call."""
+    i, j = _upper_pairs(len(r))
     reach = np.hypot(h[:, 0], h[:, 1]) + r
-    d = np.hypot(c[:, None, 0] - c[None, :, 0], c[:, None, 1] - c[None, :, 1])
-    i, j = np.nonzero(np.triu(d < reach[:, None] + reach[None, :], k=1))   # bounding disks
+    d = np.hypot(c[i, 0] - c[j, 0], c[i, 1] - c[j, 1])
+    candidate = d < reach[i] + reach[j]                                  # bounding disks
+    i, j = i[candidate], j[candidate]
     if not len(i):
         return np.zeros((0, 2), dtype=int)
-    a, b = obstacles.segment_starts, obstacles.segment_ends
+    a, b = c - h, c + h
     overlap = segment_segment_distances(a[i], b[i], a[j], b[j]) < r[i] + r[j] - depth
-    return np.column_stack((i[overlap], j[overlap]))
+    return np.stack((i[overlap], j[overlap]), axis=1)
+
+
+def _upper_pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Row and column indices of the pairs i < j of n items, row-major (np.triu_indices);
+    kept per n up to :data:`KEPT_PAIR_COUNT` items (counts repeat from scan to scan)."""
+    return _kept_upper_pairs(n) if n <= KEPT_PAIR_COUNT else np.triu_indices(n, k=1)
+
+
+@functools.lru_cache(maxsize=KEPT_PAIR_COUNT)
+def _kept_upper_pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_upper_pairs`, read-only and memoised (at most KEPT_PAIR_COUNT entries of at
+    most KEPT_PAIR_COUNT² / 2 pairs each)."""
+    i, j = np.triu_indices(n, k=1)
+    i.flags.writeable = j.flags.writeable = False
+    return i, j
 
 
 def _groups(n: int, pairs: list[tuple[int, int]]) -> list[list[int]]:
@@ -167,21 +195,43 @@ def nearest_of_overlapping(obstacles: Obstacles, x: tuple[float, float],
     """
     if len(obstacles) < 2:
         return obstacles
-    a, b, r = obstacles.segment_starts, obstacles.segment_ends, obstacles.radii
-    clearance = segment_distances(x, a, b) - r
-    h = obstacles.half_axes
-    near = np.flatnonzero(clearance <= reach)
-    if len(near) < 2:
+    clearance = obstacles.surface_distances(x) - obstacles.radii
+    near = clearance <= reach
+    if np.count_nonzero(near) < 2:
         return obstacles
-    pairs = _overlapping_pairs(Obstacles(obstacles.centres[near], r[near],
-                                         tuple(obstacles.ids[k] for k in near), h[near]), 0.0)
-    if not len(pairs):
+    pairs = obstacles.memo('touching_pairs', _touching_pairs)
+    pairs = pairs[near[pairs[:, 0]] & near[pairs[:, 1]]].tolist()
+    if not pairs:
         return obstacles
     drop = set()
-    for members in _groups(len(near), pairs.tolist()):
-        if len(members) > 1:
-            best = min(members, key=lambda k: clearance[near[k]])
-            drop.update(int(near[k]) for k in members if k != best)
+    for members in _linked(pairs):
+        best = min(members, key=lambda k: clearance[k])
+        drop.update(k for k in members if k != best)
     keep = [k for k in range(len(obstacles)) if k not in drop]
-    return Obstacles(obstacles.centres[keep], r[keep], tuple(obstacles.ids[k] for k in keep),
-                     obstacles.half_axes[keep])
+    return _derived(obstacles, obstacles.centres[keep], obstacles.radii[keep],
+                    tuple(obstacles.ids[k] for k in keep), obstacles.half_axes[keep])
+
+
+def _touching_pairs(obstacles: Obstacles) -> np.ndarray:
+    """The overlapping pairs of :func:`nearest_of_overlapping` (depth 0), once per scan."""
+    if len(obstacles) < 2:
+        return np.zeros((0, 2), dtype=int)
+    return _overlapping_pairs(obstacles, 0.0)
+
+
+def _linked(pairs: list[list[int]]) -> list[list[int]]:
+    """The connected groups (two or more members, each sorted) of the graph with edges
+    ``pairs``, in order of first member: :func:`_groups` over the nodes the edges touch."""
+    nodes = sorted({k for pair in pairs for k in pair})
+    index = {k: n for n, k in enumerate(nodes)}
+    groups = _groups(len(nodes), [(index[i], index[j]) for i, j in pairs])
+    return [[nodes[n] for n in members] for members in groups if len(members) > 1]
+
+
+def _derived(source: Obstacles, centres: np.ndarray, radii: np.ndarray, ids: tuple[int, ...],
+             half_axes: np.ndarray) -> Obstacles:
+    """Obstacles made of ``source``'s capsules (a subset, or covers of its groups): valid by
+    construction (float arrays, unique ids), so unchecked when ``source`` is finite."""
+    if source.is_finite():
+        return Obstacles.trusted(centres, radii, ids, half_axes)
+    return Obstacles(centres, radii, ids, half_axes)

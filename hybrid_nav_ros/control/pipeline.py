@@ -336,6 +336,7 @@ class ControlPipeline:
         #: velocities row for row with ``self.scan.value``.
         self.gate_points = np.zeros((0, 2))
         self.gate_velocities = np.zeros((0, 2))
+        self._gate_moving = False         # some gate point has a non-zero track velocity
         self.scan_velocities = np.zeros((0, 2))
         self.gate_interventions = 0                  # ticks the gate changed the command
         self.last_gate: GateResult | None = None     # the gate's result of the latest tick
@@ -589,10 +590,11 @@ class ControlPipeline:
         self.gate_points = returns_in_odom(ranges, angle_min, angle_increment, range_min,
                                            range_max, self.scan_params, self.pose.value)
         self.scan_velocities = self.tracker.velocities()
-        self.gate_velocities = self._return_velocities(self.gate_points)
+        self.gate_velocities, self._gate_moving = self._return_velocities(self.gate_points)
 
-    def _return_velocities(self, points: np.ndarray) -> np.ndarray:
-        """Velocity (odom) of the moving disk track each return lies on, zero elsewhere.
+    def _return_velocities(self, points: np.ndarray) -> tuple[np.ndarray, bool]:
+        """Velocity (odom) of the moving disk track each return lies on, zero elsewhere, and
+        whether any return lies on one (else the gate treats every return as static).
 
         A return belongs to a track when it lies inside the track's disk of radius ρ_i (the
         physical radius grown by ρ: generous, a return beside a person is predicted along
@@ -602,13 +604,15 @@ class ControlPipeline:
         out = np.zeros((len(points), 2))
         scan, v = self.scan.value, self.scan_velocities
         if not len(points) or len(v) != len(scan):
-            return out
+            return out, False
         speed = np.hypot(v[:, 0], v[:, 1])
         moving = (speed >= self.moving.min_speed_mps) & ~np.any(scan.half_axes, axis=1)
+        if not moving.any():
+            return out, False
         for k in np.nonzero(moving)[0]:
             d = points - scan.centres[k]
             out[np.einsum('ij,ij->i', d, d) <= scan.radii[k] ** 2] = v[k]
-        return out
+        return out, bool(out.any())
 
     def gate_points_in_base(self) -> np.ndarray:
         """The gate's points in the current base_link (pose required); none without scans."""
@@ -639,7 +643,8 @@ class ControlPipeline:
         gate = gate_command(command.vx, command.vy, command.wz, self.gate_points_in_base(),
                             self.params.robot_radius, self.gate_params,
                             unicycle=self.robot is not None,
-                            velocities=self.gate_velocities_in_base(),
+                            velocities=(self.gate_velocities_in_base() if self._gate_moving
+                                        else None),
                             can_reverse=self.robot is None or self.robot.allow_reverse,
                             yield_speed=self._yield_speed())
         self.last_gate = gate
@@ -1085,4 +1090,7 @@ def merge_obstacles(known: Obstacles, scanned: Obstacles, same_within: float) ->
 def _to_base(dx: np.ndarray, dy: np.ndarray, yaw: float) -> np.ndarray:
     """Odom-axis vectors (dx, dy) in the axes of a base_link at heading ``yaw``: R(−yaw)."""
     c, s = math.cos(yaw), math.sin(yaw)
-    return np.column_stack((c * dx + s * dy, -s * dx + c * dy))
+    out = np.empty((len(dx), 2))
+    out[:, 0] = c * dx + s * dy
+    out[:, 1] = -s * dx + c * dy
+    return out
