@@ -160,11 +160,12 @@ def gate_command(vx: float, vy: float, wz: float, points: np.ndarray, body_radiu
     # beyond reach + travel cannot be met before the horizon: exact to leave it out.
     if nearest >= reach + travel:
         return GateResult(vx, vy, wz, 1.0, math.inf, '')
-    pts = pts[squared < (reach + travel) ** 2]
+    within = squared < (reach + travel) ** 2
+    pts = pts[within]
     if unicycle and abs(wz) * params.horizon_s > STRAIGHT_TURN_RAD:
         sigma = arc_contact_distance(vx, wz, pts, reach)
     else:
-        sigma = line_contact_distance(vx / speed, vy / speed, pts, reach)
+        sigma = line_contact_distance(vx / speed, vy / speed, pts, reach, squared[within])
     if sigma >= travel:
         return GateResult(vx, vy, wz, 1.0, sigma, '')
     scale = max(0.0, min(1.0, sigma / travel))
@@ -174,14 +175,18 @@ def gate_command(vx: float, vy: float, wz: float, points: np.ndarray, body_radiu
                       f'return within {sigma:.2f} m of the predicted path: scaled to {scale:.2f}')
 
 
-def line_contact_distance(ux: float, uy: float, points: np.ndarray, reach: float) -> float:
+def line_contact_distance(ux: float, uy: float, points: np.ndarray, reach: float,
+                          squared: np.ndarray | None = None) -> float:
     """First σ ≥ 0 with |σ·û − p| = reach for some p (G1, straight path); inf if none.
 
     Every p lies outside the reach at σ = 0 (checked by the caller), so a root exists only
     ahead or behind; the smaller root ``σ = û·p − √((û·p)² − |p|² + reach²)`` is the entry.
+    ``squared``: the |p|² of the points when the caller has them.
     """
     along = points[:, 0] * ux + points[:, 1] * uy
-    disc = along * along - np.einsum('ij,ij->i', points, points) + reach * reach
+    if squared is None:
+        squared = np.einsum('ij,ij->i', points, points)
+    disc = along * along - squared + reach * reach
     hit = (disc >= 0.0) & (along > 0.0)
     if not hit.any():
         return math.inf

@@ -53,13 +53,18 @@ def merge_overlapping(obstacles: Obstacles) -> Obstacles:
     if not len(pairs):
         return obstacles
     rho = obstacles.radii
-    pair_radii = _covers(*_member_ends(obstacles, pairs))[1]
-    tight = pairs[_tight(pair_radii, np.maximum(rho[pairs[:, 0]], rho[pairs[:, 1]]))]
+    pair_covers = _covers(*_member_ends(obstacles, pairs))
+    is_tight = _tight(pair_covers[1], np.maximum(rho[pairs[:, 0]], rho[pairs[:, 1]]))
+    tight = pairs[is_tight]
     if not len(tight):
         return obstacles
+    # a group of two members is one tight pair: its cover is that pair's
+    kept = {(i, j): (pair_covers[0][k], float(pair_covers[1][k]), pair_covers[2][k])
+            for k, (i, j) in zip(np.flatnonzero(is_tight).tolist(), tight.tolist())}
     rows, covers = [], []               # output rows: an input row, or n + a cover's index
     for members in _groups(n, tight.tolist()):
-        cover = _cover(obstacles, members) if len(members) > 1 else None
+        cover = (kept[tuple(members)] if len(members) == 2
+                 else _cover(obstacles, members) if len(members) > 1 else None)
         if cover is None or not _tight(cover[1], float(rho[members].max())):
             rows.extend(members)
             continue
