@@ -109,13 +109,24 @@ class Obstacles:
 
     @property
     def segment_starts(self) -> np.ndarray:
-        """a_i = o_i − h_i, the first end point of each capsule's segment (m, 2)."""
-        return self.centres - self.half_axes
+        """a_i = o_i − h_i, the first end point of each capsule's segment (m, 2; computed
+        once, read-only)."""
+        return self._ends()[0]
 
     @property
     def segment_ends(self) -> np.ndarray:
-        """b_i = o_i + h_i, the second end point of each capsule's segment (m, 2)."""
-        return self.centres + self.half_axes
+        """b_i = o_i + h_i, the second end point of each capsule's segment (m, 2; computed
+        once, read-only)."""
+        return self._ends()[1]
+
+    def _ends(self) -> tuple[np.ndarray, np.ndarray]:
+        """(a, b) of every segment, kept with the object (several passes per tick read them)."""
+        ends = self.__dict__.get('_segment_ends')
+        if ends is None:
+            ends = (self.centres - self.half_axes, self.centres + self.half_axes)
+            ends[0].flags.writeable = ends[1].flags.writeable = False
+            object.__setattr__(self, '_segment_ends', ends)
+        return ends
 
     def is_finite(self) -> bool:
         """True when every centre, radius and half axis is finite (checked once, at creation)."""

@@ -31,7 +31,7 @@ import functools
 
 import numpy as np
 
-from .geometry import Obstacles, segment_distances, segment_segment_distances
+from .geometry import Obstacles, segment_segment_distances
 
 #: Two capsules are merged only if they overlap by more than this [m]: disjoint obstacles with
 #: a narrow gap (the paper's reduction scenario: 1 cm) seen through a noisy fit touch now and
@@ -87,17 +87,12 @@ def _tight(radius: float | np.ndarray, largest: float | np.ndarray) -> bool | np
 
 
 def _overlapping_pairs(obstacles: Obstacles, depth: float = MERGE_DEPTH_M) -> np.ndarray:
-    """(i, j) rows, i < j, whose capsules overlap by more than ``depth``:
-    dist(S_i, S_j) < ρ_i + ρ_j − depth."""
-    return _pairs_of(obstacles.centres, obstacles.half_axes, obstacles.radii, depth)
-
-
-def _pairs_of(c: np.ndarray, h: np.ndarray, r: np.ndarray, depth: float) -> np.ndarray:
-    """:func:`_overlapping_pairs` of the capsules with centres ``c``, half axes ``h`` and radii
-    ``r`` (row-major order of (i, j)).
+    """(i, j) rows, i < j (row-major), whose capsules overlap by more than ``depth``:
+    dist(S_i, S_j) < ρ_i + ρ_j − depth.
 
     The bounding disks pick the candidates among the n(n − 1)/2 pairs i < j; their segment
     distances are one vector call."""
+    c, h, r = obstacles.centres, obstacles.half_axes, obstacles.radii
     i, j = _upper_pairs(len(r))
     reach = np.hypot(h[:, 0], h[:, 1]) + r
     d = np.hypot(c[i, 0] - c[j, 0], c[i, 1] - c[j, 1])
@@ -105,7 +100,7 @@ def _pairs_of(c: np.ndarray, h: np.ndarray, r: np.ndarray, depth: float) -> np.n
     i, j = i[candidate], j[candidate]
     if not len(i):
         return np.zeros((0, 2), dtype=int)
-    a, b = c - h, c + h
+    a, b = obstacles.segment_starts, obstacles.segment_ends
     overlap = segment_segment_distances(a[i], b[i], a[j], b[j]) < r[i] + r[j] - depth
     return np.stack((i[overlap], j[overlap]), axis=1)
 
