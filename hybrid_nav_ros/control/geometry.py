@@ -239,6 +239,26 @@ def segment_segment_distances(p: np.ndarray, q: np.ndarray, a: np.ndarray,
     return np.where(meet, 0.0, ends)
 
 
+def segment_gap(p: Vec, q: Vec, a: Vec, b: Vec) -> float:
+    """:func:`segment_segment_distances` of one pair in Python floats (the same arithmetic,
+    so the same value to the bit; cheaper than numpy for a handful of pairs)."""
+    rx, ry, ex, ey = q[0] - p[0], q[1] - p[1], b[0] - a[0], b[1] - a[1]
+    o1 = rx * (a[1] - p[1]) - ry * (a[0] - p[0])
+    o2 = rx * (b[1] - p[1]) - ry * (b[0] - p[0])
+    o3 = ex * (p[1] - a[1]) - ey * (p[0] - a[0])
+    o4 = ex * (q[1] - a[1]) - ey * (q[0] - a[0])
+    if o1 * o2 <= 0.0 and o3 * o4 <= 0.0 and not (o1 == 0.0 and o2 == 0.0):
+        return 0.0
+    return min(point_gap(p, a, b), point_gap(q, a, b), point_gap(a, p, q), point_gap(b, p, q))
+
+
+def point_gap(x: Vec, a: Vec, b: Vec) -> float:
+    """Distance from x to the segment [a, b] as :func:`segment_distances` computes it
+    (abs of a complex is the C library's hypot, as np.hypot; math.hypot rounds otherwise)."""
+    near = nearest_on_segment(x, a, b)
+    return abs(complex(x[0] - near[0], x[1] - near[1]))
+
+
 @dataclass(frozen=True)
 class ObstacleFrame:
     """Frame of controller.md §3.2 at ℓ: e1 = (x_t − ℓ)/|x_t − ℓ|, e2 = e1 rotated by +90°."""

@@ -31,7 +31,7 @@ import functools
 
 import numpy as np
 
-from .geometry import Obstacles, segment_segment_distances
+from .geometry import Obstacles, point_gap, segment_gap, segment_segment_distances
 
 #: Two capsules are merged only if they overlap by more than this [m]: disjoint obstacles with
 #: a narrow gap (the paper's reduction scenario: 1 cm) seen through a noisy fit touch now and
@@ -42,6 +42,9 @@ MERGE_DEPTH_M = 0.05
 TIGHT_RADIUS_RATIO = 1.25
 #: The index pairs i < j of up to this many obstacles are kept per count (:func:`_upper_pairs`).
 KEPT_PAIR_COUNT = 128
+#: Up to this many obstacles the overlap pairs are found in Python floats (at most 120
+#: pairs): below it numpy's per-call cost exceeds the arithmetic.
+SCALAR_PAIR_COUNT = 16
 
 
 def merge_overlapping(obstacles: Obstacles) -> Obstacles:
@@ -92,6 +95,8 @@ def _overlapping_pairs(obstacles: Obstacles, depth: float = MERGE_DEPTH_M) -> np
 
     The bounding disks pick the candidates among the n(n − 1)/2 pairs i < j; their segment
     distances are one vector call."""
+    if len(obstacles) <= SCALAR_PAIR_COUNT:
+        return _scalar_overlapping_pairs(obstacles, depth)
     c, h, r = obstacles.centres, obstacles.half_axes, obstacles.radii
     i, j = _upper_pairs(len(r))
     reach = np.hypot(h[:, 0], h[:, 1]) + r
@@ -103,6 +108,21 @@ def _overlapping_pairs(obstacles: Obstacles, depth: float = MERGE_DEPTH_M) -> np
     a, b = obstacles.segment_starts, obstacles.segment_ends
     overlap = segment_segment_distances(a[i], b[i], a[j], b[j]) < r[i] + r[j] - depth
     return np.stack((i[overlap], j[overlap]), axis=1)
+
+
+def _scalar_overlapping_pairs(obstacles: Obstacles, depth: float) -> np.ndarray:
+    """:func:`_overlapping_pairs` in Python floats, the same tests with the same arithmetic
+    (so the same pairs): for a few obstacles, where numpy's per-call cost dominates."""
+    centres, radii = obstacles.centres.tolist(), obstacles.radii.tolist()
+    starts, ends = obstacles.segment_starts.tolist(), obstacles.segment_ends.tolist()
+    halves = obstacles.half_axes.tolist()
+    reach = [abs(complex(hx, hy)) + r for (hx, hy), r in zip(halves, radii)]
+    pairs = [(i, j) for i, (ci, ri) in enumerate(zip(centres, reach))
+             for j in range(i + 1, len(radii))
+             if abs(complex(ci[0] - centres[j][0], ci[1] - centres[j][1])) < ri + reach[j]
+             and segment_gap(starts[i], ends[i], starts[j], ends[j])
+             < radii[i] + radii[j] - depth]
+    return np.array(pairs, dtype=int).reshape(-1, 2)
 
 
 def _upper_pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -195,12 +215,11 @@ def nearest_of_overlapping(obstacles: Obstacles, x: tuple[float, float],
     """
     if len(obstacles) < 2:
         return obstacles
-    clearance = obstacles.surface_distances(x) - obstacles.radii
-    near = clearance <= reach
-    if np.count_nonzero(near) < 2:
-        return obstacles
     pairs = obstacles.memo('touching_pairs', _touching_pairs)
-    pairs = pairs[near[pairs[:, 0]] & near[pairs[:, 1]]].tolist()
+    if not pairs:
+        return obstacles
+    clearance = _clearances(obstacles, x)
+    pairs = [(i, j) for i, j in pairs if clearance[i] <= reach and clearance[j] <= reach]
     if not pairs:
         return obstacles
     drop = set()
@@ -212,11 +231,21 @@ def nearest_of_overlapping(obstacles: Obstacles, x: tuple[float, float],
                     tuple(obstacles.ids[k] for k in keep), obstacles.half_axes[keep])
 
 
-def _touching_pairs(obstacles: Obstacles) -> np.ndarray:
+def _touching_pairs(obstacles: Obstacles) -> list[tuple[int, int]]:
     """The overlapping pairs of :func:`nearest_of_overlapping` (depth 0), once per scan."""
-    if len(obstacles) < 2:
-        return np.zeros((0, 2), dtype=int)
-    return _overlapping_pairs(obstacles, 0.0)
+    return [(i, j) for i, j in _overlapping_pairs(obstacles, 0.0).tolist()]
+
+
+def _clearances(obstacles: Obstacles, x: tuple[float, float]) -> list[float]:
+    """dist(x, Ō_k) = dist(x, S_k) − ρ_k of every obstacle, in Python floats for a few."""
+    if len(obstacles) > SCALAR_PAIR_COUNT:
+        return (obstacles.surface_distances(x) - obstacles.radii).tolist()
+    radii = obstacles.radii.tolist()
+    if not obstacles.has_segments():           # disks: np.hypot is the C hypot, as abs()
+        return [abs(complex(x[0] - cx, x[1] - cy)) - r
+                for (cx, cy), r in zip(obstacles.centres.tolist(), radii)]
+    starts, ends = obstacles.segment_starts.tolist(), obstacles.segment_ends.tolist()
+    return [point_gap(x, a, b) - r for a, b, r in zip(starts, ends, radii)]
 
 
 def _linked(pairs: list[list[int]]) -> list[list[int]]:

@@ -1,12 +1,16 @@
 """Overlapping inflated obstacles become one capsule (control/merging.py)."""
 
+from unittest.mock import patch
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hybrid_nav_ros.control.geometry import Obstacles
-from hybrid_nav_ros.control.merging import merge_overlapping, nearest_of_overlapping
+from hybrid_nav_ros.control.geometry import Obstacles, segment_gap, segment_segment_distances
+from hybrid_nav_ros.control.merging import (MERGE_DEPTH_M, SCALAR_PAIR_COUNT, _overlapping_pairs,
+                                            _scalar_overlapping_pairs, merge_overlapping,
+                                            nearest_of_overlapping)
 
 
 def test_separated_obstacles_are_returned_unchanged():
@@ -64,3 +68,35 @@ def test_overlapping_obstacles_are_represented_by_the_nearest():
 def test_nothing_overlapping_is_returned_unchanged_by_the_nearest_rule():
     disks = Obstacles.from_points([(0.0, 0.0), (2.0, 0.0)], 0.5)
     assert nearest_of_overlapping(disks, (1.0, 1.0), 0.5) is disks
+
+
+def _random_capsules(rng: np.random.Generator, n: int) -> Obstacles:
+    """n capsules (about half of them disks) crowded into a 2.4 m square, so many overlap."""
+    segment = rng.random((n, 1)) < 0.5
+    return Obstacles(rng.uniform(-1.2, 1.2, (n, 2)), rng.uniform(0.1, 0.5, n),
+                     tuple(range(n)), rng.uniform(-0.6, 0.6, (n, 2)) * segment)
+
+
+def test_the_python_pair_search_finds_the_numpy_pairs_exactly():
+    """A few obstacles are paired in Python floats, many with numpy: the same tests in the same
+    arithmetic, so the same pairs (the scene records must not depend on the count)."""
+    rng = np.random.default_rng(11)
+    for _ in range(300):
+        obstacles = _random_capsules(rng, int(rng.integers(2, SCALAR_PAIR_COUNT + 1)))
+        for depth in (0.0, MERGE_DEPTH_M):
+            scalar = _scalar_overlapping_pairs(obstacles, depth)
+            with patch('hybrid_nav_ros.control.merging.SCALAR_PAIR_COUNT', 0):
+                vector = _overlapping_pairs(obstacles, depth)
+            assert scalar.tolist() == vector.tolist()
+
+
+def test_the_python_segment_gap_is_the_numpy_distance_to_the_bit():
+    rng = np.random.default_rng(12)
+    p, a = rng.uniform(-1, 1, (2000, 2)), rng.uniform(-1, 1, (2000, 2))
+    q = p + rng.uniform(-1, 1, (2000, 2)) * (rng.random((2000, 1)) < 0.7)   # some points
+    b = a + rng.uniform(-1, 1, (2000, 2)) * (rng.random((2000, 1)) < 0.7)
+    b[:100] = a[:100] + 2.0 * (q[:100] - p[:100])                            # some parallel
+    expected = segment_segment_distances(p, q, a, b)
+    got = [segment_gap(*pair) for pair in zip(p.tolist(), q.tolist(), a.tolist(), b.tolist())]
+    assert got == expected.tolist()
+    assert 0.0 in got
