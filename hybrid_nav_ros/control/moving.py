@@ -23,6 +23,7 @@ the id (the stored ℓ) is unchanged.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -61,10 +62,11 @@ def inflate_moving(obstacles: Obstacles, velocities: np.ndarray,
     if not len(obstacles) or params.inflation_s == 0.0 or params.max_inflation_m == 0.0:
         return obstacles
     v = np.asarray(velocities, dtype=float).reshape(-1, 2)
-    speed = np.sqrt(np.einsum('ij,ij->i', v, v))
-    moving = speed >= params.min_speed_mps                  # NaN compares False: static
-    if not moving.any():
-        return obstacles
+    slowest = params.min_speed_mps
+    if not any(math.sqrt(vx * vx + vy * vy) >= slowest for vx, vy in v.tolist()):
+        return obstacles                    # the usual case, in Python floats: a few tracks
+    speed = np.sqrt(np.einsum('ij,ij->i', v, v))            # the same |v_i| to the bit
+    moving = speed >= slowest                               # NaN compares False: static
     moving &= ~np.any(obstacles.half_axes, axis=1)
     grow = np.where(moving, np.minimum(params.inflation_s * speed, params.max_inflation_m), 0.0)
     return Obstacles.trusted(obstacles.centres, obstacles.radii + grow, obstacles.ids,

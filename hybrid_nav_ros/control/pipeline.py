@@ -599,17 +599,20 @@ class ControlPipeline:
         A return belongs to a track when it lies inside the track's disk of radius ρ_i (the
         physical radius grown by ρ: generous, a return beside a person is predicted along
         with it, which only makes the gate more careful). Moving as in :mod:`.moving`:
-        |v_i| ≥ ``moving.min_speed_mps``, disks only. Work: returns × moving tracks.
+        |v_i| ≥ ``moving.min_speed_mps``, disks only. Work: tracks (Python floats: a few
+        per scan) + returns × moving tracks.
         """
         out = np.zeros((len(points), 2))
         scan, v = self.scan.value, self.scan_velocities
         if not len(points) or len(v) != len(scan):
             return out, False
-        speed = np.hypot(v[:, 0], v[:, 1])
-        moving = (speed >= self.moving.min_speed_mps) & ~np.any(scan.half_axes, axis=1)
-        if not moving.any():
+        slowest = self.moving.min_speed_mps     # abs of a complex: np.hypot's C hypot
+        tracks = zip(v.tolist(), scan.half_axes.tolist())
+        moving = [k for k, ((vx, vy), (hx, hy)) in enumerate(tracks)
+                  if abs(complex(vx, vy)) >= slowest and not (hx or hy)]
+        if not moving:
             return out, False
-        for k in np.nonzero(moving)[0]:
+        for k in moving:
             d = points - scan.centres[k]
             out[np.einsum('ij,ij->i', d, d) <= scan.radii[k] ** 2] = v[k]
         return out, bool(out.any())
