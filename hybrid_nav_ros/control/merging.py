@@ -42,6 +42,8 @@ MERGE_DEPTH_M = 0.05
 TIGHT_RADIUS_RATIO = 1.25
 #: The index pairs i < j of up to this many obstacles are kept per count (:func:`_upper_pairs`).
 KEPT_PAIR_COUNT = 128
+_X_AXIS = np.array([1.0, 0.0])              # the axis of a cover of coincident end points
+_QUARTER_TURN = np.array([-1.0, 1.0])       # (x, y) → (−x, y): with a swap, a +90° turn
 #: Up to this many obstacles the overlap pairs are found in Python floats (at most 120
 #: pairs): below it numpy's per-call cost exceeds the arithmetic.
 SCALAR_PAIR_COUNT = 16
@@ -183,11 +185,12 @@ def _covers(ends: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.ndarray
     rows = np.arange(len(ends))
     axis = ends[rows, i] - ends[rows, j]
     norm = np.hypot(axis[:, 0], axis[:, 1])[:, None]
-    u = np.where(norm > 0.0, axis / np.where(norm > 0.0, norm, 1.0), [1.0, 0.0])
-    origin = ends.mean(axis=1)
+    positive = norm > 0.0
+    u = np.where(positive, axis / np.where(positive, norm, 1.0), _X_AXIS)
+    origin = np.add.reduce(ends, axis=1) / ends.shape[1]          # the mean, as ndarray.mean
     rel = ends - origin[:, None, :]
     along = np.matmul(rel, u[:, :, None])[:, :, 0]
-    normal = np.column_stack((-u[:, 1], u[:, 0]))
+    normal = u[:, ::-1] * _QUARTER_TURN                          # (−u_y, u_x)
     across = np.abs(np.matmul(rel, normal[:, :, None])[:, :, 0])
     lo, hi = along.min(axis=1), along.max(axis=1)
     centres = origin + (0.5 * (lo + hi))[:, None] * u
