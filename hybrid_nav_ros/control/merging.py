@@ -215,6 +215,11 @@ def nearest_of_overlapping(obstacles: Obstacles, x: tuple[float, float],
     went from 10/10 reached to 0/10, stuck). The others, and capsules that overlap nothing,
     pass unchanged (the same object when nothing is to drop: disk worlds that meet the
     paper's separation, eq. 3–4, are untouched).
+
+    Work per tick: the pairs that touch at all (depth 0) are found once per ``obstacles``
+    object and kept with it (:meth:`~.geometry.Obstacles.memo`: the pipeline hands every tick
+    between two scans the same object); a tick then computes one clearance per obstacle and
+    filters those pairs, and returns at once when there are none.
     """
     if len(obstacles) < 2:
         return obstacles
@@ -235,7 +240,8 @@ def nearest_of_overlapping(obstacles: Obstacles, x: tuple[float, float],
 
 
 def _touching_pairs(obstacles: Obstacles) -> list[tuple[int, int]]:
-    """The overlapping pairs of :func:`nearest_of_overlapping` (depth 0), once per scan."""
+    """The overlapping pairs of :func:`nearest_of_overlapping` (depth 0): computed once per
+    obstacles object, so once per scan however many ticks use it."""
     return [(i, j) for i, j in _overlapping_pairs(obstacles, 0.0).tolist()]
 
 
@@ -251,7 +257,7 @@ def _clearances(obstacles: Obstacles, x: tuple[float, float]) -> list[float]:
     return [point_gap(x, a, b) - r for a, b, r in zip(starts, ends, radii)]
 
 
-def _linked(pairs: list[list[int]]) -> list[list[int]]:
+def _linked(pairs: list[tuple[int, int]]) -> list[list[int]]:
     """The connected groups (two or more members, each sorted) of the graph with edges
     ``pairs``, in order of first member: :func:`_groups` over the nodes the edges touch."""
     nodes = sorted({k for pair in pairs for k in pair})

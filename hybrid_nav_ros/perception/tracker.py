@@ -222,22 +222,15 @@ class ObstacleTracker:
                                                       reach)
         pairs = []
         track_lengths = [abs(h) for h in track_halves]
-        track_radii = [tr.radius for tr in tracks]
         lengths = [abs(h) for h in halves]
-        prune = gate + PRUNE_SLACK_M
         for row, col in candidates:
             apart = abs(predicted[row] - centres[col])
             if track_halves[row] or halves[col]:
-                # the first term of _cost_floor, inline: most far pairs stop here
-                spread = track_lengths[row] + lengths[col]
-                if not (track_lengths[row] and lengths[col]):
-                    spread += abs(track_radii[row] - radii[col])
-                if apart - spread > prune or _cost_floor(
-                        predicted[row], track_halves[row], track_lengths[row],
-                        track_radii[row], centres[col], halves[col], lengths[col],
-                        radii[col], apart, gate) > prune:
+                if _cost_floor(predicted[row], track_halves[row], track_lengths[row],
+                               tracks[row].radius, centres[col], halves[col], lengths[col],
+                               radii[col], apart, gate) > gate + PRUNE_SLACK_M:
                     continue                               # cannot match: skip the distance
-                cost = _shape_distance(predicted[row], track_halves[row], track_radii[row],
+                cost = _shape_distance(predicted[row], track_halves[row], tracks[row].radius,
                                        centres[col], halves[col], radii[col], gate)
             else:                                          # two disks (the usual case)
                 cost = apart
