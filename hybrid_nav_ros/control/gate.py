@@ -175,6 +175,20 @@ def gate_command(vx: float, vy: float, wz: float, points: np.ndarray, body_radiu
                       f'return within {sigma:.2f} m of the predicted path: scaled to {scale:.2f}')
 
 
+def clear_pass(vx: float, vy: float, wz: float, least_distance: float, body_radius: float,
+               params: GateParams) -> GateResult | None:
+    """What :func:`gate_command` returns when every return (all static) is known to lie at
+    least ``least_distance`` from base_link and that is beyond reach + travel: the command
+    unchanged (its exact "cannot be met before the horizon" exit, no per-return work).
+    None when the bound does not decide it (the caller then runs :func:`gate_command`)."""
+    if not (math.isfinite(vx) and math.isfinite(vy) and math.isfinite(wz)):
+        return None
+    travel = math.hypot(vx, vy) * params.horizon_s
+    if least_distance < body_radius + params.stop_margin_m + travel:
+        return None
+    return GateResult(vx, vy, wz, 1.0, math.inf, '')
+
+
 def line_contact_distance(ux: float, uy: float, points: np.ndarray, reach: float,
                           squared: np.ndarray | None = None) -> float:
     """First σ ≥ 0 with |σ·û − p| = reach for some p (G1, straight path); inf if none.

@@ -79,7 +79,7 @@ from .automaton import HybridController, JumpEvent, Mode, TickResult
 from .carrot import CarrotParams
 from ..errors import HybridNavError, ParameterError
 from .final_approach import APPROACH, ApproachCommand, FinalApproach
-from .gate import GateParams, GateResult, gate_command, returns_in_odom
+from .gate import GateParams, GateResult, clear_pass, gate_command, returns_in_odom
 from .geometry import Obstacles, Vec
 from .merging import merge_overlapping, nearest_of_overlapping
 from .moving import MovingParams, inflate_moving
@@ -102,6 +102,9 @@ ROBOT_MODELS = ('holonomic', 'unicycle')
 POSE_ARRAY_ID_OFFSET = 1_000_000
 #: Relative slack of the speed check (saturation rescales in floating point).
 SPEED_SLACK = 1e-9
+#: Rounding allowance [m] of the bound on the gate points' distance (ControlPipeline.
+#: _gate_least_distance): far above the 1e-13 m a distance of 100 m can round by.
+GATE_BOUND_SLACK_M = 1e-9
 
 STOPPED = 'STOPPED'     # the pipeline withheld the tick (inputs missing/stale/invalid)
 IDLE = 'IDLE'           # no goal yet
@@ -337,6 +340,10 @@ class ControlPipeline:
         self.gate_points = np.zeros((0, 2))
         self.gate_velocities = np.zeros((0, 2))
         self._gate_moving = False         # some gate point has a non-zero track velocity
+        #: Where the latest scan was placed (x, y in odom) and its nearest gate point's
+        #: distance from there: a bound on every point's distance at later ticks.
+        self._gate_origin: Vec = (0.0, 0.0)
+        self._gate_nearest = -math.inf
         self.scan_velocities = np.zeros((0, 2))
         self.gate_interventions = 0                  # ticks the gate changed the command
         self.last_gate: GateResult | None = None     # the gate's result of the latest tick
@@ -591,6 +598,10 @@ class ControlPipeline:
                                            range_max, self.scan_params, self.pose.value)
         self.scan_velocities = self.tracker.velocities()
         self.gate_velocities, self._gate_moving = self._return_velocities(self.gate_points)
+        self._gate_origin = self.pose.value[:2]
+        offsets = self.gate_points - self._gate_origin
+        self._gate_nearest = (math.sqrt(float(np.einsum('ij,ij->i', offsets, offsets).min()))
+                              if len(offsets) else math.inf)
 
     def _return_velocities(self, points: np.ndarray) -> tuple[np.ndarray, bool]:
         """Velocity (odom) of the moving disk track each return lies on, zero elsewhere, and
@@ -643,13 +654,15 @@ class ControlPipeline:
         self.last_gate = None
         if command.vx == 0.0 and command.vy == 0.0 and command.wz == 0.0:
             return command
-        gate = gate_command(command.vx, command.vy, command.wz, self.gate_points_in_base(),
-                            self.params.robot_radius, self.gate_params,
-                            unicycle=self.robot is not None,
-                            velocities=(self.gate_velocities_in_base() if self._gate_moving
-                                        else None),
-                            can_reverse=self.robot is None or self.robot.allow_reverse,
-                            yield_speed=self._yield_speed())
+        gate = clear_pass(command.vx, command.vy, command.wz, self._gate_least_distance(),
+                          self.params.robot_radius, self.gate_params)
+        if gate is None:
+            gate = gate_command(
+                command.vx, command.vy, command.wz, self.gate_points_in_base(),
+                self.params.robot_radius, self.gate_params, unicycle=self.robot is not None,
+                velocities=self.gate_velocities_in_base() if self._gate_moving else None,
+                can_reverse=self.robot is None or self.robot.allow_reverse,
+                yield_speed=self._yield_speed())
         self.last_gate = gate
         if not gate.intervened:
             return command
@@ -660,6 +673,18 @@ class ControlPipeline:
             command, vx=gate.vx, vy=gate.vy, wz=gate.wz, gate_reason=gate.reason,
             gate_scale=gate.scale,
             stop_reason=f'collision gate: {gate.reason}' if stopped else command.stop_reason)
+
+    def _gate_least_distance(self) -> float:
+        """A lower bound of every gate point's distance from base_link now (−inf: none known).
+
+        |p − x| ≥ |p − x_scan| − |x − x_scan| (triangle inequality) with the scan's nearest
+        point, less GATE_BOUND_SLACK_M for rounding; only for static returns (a moving
+        return is swept toward the robot, G4) and only while scans feed the gate."""
+        if self._gate_moving or not self.safety.uses_scan:
+            return -math.inf
+        x, y, _ = self.pose.value
+        moved = math.hypot(x - self._gate_origin[0], y - self._gate_origin[1])
+        return self._gate_nearest - moved - GATE_BOUND_SLACK_M
 
     def _yield_speed(self) -> float:
         """The gate's yield speed (G5): v_max of the controller, and of the body if slower."""

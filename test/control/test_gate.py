@@ -11,6 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hybrid_nav_ros.control.gate import (MAX_SWEEP_SAMPLES, GateParams, arc_contact_distance,
+                                         clear_pass,
                                          gate_command, least_clearance,
                                          line_contact_distance, swept_returns)
 from hybrid_nav_ros.errors import ParameterError
@@ -232,3 +233,30 @@ def test_the_gated_command_keeps_the_margin_from_where_moving_returns_will_be(
     elif vx or vy:                                 # G3 inside: the motion recedes from
         near = swept[d <= d.min() + PARAMS.inside_tolerance_m]     # the nearest ones
         assert (near @ np.array([res.vx, res.vy]) < 0.0).all() or res.vx == res.vy == 0.0
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.tuples(st.floats(-3.0, 3.0), st.floats(-3.0, 3.0)), min_size=1,
+                max_size=30),
+       st.floats(-0.4, 0.4), st.floats(-0.4, 0.4), st.floats(-1.0, 1.0), st.booleans(),
+       st.floats(0.0, 0.5))
+def test_the_clear_pass_is_what_the_gate_returns(points, vx, vy, wz, unicycle, looser):
+    """Whenever the distance bound decides (every static return beyond reach + travel), the
+    result is gate_command's own, field for field; a bound below the least distance (a robot
+    that moved since the scan) decides less often, never differently."""
+    pts = np.array(points)
+    vy = 0.0 if unicycle else vy
+    least = math.sqrt(float(np.einsum('ij,ij->i', pts, pts).min())) - looser
+    quick = clear_pass(vx, vy, wz, least, BODY, PARAMS)
+    full = gate_command(vx, vy, wz, pts, BODY, PARAMS, unicycle=unicycle)
+    if quick is not None:
+        assert quick == full
+    if least >= REACH + math.hypot(vx, vy) * PARAMS.horizon_s:
+        assert quick is not None
+
+
+def test_the_clear_pass_leaves_close_or_unknown_returns_to_the_gate():
+    assert clear_pass(0.3, 0.0, 0.0, REACH + 0.29, BODY, PARAMS) is None      # within travel
+    assert clear_pass(0.3, 0.0, 0.0, -math.inf, BODY, PARAMS) is None         # no bound
+    assert clear_pass(math.nan, 0.0, 0.0, math.inf, BODY, PARAMS) is None     # non-finite
+    assert clear_pass(0.3, 0.0, 0.5, REACH + 0.31, BODY, PARAMS).scale == 1.0
