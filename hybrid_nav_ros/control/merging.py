@@ -44,7 +44,7 @@ TIGHT_RADIUS_RATIO = 1.25
 KEPT_PAIR_COUNT = 128
 _X_AXIS = np.array([1.0, 0.0])              # the axis of a cover of coincident end points
 _QUARTER_TURN = np.array([-1.0, 1.0])       # (x, y) → (−x, y): with a swap, a +90° turn
-#: Up to this many obstacles the overlap pairs are found in Python floats (at most 120
+#: Up to this many obstacles the overlap candidates are found in Python floats (at most 120
 #: pairs): below it numpy's per-call cost exceeds the arithmetic.
 SCALAR_PAIR_COUNT = 16
 
@@ -95,10 +95,26 @@ def _overlapping_pairs(obstacles: Obstacles, depth: float = MERGE_DEPTH_M) -> np
     """(i, j) rows, i < j (row-major), whose capsules overlap by more than ``depth``:
     dist(S_i, S_j) < ρ_i + ρ_j − depth.
 
-    The bounding disks pick the candidates among the n(n − 1)/2 pairs i < j; their segment
-    distances are one vector call."""
+    The bounding disks pick the candidates among the n(n − 1)/2 pairs i < j and their segment
+    distances are computed once per obstacles object (:func:`_candidate_gaps`), so the merge
+    (depth MERGE_DEPTH_M) and the nearest rule (depth 0) share them."""
+    i, j, gap = obstacles.memo('candidate_gaps', _candidate_gaps)
+    if isinstance(gap, list):
+        radii = obstacles.radii.tolist()
+        pairs = [(a, b) for a, b, g in zip(i, j, gap) if g < radii[a] + radii[b] - depth]
+        return np.array(pairs, dtype=int).reshape(-1, 2)
+    r = obstacles.radii
+    overlap = gap < r[i] + r[j] - depth
+    return np.stack((i[overlap], j[overlap]), axis=1)
+
+
+def _candidate_gaps(obstacles: Obstacles) -> tuple:
+    """The pairs i < j whose bounding disks (radius |h| + ρ) overlap, as rows i, columns j,
+    and their segment distances dist(S_i, S_j): lists in Python floats up to
+    SCALAR_PAIR_COUNT obstacles (numpy's per-call cost exceeds the arithmetic there; the same
+    arithmetic, so the same values), numpy arrays beyond."""
     if len(obstacles) <= SCALAR_PAIR_COUNT:
-        return _scalar_overlapping_pairs(obstacles, depth)
+        return _scalar_candidate_gaps(obstacles)
     c, h, r = obstacles.centres, obstacles.half_axes, obstacles.radii
     i, j = _upper_pairs(len(r))
     reach = np.hypot(h[:, 0], h[:, 1]) + r
@@ -106,25 +122,25 @@ def _overlapping_pairs(obstacles: Obstacles, depth: float = MERGE_DEPTH_M) -> np
     candidate = d < reach[i] + reach[j]                                  # bounding disks
     i, j = i[candidate], j[candidate]
     if not len(i):
-        return np.zeros((0, 2), dtype=int)
+        return i, j, np.zeros(0)
     a, b = obstacles.segment_starts, obstacles.segment_ends
-    overlap = segment_segment_distances(a[i], b[i], a[j], b[j]) < r[i] + r[j] - depth
-    return np.stack((i[overlap], j[overlap]), axis=1)
+    return i, j, segment_segment_distances(a[i], b[i], a[j], b[j])
 
 
-def _scalar_overlapping_pairs(obstacles: Obstacles, depth: float) -> np.ndarray:
-    """:func:`_overlapping_pairs` in Python floats, the same tests with the same arithmetic
-    (so the same pairs): for a few obstacles, where numpy's per-call cost dominates."""
+def _scalar_candidate_gaps(obstacles: Obstacles) -> tuple[list[int], list[int], list[float]]:
+    """:func:`_candidate_gaps` in Python floats (abs of a complex is np.hypot's C hypot)."""
     centres, radii = obstacles.centres.tolist(), obstacles.radii.tolist()
     starts, ends = obstacles.segment_starts.tolist(), obstacles.segment_ends.tolist()
     halves = obstacles.half_axes.tolist()
     reach = [abs(complex(hx, hy)) + r for (hx, hy), r in zip(halves, radii)]
-    pairs = [(i, j) for i, (ci, ri) in enumerate(zip(centres, reach))
-             for j in range(i + 1, len(radii))
-             if abs(complex(ci[0] - centres[j][0], ci[1] - centres[j][1])) < ri + reach[j]
-             and segment_gap(starts[i], ends[i], starts[j], ends[j])
-             < radii[i] + radii[j] - depth]
-    return np.array(pairs, dtype=int).reshape(-1, 2)
+    rows, cols, gaps = [], [], []
+    for i, (ci, ri) in enumerate(zip(centres, reach)):
+        for j in range(i + 1, len(radii)):
+            if abs(complex(ci[0] - centres[j][0], ci[1] - centres[j][1])) < ri + reach[j]:
+                rows.append(i)
+                cols.append(j)
+                gaps.append(segment_gap(starts[i], ends[i], starts[j], ends[j]))
+    return rows, cols, gaps
 
 
 def _upper_pairs(n: int) -> tuple[np.ndarray, np.ndarray]:

@@ -9,8 +9,7 @@ from hypothesis import strategies as st
 
 from hybrid_nav_ros.control.geometry import Obstacles, segment_gap, segment_segment_distances
 from hybrid_nav_ros.control.merging import (MERGE_DEPTH_M, SCALAR_PAIR_COUNT, _overlapping_pairs,
-                                            _scalar_overlapping_pairs, merge_overlapping,
-                                            nearest_of_overlapping)
+                                            merge_overlapping, nearest_of_overlapping)
 
 
 def test_separated_obstacles_are_returned_unchanged():
@@ -79,15 +78,24 @@ def _random_capsules(rng: np.random.Generator, n: int) -> Obstacles:
 
 def test_the_python_pair_search_finds_the_numpy_pairs_exactly():
     """A few obstacles are paired in Python floats, many with numpy: the same tests in the same
-    arithmetic, so the same pairs (the scene records must not depend on the count)."""
+    arithmetic, so the same pairs (the scene records must not depend on the count). Each
+    search gets its own copy: the candidates are kept with the object."""
     rng = np.random.default_rng(11)
+    found = 0
     for _ in range(300):
         obstacles = _random_capsules(rng, int(rng.integers(2, SCALAR_PAIR_COUNT + 1)))
+
+        def fresh() -> Obstacles:
+            return Obstacles(obstacles.centres, obstacles.radii, obstacles.ids,
+                             obstacles.half_axes)
+
         for depth in (0.0, MERGE_DEPTH_M):
-            scalar = _scalar_overlapping_pairs(obstacles, depth)
+            scalar = _overlapping_pairs(fresh(), depth)
             with patch('hybrid_nav_ros.control.merging.SCALAR_PAIR_COUNT', 0):
-                vector = _overlapping_pairs(obstacles, depth)
+                vector = _overlapping_pairs(fresh(), depth)
             assert scalar.tolist() == vector.tolist()
+            found += len(scalar)
+    assert found > 300                                   # the crowd does overlap
 
 
 def test_the_python_segment_gap_is_the_numpy_distance_to_the_bit():
