@@ -160,11 +160,12 @@ def gate_command(vx: float, vy: float, wz: float, points: np.ndarray, body_radiu
     # beyond reach + travel cannot be met before the horizon: exact to leave it out.
     if nearest >= reach + travel:
         return GateResult(vx, vy, wz, 1.0, math.inf, '')
-    pts = pts[squared < (reach + travel) ** 2]
+    within = squared < (reach + travel) ** 2
+    pts = pts[within]
     if unicycle and abs(wz) * params.horizon_s > STRAIGHT_TURN_RAD:
         sigma = arc_contact_distance(vx, wz, pts, reach)
     else:
-        sigma = line_contact_distance(vx / speed, vy / speed, pts, reach)
+        sigma = line_contact_distance(vx / speed, vy / speed, pts, reach, squared[within])
     if sigma >= travel:
         return GateResult(vx, vy, wz, 1.0, sigma, '')
     scale = max(0.0, min(1.0, sigma / travel))
@@ -174,14 +175,32 @@ def gate_command(vx: float, vy: float, wz: float, points: np.ndarray, body_radiu
                       f'return within {sigma:.2f} m of the predicted path: scaled to {scale:.2f}')
 
 
-def line_contact_distance(ux: float, uy: float, points: np.ndarray, reach: float) -> float:
+def clear_pass(vx: float, vy: float, wz: float, least_distance: float, body_radius: float,
+               params: GateParams) -> GateResult | None:
+    """What :func:`gate_command` returns when every return (all static) is known to lie at
+    least ``least_distance`` from base_link and that is beyond reach + travel: the command
+    unchanged (its exact "cannot be met before the horizon" exit, no per-return work).
+    None when the bound does not decide it (the caller then runs :func:`gate_command`)."""
+    if not (math.isfinite(vx) and math.isfinite(vy) and math.isfinite(wz)):
+        return None
+    travel = math.hypot(vx, vy) * params.horizon_s
+    if least_distance < body_radius + params.stop_margin_m + travel:
+        return None
+    return GateResult(vx, vy, wz, 1.0, math.inf, '')
+
+
+def line_contact_distance(ux: float, uy: float, points: np.ndarray, reach: float,
+                          squared: np.ndarray | None = None) -> float:
     """First σ ≥ 0 with |σ·û − p| = reach for some p (G1, straight path); inf if none.
 
     Every p lies outside the reach at σ = 0 (checked by the caller), so a root exists only
     ahead or behind; the smaller root ``σ = û·p − √((û·p)² − |p|² + reach²)`` is the entry.
+    ``squared``: the |p|² of the points when the caller has them.
     """
     along = points[:, 0] * ux + points[:, 1] * uy
-    disc = along * along - np.einsum('ij,ij->i', points, points) + reach * reach
+    if squared is None:
+        squared = np.einsum('ij,ij->i', points, points)
+    disc = along * along - squared + reach * reach
     hit = (disc >= 0.0) & (along > 0.0)
     if not hit.any():
         return math.inf
@@ -337,5 +356,7 @@ def _returns(ranges: np.ndarray, angle_min: float, angle_increment: float, range
     index = ((r >= range_min) & (r <= range_max)).nonzero()[0]
     angles = (angle_min + heading) + angle_increment * index
     rr = r[index]
-    return np.column_stack((origin.real + rr * np.cos(angles),
-                            origin.imag + rr * np.sin(angles)))
+    out = np.empty((len(index), 2))
+    out[:, 0] = origin.real + rr * np.cos(angles)
+    out[:, 1] = origin.imag + rr * np.sin(angles)
+    return out

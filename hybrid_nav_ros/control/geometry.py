@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Iterable, Sequence
+from typing import Callable, Iterable, Sequence, TypeVar
 
 import numpy as np
 
@@ -28,6 +28,7 @@ from ..errors import HybridNavError
 
 INV_SQRT2 = 1.0 / math.sqrt(2.0)
 Vec = tuple[float, float]
+T = TypeVar('T')
 
 
 @dataclass(frozen=True)
@@ -108,13 +109,24 @@ class Obstacles:
 
     @property
     def segment_starts(self) -> np.ndarray:
-        """a_i = o_i − h_i, the first end point of each capsule's segment (m, 2)."""
-        return self.centres - self.half_axes
+        """a_i = o_i − h_i, the first end point of each capsule's segment (m, 2; computed
+        once, read-only)."""
+        return self._ends()[0]
 
     @property
     def segment_ends(self) -> np.ndarray:
-        """b_i = o_i + h_i, the second end point of each capsule's segment (m, 2)."""
-        return self.centres + self.half_axes
+        """b_i = o_i + h_i, the second end point of each capsule's segment (m, 2; computed
+        once, read-only)."""
+        return self._ends()[1]
+
+    def _ends(self) -> tuple[np.ndarray, np.ndarray]:
+        """(a, b) of every segment, kept with the object (several passes per tick read them)."""
+        ends = self.__dict__.get('_segment_ends')
+        if ends is None:
+            ends = (self.centres - self.half_axes, self.centres + self.half_axes)
+            ends[0].flags.writeable = ends[1].flags.writeable = False
+            object.__setattr__(self, '_segment_ends', ends)
+        return ends
 
     def is_finite(self) -> bool:
         """True when every centre, radius and half axis is finite (checked once, at creation)."""
@@ -130,6 +142,20 @@ class Obstacles:
             segments = bool(len(self) and self.half_axes.any())
             object.__setattr__(self, '_segments', segments)
         return segments
+
+    def memo(self, key: str, compute: Callable[['Obstacles'], T]) -> T:
+        """``compute(self)``, computed on the first call with ``key`` and kept with the object
+        (it is immutable): per-scan figures that several ticks on one scan share."""
+        kept = self.__dict__.setdefault('_memo', {})
+        if key not in kept:
+            kept[key] = compute(self)
+        return kept[key]
+
+    def surface_distances(self, x: Sequence[float]) -> np.ndarray:
+        """dist(x, S_i) for every obstacle (the centre distance for disks: S_i = {o_i})."""
+        if not self.has_segments():
+            return np.hypot(x[0] - self.centres[:, 0], x[1] - self.centres[:, 1])
+        return segment_distances(x, self.segment_starts, self.segment_ends)
 
     def distances(self, x: Sequence[float]) -> np.ndarray:
         """dist(x, Ō_i) for every obstacle: distance to S_i minus ρ_i, negative inside (R2)."""
@@ -211,6 +237,26 @@ def segment_segment_distances(p: np.ndarray, q: np.ndarray, a: np.ndarray,
         ends = segment_distances(np.concatenate((p, q, a, b)), np.concatenate((a, a, p, p)),
                                  np.concatenate((b, b, q, q))).reshape(4, -1).min(axis=0)
     return np.where(meet, 0.0, ends)
+
+
+def segment_gap(p: Vec, q: Vec, a: Vec, b: Vec) -> float:
+    """:func:`segment_segment_distances` of one pair in Python floats (the same arithmetic,
+    so the same value to the bit; cheaper than numpy for a handful of pairs)."""
+    rx, ry, ex, ey = q[0] - p[0], q[1] - p[1], b[0] - a[0], b[1] - a[1]
+    o1 = rx * (a[1] - p[1]) - ry * (a[0] - p[0])
+    o2 = rx * (b[1] - p[1]) - ry * (b[0] - p[0])
+    o3 = ex * (p[1] - a[1]) - ey * (p[0] - a[0])
+    o4 = ex * (q[1] - a[1]) - ey * (q[0] - a[0])
+    if o1 * o2 <= 0.0 and o3 * o4 <= 0.0 and not (o1 == 0.0 and o2 == 0.0):
+        return 0.0
+    return min(point_gap(p, a, b), point_gap(q, a, b), point_gap(a, p, q), point_gap(b, p, q))
+
+
+def point_gap(x: Vec, a: Vec, b: Vec) -> float:
+    """Distance from x to the segment [a, b] as :func:`segment_distances` computes it
+    (abs of a complex is the C library's hypot, as np.hypot; math.hypot rounds otherwise)."""
+    near = nearest_on_segment(x, a, b)
+    return abs(complex(x[0] - near[0], x[1] - near[1]))
 
 
 @dataclass(frozen=True)

@@ -28,9 +28,11 @@ object when nothing overlaps: disk worlds that satisfy the paper's separation ar
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
-from .geometry import Obstacles, segment_distances, segment_segment_distances
+from .geometry import Obstacles, point_gap, segment_gap, segment_segment_distances
 
 #: Two capsules are merged only if they overlap by more than this [m]: disjoint obstacles with
 #: a narrow gap (the paper's reduction scenario: 1 cm) seen through a noisy fit touch now and
@@ -45,6 +47,13 @@ TIGHT_RADIUS_RATIO = 1.25
 #: 0.08 m wider, tilted along the L's diagonal: at the box's far end it reached 0.16 m past
 #: the side into the 0.9 m gap between two boxes, closed it, and the robot stopped BLOCKED.
 TIGHT_RADIUS_SLACK_M = 0.05
+#: The index pairs i < j of up to this many obstacles are kept per count (:func:`_upper_pairs`).
+KEPT_PAIR_COUNT = 128
+_X_AXIS = np.array([1.0, 0.0])              # the axis of a cover of coincident end points
+_QUARTER_TURN = np.array([-1.0, 1.0])       # (x, y) → (−x, y): with a swap, a +90° turn
+#: Up to this many obstacles the overlap candidates are found in Python floats (at most 120
+#: pairs): below it numpy's per-call cost exceeds the arithmetic.
+SCALAR_PAIR_COUNT = 16
 
 
 def merge_overlapping(obstacles: Obstacles) -> Obstacles:
@@ -56,25 +65,31 @@ def merge_overlapping(obstacles: Obstacles) -> Obstacles:
     if not len(pairs):
         return obstacles
     rho = obstacles.radii
-    pair_radii = _covers(*_member_ends(obstacles, pairs))[1]
-    tight = pairs[_tight(pair_radii, np.maximum(rho[pairs[:, 0]], rho[pairs[:, 1]]))]
+    pair_covers = _covers(*_member_ends(obstacles, pairs))
+    is_tight = _tight(pair_covers[1], np.maximum(rho[pairs[:, 0]], rho[pairs[:, 1]]))
+    tight = pairs[is_tight]
     if not len(tight):
         return obstacles
-    centres, radii, ids, half_axes = [], [], [], []
+    # a group of two members is one tight pair: its cover is that pair's
+    kept = {(i, j): (pair_covers[0][k], float(pair_covers[1][k]), pair_covers[2][k])
+            for k, (i, j) in zip(np.flatnonzero(is_tight).tolist(), tight.tolist())}
+    rows, covers = [], []               # output rows: an input row, or n + a cover's index
     for members in _groups(n, tight.tolist()):
-        cover = _cover(obstacles, members) if len(members) > 1 else None
+        cover = (kept[tuple(members)] if len(members) == 2
+                 else _cover(obstacles, members) if len(members) > 1 else None)
         if cover is None or not _tight(cover[1], float(rho[members].max())):
-            for k in members:
-                centres.append(obstacles.centres[k])
-                radii.append(obstacles.radii[k])
-                half_axes.append(obstacles.half_axes[k])
-                ids.append(obstacles.ids[k])
+            rows.extend(members)
             continue
-        centres.append(cover[0])
-        radii.append(cover[1])
-        half_axes.append(cover[2])
-        ids.append(min(obstacles.ids[k] for k in members))
-    return Obstacles(np.array(centres), np.array(radii), tuple(ids), np.array(half_axes))
+        rows.append(n + len(covers))
+        covers.append((*cover, min(obstacles.ids[k] for k in members)))
+    centres, radii, half_axes = obstacles.centres, rho, obstacles.half_axes
+    ids = obstacles.ids + tuple(cover[3] for cover in covers)
+    if covers:
+        centres = np.vstack((centres, [cover[0] for cover in covers]))
+        radii = np.concatenate((radii, [cover[1] for cover in covers]))
+        half_axes = np.vstack((half_axes, [cover[2] for cover in covers]))
+    return _derived(obstacles, centres[rows], radii[rows], tuple(ids[k] for k in rows),
+                    half_axes[rows])
 
 
 def _tight(radius: float | np.ndarray, largest: float | np.ndarray) -> bool | np.ndarray:
@@ -84,19 +99,70 @@ def _tight(radius: float | np.ndarray, largest: float | np.ndarray) -> bool | np
 
 
 def _overlapping_pairs(obstacles: Obstacles, depth: float = MERGE_DEPTH_M) -> np.ndarray:
-    """(i, j) rows, i < j, whose capsules overlap by more than ``depth``:
+    """(i, j) rows, i < j (row-major), whose capsules overlap by more than ``depth``:
     dist(S_i, S_j) < ρ_i + ρ_j − depth.
 
-    The bounding disks pick the candidates; their segment distances are one vector call."""
+    The bounding disks pick the candidates among the n(n − 1)/2 pairs i < j and their segment
+    distances are computed once per obstacles object (:func:`_candidate_gaps`), so the merge
+    (depth MERGE_DEPTH_M) and the nearest rule (depth 0) share them."""
+    i, j, gap = obstacles.memo('candidate_gaps', _candidate_gaps)
+    if isinstance(gap, list):
+        radii = obstacles.radii.tolist()
+        pairs = [(a, b) for a, b, g in zip(i, j, gap) if g < radii[a] + radii[b] - depth]
+        return np.array(pairs, dtype=int).reshape(-1, 2)
+    r = obstacles.radii
+    overlap = gap < r[i] + r[j] - depth
+    return np.stack((i[overlap], j[overlap]), axis=1)
+
+
+def _candidate_gaps(obstacles: Obstacles) -> tuple:
+    """The pairs i < j whose bounding disks (radius |h| + ρ) overlap, as rows i, columns j,
+    and their segment distances dist(S_i, S_j): lists in Python floats up to
+    SCALAR_PAIR_COUNT obstacles (numpy's per-call cost exceeds the arithmetic there; the same
+    arithmetic, so the same values), numpy arrays beyond."""
+    if len(obstacles) <= SCALAR_PAIR_COUNT:
+        return _scalar_candidate_gaps(obstacles)
     c, h, r = obstacles.centres, obstacles.half_axes, obstacles.radii
+    i, j = _upper_pairs(len(r))
     reach = np.hypot(h[:, 0], h[:, 1]) + r
-    d = np.hypot(c[:, None, 0] - c[None, :, 0], c[:, None, 1] - c[None, :, 1])
-    i, j = np.nonzero(np.triu(d < reach[:, None] + reach[None, :], k=1))   # bounding disks
+    d = np.hypot(c[i, 0] - c[j, 0], c[i, 1] - c[j, 1])
+    candidate = d < reach[i] + reach[j]                                  # bounding disks
+    i, j = i[candidate], j[candidate]
     if not len(i):
-        return np.zeros((0, 2), dtype=int)
+        return i, j, np.zeros(0)
     a, b = obstacles.segment_starts, obstacles.segment_ends
-    overlap = segment_segment_distances(a[i], b[i], a[j], b[j]) < r[i] + r[j] - depth
-    return np.column_stack((i[overlap], j[overlap]))
+    return i, j, segment_segment_distances(a[i], b[i], a[j], b[j])
+
+
+def _scalar_candidate_gaps(obstacles: Obstacles) -> tuple[list[int], list[int], list[float]]:
+    """:func:`_candidate_gaps` in Python floats (abs of a complex is np.hypot's C hypot)."""
+    centres, radii = obstacles.centres.tolist(), obstacles.radii.tolist()
+    starts, ends = obstacles.segment_starts.tolist(), obstacles.segment_ends.tolist()
+    halves = obstacles.half_axes.tolist()
+    reach = [abs(complex(hx, hy)) + r for (hx, hy), r in zip(halves, radii)]
+    rows, cols, gaps = [], [], []
+    for i, (ci, ri) in enumerate(zip(centres, reach)):
+        for j in range(i + 1, len(radii)):
+            if abs(complex(ci[0] - centres[j][0], ci[1] - centres[j][1])) < ri + reach[j]:
+                rows.append(i)
+                cols.append(j)
+                gaps.append(segment_gap(starts[i], ends[i], starts[j], ends[j]))
+    return rows, cols, gaps
+
+
+def _upper_pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Row and column indices of the pairs i < j of n items, row-major (np.triu_indices);
+    kept per n up to :data:`KEPT_PAIR_COUNT` items (counts repeat from scan to scan)."""
+    return _kept_upper_pairs(n) if n <= KEPT_PAIR_COUNT else np.triu_indices(n, k=1)
+
+
+@functools.lru_cache(maxsize=KEPT_PAIR_COUNT)
+def _kept_upper_pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_upper_pairs`, read-only and memoised (at most KEPT_PAIR_COUNT entries of at
+    most KEPT_PAIR_COUNT² / 2 pairs each)."""
+    i, j = np.triu_indices(n, k=1)
+    i.flags.writeable = j.flags.writeable = False
+    return i, j
 
 
 def _groups(n: int, pairs: list[tuple[int, int]]) -> list[list[int]]:
@@ -142,11 +208,12 @@ def _covers(ends: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.ndarray
     rows = np.arange(len(ends))
     axis = ends[rows, i] - ends[rows, j]
     norm = np.hypot(axis[:, 0], axis[:, 1])[:, None]
-    u = np.where(norm > 0.0, axis / np.where(norm > 0.0, norm, 1.0), [1.0, 0.0])
-    origin = ends.mean(axis=1)
+    positive = norm > 0.0
+    u = np.where(positive, axis / np.where(positive, norm, 1.0), _X_AXIS)
+    origin = np.add.reduce(ends, axis=1) / ends.shape[1]          # the mean, as ndarray.mean
     rel = ends - origin[:, None, :]
     along = np.matmul(rel, u[:, :, None])[:, :, 0]
-    normal = np.column_stack((-u[:, 1], u[:, 0]))
+    normal = u[:, ::-1] * _QUARTER_TURN                          # (−u_y, u_x)
     across = np.abs(np.matmul(rel, normal[:, :, None])[:, :, 0])
     lo, hi = along.min(axis=1), along.max(axis=1)
     centres = origin + (0.5 * (lo + hi))[:, None] * u
@@ -171,24 +238,61 @@ def nearest_of_overlapping(obstacles: Obstacles, x: tuple[float, float],
     went from 10/10 reached to 0/10, stuck). The others, and capsules that overlap nothing,
     pass unchanged (the same object when nothing is to drop: disk worlds that meet the
     paper's separation, eq. 3–4, are untouched).
+
+    Work per tick: the pairs that touch at all (depth 0) are found once per ``obstacles``
+    object and kept with it (:meth:`~.geometry.Obstacles.memo`: the pipeline hands every tick
+    between two scans the same object); a tick then computes one clearance per obstacle and
+    filters those pairs, and returns at once when there are none.
     """
     if len(obstacles) < 2:
         return obstacles
-    a, b, r = obstacles.segment_starts, obstacles.segment_ends, obstacles.radii
-    clearance = segment_distances(x, a, b) - r
-    h = obstacles.half_axes
-    near = np.flatnonzero(clearance <= reach)
-    if len(near) < 2:
+    pairs = obstacles.memo('touching_pairs', _touching_pairs)
+    if not pairs:
         return obstacles
-    pairs = _overlapping_pairs(Obstacles(obstacles.centres[near], r[near],
-                                         tuple(obstacles.ids[k] for k in near), h[near]), 0.0)
-    if not len(pairs):
+    clearance = _clearances(obstacles, x)
+    pairs = [(i, j) for i, j in pairs if clearance[i] <= reach and clearance[j] <= reach]
+    if not pairs:
         return obstacles
     drop = set()
-    for members in _groups(len(near), pairs.tolist()):
-        if len(members) > 1:
-            best = min(members, key=lambda k: clearance[near[k]])
-            drop.update(int(near[k]) for k in members if k != best)
+    for members in _linked(pairs):
+        best = min(members, key=lambda k: clearance[k])
+        drop.update(k for k in members if k != best)
     keep = [k for k in range(len(obstacles)) if k not in drop]
-    return Obstacles(obstacles.centres[keep], r[keep], tuple(obstacles.ids[k] for k in keep),
-                     obstacles.half_axes[keep])
+    return _derived(obstacles, obstacles.centres[keep], obstacles.radii[keep],
+                    tuple(obstacles.ids[k] for k in keep), obstacles.half_axes[keep])
+
+
+def _touching_pairs(obstacles: Obstacles) -> list[tuple[int, int]]:
+    """The overlapping pairs of :func:`nearest_of_overlapping` (depth 0): computed once per
+    obstacles object, so once per scan however many ticks use it."""
+    return [(i, j) for i, j in _overlapping_pairs(obstacles, 0.0).tolist()]
+
+
+def _clearances(obstacles: Obstacles, x: tuple[float, float]) -> list[float]:
+    """dist(x, Ō_k) = dist(x, S_k) − ρ_k of every obstacle, in Python floats for a few."""
+    if len(obstacles) > SCALAR_PAIR_COUNT:
+        return (obstacles.surface_distances(x) - obstacles.radii).tolist()
+    radii = obstacles.radii.tolist()
+    if not obstacles.has_segments():           # disks: np.hypot is the C hypot, as abs()
+        return [abs(complex(x[0] - cx, x[1] - cy)) - r
+                for (cx, cy), r in zip(obstacles.centres.tolist(), radii)]
+    starts, ends = obstacles.segment_starts.tolist(), obstacles.segment_ends.tolist()
+    return [point_gap(x, a, b) - r for a, b, r in zip(starts, ends, radii)]
+
+
+def _linked(pairs: list[tuple[int, int]]) -> list[list[int]]:
+    """The connected groups (two or more members, each sorted) of the graph with edges
+    ``pairs``, in order of first member: :func:`_groups` over the nodes the edges touch."""
+    nodes = sorted({k for pair in pairs for k in pair})
+    index = {k: n for n, k in enumerate(nodes)}
+    groups = _groups(len(nodes), [(index[i], index[j]) for i, j in pairs])
+    return [[nodes[n] for n in members] for members in groups if len(members) > 1]
+
+
+def _derived(source: Obstacles, centres: np.ndarray, radii: np.ndarray, ids: tuple[int, ...],
+             half_axes: np.ndarray) -> Obstacles:
+    """Obstacles made of ``source``'s capsules (a subset, or covers of its groups): valid by
+    construction (float arrays, unique ids), so unchecked when ``source`` is finite."""
+    if source.is_finite():
+        return Obstacles.trusted(centres, radii, ids, half_axes)
+    return Obstacles(centres, radii, ids, half_axes)
