@@ -145,7 +145,7 @@
       backoff_speed_mps: 0.15
       # the back-off ends after this long even if short of backoff_m [s] (0, 60]
       backoff_timeout_s: 4.0
-      # the back-off ends rather than bring an obstacle closer than this [m] [0, 1]
+      # the back-off holds still rather than bring an obstacle closer than this [m] [0, 1]
       backoff_min_clearance_m: 0.02
     gate:
       # run the collision gate on the raw scan after the hybrid law (read-only: a safety layer cannot be switched off at run time) (read-only)

@@ -1,15 +1,16 @@
 """Bounded recovery from STUCK and BLOCKED, and the machine-readable navigation status.
 
 On STUCK (progress watchdog) or BLOCKED (two obstacles detected even at c_min), the robot
-backs off along the escape normal: away from the nearest obstacles (the normalised sum of the
-unit vectors from each obstacle's nearest point, weighted by 1/distance, over the obstacles
-within ``backoff_m`` of the nearest one), at ``backoff_speed_mps``, for ``backoff_m`` or
-``backoff_timeout_s``, whichever comes first. It ends early rather than take a step that
-brings an obstacle nearer and to within ``max(least clearance now, backoff_min_clearance_m)``:
-the least clearance never decreases during a back-off. Then the supervisor advances the
-carrot and asks for a new plan (when it follows one) and resets the hybrid state (c back to
-c0). After ``max_recoveries`` recoveries for
-one goal the next trigger gives the final status FAILED: the robot stops and says so.
+backs off along the escape direction (:func:`escape_normal`): the direction that opens every
+obstacle within ``backoff_m`` of the nearest one fastest in the worst case, which in a gap
+between two obstacles runs along the gap, on toward the target. It moves at
+``backoff_speed_mps`` for ``backoff_m`` or ``backoff_timeout_s``, whichever comes first, the
+direction taken again from every tick's obstacles. It holds still for a tick rather than take
+a step that brings an obstacle nearer and to within ``max(least clearance now,
+backoff_min_clearance_m)``: the least clearance never decreases during a back-off. Then the
+supervisor advances the carrot and asks for a new plan (when it follows one) and resets the
+hybrid state (c back to c0). After ``max_recoveries`` recoveries for one goal the next
+trigger gives the final status FAILED: the robot stops and says so.
 """
 
 from __future__ import annotations
@@ -23,6 +24,12 @@ import numpy as np
 
 from .geometry import Obstacles, Vec, segment_distances
 from .params import check_fields, param_field
+
+#: Gaps between the escape directions n_i within this [rad] of the widest count as equally
+#: wide (:func:`escape_normal`): x is in a gap, and the way out along it is chosen by the
+#: target, not by the lidar's fit of the gap's sides. 20°: the two jambs of a 0.9 m door seen
+#: from a unicycle's controlled point in it differ by up to 10° either way from opposite.
+GAP_TOLERANCE = math.radians(20.0)
 
 
 class Status(str, enum.Enum):
@@ -58,18 +65,31 @@ class RecoveryParams:
         4.0, 's', 'the back-off ends after this long even if short of backoff_m',
         low=0.0, low_open=True, high=60.0)
     backoff_min_clearance_m: float = param_field(
-        0.02, 'm', 'the back-off ends rather than bring an obstacle closer than this',
+        0.02, 'm', 'the back-off holds still rather than bring an obstacle closer than this',
         low=0.0, high=1.0)
 
     def __post_init__(self) -> None:
         check_fields(self)
 
 
-def escape_normal(x: Sequence[float], obstacles: Obstacles, reach: float) -> Vec | None:
-    """Unit direction away from the obstacles near x (None without obstacles or if balanced).
+def escape_normal(x: Sequence[float], obstacles: Obstacles, reach: float,
+                  target: Sequence[float] | None = None) -> Vec | None:
+    """Unit direction in which x leaves the obstacles near it fastest in the worst case (None
+    without obstacles).
 
-    Sum of the unit vectors from each obstacle's nearest point to x, weighted by
-    1/max(d, 1 cm), over the obstacles within ``reach`` of the nearest one's distance d.
+    The near obstacles are those within ``reach`` of the nearest one's distance; n_i is the
+    unit vector from obstacle i's nearest point to x, so a step along u changes dist(x, Ō_i)
+    at the rate u·n_i. The direction maximises min_i u·n_i: the centre of the smallest arc of
+    the unit circle that holds every n_i (opposite the middle of the widest gap between
+    them); for one obstacle it is n_1.
+
+    In a gap (a door's jambs, a corridor's walls) the n_i are nearly opposite, the arc nearly
+    a half circle and its centre runs along the gap; which way then turns on a few degrees
+    of the lidar's fit of the jambs. When another gap between the n_i is within
+    :data:`GAP_TOLERANCE` of the widest, both ways out open every near obstacle about
+    equally, and the one toward ``target`` is taken: on through the door the plan leads
+    through (backing out of it only led the automaton into the same door again). A weighted
+    sum of the n_i, used before, pointed across such a gap into the other jamb.
     """
     if not len(obstacles):
         return None
@@ -84,12 +104,25 @@ def escape_normal(x: Sequence[float], obstacles: Obstacles, reach: float) -> Vec
     near = (dist <= dist.min() + reach) & (norm > 0.0)
     if not near.any():
         return None
-    weights = 1.0 / np.maximum(dist[near], 0.01)
-    total = (away[near] / norm[near, None] * weights[:, None]).sum(axis=0)
-    n = float(np.hypot(*total))
-    if n < 1e-9:
-        return None
-    return (float(total[0] / n), float(total[1] / n))
+    centres = _arc_centres(np.sort(np.arctan2(away[near, 1], away[near, 0])))
+    if target is None:
+        return centres[0]
+    to_target = np.asarray(target, dtype=float) - p
+    return max(centres, key=lambda u: u[0] * to_target[0] + u[1] * to_target[1])
+
+
+def _arc_centres(angles: np.ndarray) -> list[Vec]:
+    """Unit vectors at the centres of the smallest arcs holding every sorted angle [rad]: one
+    per gap between consecutive angles (circularly) within :data:`GAP_TOLERANCE` of the
+    widest, the widest first. One angle: its gap is the whole circle, the centre that
+    angle."""
+    gaps = np.diff(np.append(angles, angles[0] + 2.0 * math.pi))
+    order = np.argsort(-gaps, kind='stable')
+    widest = order[gaps[order] >= gaps.max() - GAP_TOLERANCE]
+    # The arc holding every angle runs from the gap's end round to its start: its centre is
+    # opposite the gap's middle.
+    middles = angles[widest] + 0.5 * gaps[widest] + math.pi
+    return [(math.cos(m), math.sin(m)) for m in middles]
 
 
 class Recovery:
@@ -103,6 +136,7 @@ class Recovery:
         self._start: Vec = (0.0, 0.0)
         self._deadline = 0.0
         self._direction: Vec | None = None
+        self._target: Vec | None = None
 
     def set_params(self, params: RecoveryParams) -> None:
         """New validated settings, used from the next trigger on."""
@@ -117,30 +151,49 @@ class Recovery:
         """True when the next trigger must give FAILED (or recovery is disabled)."""
         return self.count >= self.params.max_recoveries
 
-    def start(self, t: float, x: Sequence[float], obstacles: Obstacles, reason: str) -> bool:
-        """Begin a back-off (counted); False if the bound is reached (the caller fails)."""
+    def start(self, t: float, x: Sequence[float], obstacles: Obstacles, reason: str,
+              target: Sequence[float] | None = None) -> bool:
+        """Begin a back-off (counted); False if the bound is reached (the caller fails).
+
+        ``target`` (the automaton's) chooses the way out of a gap (:func:`escape_normal`)."""
         if self.exhausted:
             return False
         self.count += 1
         self.active, self.reason = True, reason
         self._start = (float(x[0]), float(x[1]))
         self._deadline = t + self.params.backoff_timeout_s
-        self._direction = escape_normal(x, obstacles, self.params.backoff_m)
+        self._target = None if target is None else (float(target[0]), float(target[1]))
+        self._direction = escape_normal(x, obstacles, self.params.backoff_m, self._target)
         return True
 
     def command(self, t: float, x: Sequence[float], obstacles: Obstacles, v_max: float,
                 dt: float) -> Vec | None:
-        """The back-off velocity for this tick, or None once the back-off is over."""
+        """The back-off velocity for this tick, or None once the back-off is over.
+
+        The escape direction is taken again on every tick from that tick's obstacles: the
+        lidar refits a door's jambs on every scan, and a direction frozen at the start soon
+        approached a refitted jamb. A tick whose step is unsafe (:func:`_step_is_safe`), or
+        whose direction turns more than 90° from the last one, holds still (zero velocity)
+        instead of ending the back-off: one refit of a jamb (a circle twice its size, for a
+        scan) ended the back-off after a step, and the three recoveries passed in 0.5 s
+        without moving. The back-off ends after ``backoff_m`` or ``backoff_timeout_s``."""
         prm = self.params
-        done = (self._direction is None or t >= self._deadline
-                or math.dist(x, self._start) >= prm.backoff_m)
-        if not done:
-            speed = min(prm.backoff_speed_mps, v_max)
-            u = (speed * self._direction[0], speed * self._direction[1])
-            if _step_is_safe(x, u, dt, obstacles, prm.backoff_min_clearance_m):
-                return u
-        self.active = False
-        return None
+        if self._direction is None or t >= self._deadline or \
+                math.dist(x, self._start) >= prm.backoff_m:
+            self.active = False
+            return None
+        direction = escape_normal(x, obstacles, prm.backoff_m, self._target)
+        if direction is None:
+            self.active = False
+            return None
+        speed = min(prm.backoff_speed_mps, v_max)
+        u = (speed * direction[0], speed * direction[1])
+        last = self._direction
+        if direction[0] * last[0] + direction[1] * last[1] < 0.0 or \
+                not _step_is_safe(x, u, dt, obstacles, prm.backoff_min_clearance_m):
+            return (0.0, 0.0)
+        self._direction = direction
+        return u
 
 
 def _step_is_safe(x: Sequence[float], u: Vec, dt: float, obstacles: Obstacles,

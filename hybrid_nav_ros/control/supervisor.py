@@ -189,7 +189,8 @@ class Supervisor:
         """STUCK/BLOCKED: start a back-off, or FAILED when the bound is reached."""
         if self.recovery.params.max_recoveries == 0:
             return status, reason
-        if self.recovery.start(t, x, obstacles, f'{status.value}: {reason}'):
+        if self.recovery.start(t, x, obstacles, f'{status.value}: {reason}',
+                               self.controller.target):
             return status, reason
         return Status.FAILED, (f'{status.value} after {self.recovery.count} recoveries '
                                f'(max_recoveries): {reason}; stopped')
