@@ -26,10 +26,15 @@ from .geometry import Obstacles, Vec, segment_distances
 from .params import check_fields, param_field
 
 #: Gaps between the escape directions n_i within this [rad] of the widest count as equally
-#: wide (:func:`escape_normal`): x is in a gap, and the way out along it is chosen by the
-#: target, not by the lidar's fit of the gap's sides. 20°: the two jambs of a 0.9 m door seen
-#: from a unicycle's controlled point in it differ by up to 10° either way from opposite.
-GAP_TOLERANCE = math.radians(20.0)
+#: wide (:func:`escape_directions`): x is in a gap, and the way out along it is chosen by the
+#: target, not by the lidar's fit of the gap's sides. 45°: a jamb's end refitted for one scan
+#: as a circle centred beyond the wall line (0.9 m door) skews the two gaps by up to 39°.
+GAP_TOLERANCE = math.radians(45.0)
+#: The back-off's first step waits this long [s] for its preferred way out (toward the target)
+#: to become safe before it takes another: a jamb refitted for a scan or two as a circle over
+#: the controlled point makes the step through the door unsafe for that scan only, while a
+#: gap too narrow to pass stays so.
+FALLBACK_WAIT_S = 1.0
 
 
 class Status(str, enum.Enum):
@@ -72,10 +77,10 @@ class RecoveryParams:
         check_fields(self)
 
 
-def escape_normal(x: Sequence[float], obstacles: Obstacles, reach: float,
-                  target: Sequence[float] | None = None) -> Vec | None:
-    """Unit direction in which x leaves the obstacles near it fastest in the worst case (None
-    without obstacles).
+def escape_directions(x: Sequence[float], obstacles: Obstacles, reach: float,
+                      target: Sequence[float] | None = None) -> list[Vec]:
+    """Unit directions in which x leaves the obstacles near it fastest in the worst case, the
+    preferred first (none without obstacles).
 
     The near obstacles are those within ``reach`` of the nearest one's distance; n_i is the
     unit vector from obstacle i's nearest point to x, so a step along u changes dist(x, Ō_i)
@@ -85,14 +90,15 @@ def escape_normal(x: Sequence[float], obstacles: Obstacles, reach: float,
 
     In a gap (a door's jambs, a corridor's walls) the n_i are nearly opposite, the arc nearly
     a half circle and its centre runs along the gap; which way then turns on a few degrees
-    of the lidar's fit of the jambs. When another gap between the n_i is within
-    :data:`GAP_TOLERANCE` of the widest, both ways out open every near obstacle about
-    equally, and the one toward ``target`` is taken: on through the door the plan leads
-    through (backing out of it only led the automaton into the same door again). A weighted
-    sum of the n_i, used before, pointed across such a gap into the other jamb.
+    of the lidar's fit of the jambs. Every arc whose gap between the n_i is within
+    :data:`GAP_TOLERANCE` of the widest is a way out, and the one toward ``target`` comes
+    first: on through the door the plan leads through (backing out of it only led the
+    automaton into the same door again); the other way out is the fallback when that step
+    would close on an obstacle (a gap too narrow to pass). A weighted sum of the n_i, used
+    before, pointed across such a gap into the other jamb.
     """
     if not len(obstacles):
-        return None
+        return []
     p = np.asarray(x, dtype=float)
     a, b = obstacles.segment_starts, obstacles.segment_ends
     ab = b - a
@@ -103,12 +109,19 @@ def escape_normal(x: Sequence[float], obstacles: Obstacles, reach: float,
     dist = norm - obstacles.radii
     near = (dist <= dist.min() + reach) & (norm > 0.0)
     if not near.any():
-        return None
+        return []
     centres = _arc_centres(np.sort(np.arctan2(away[near, 1], away[near, 0])))
-    if target is None:
-        return centres[0]
-    to_target = np.asarray(target, dtype=float) - p
-    return max(centres, key=lambda u: u[0] * to_target[0] + u[1] * to_target[1])
+    if target is not None:
+        to_target = np.asarray(target, dtype=float) - p
+        centres.sort(key=lambda u: -(u[0] * to_target[0] + u[1] * to_target[1]))
+    return centres
+
+
+def escape_normal(x: Sequence[float], obstacles: Obstacles, reach: float,
+                  target: Sequence[float] | None = None) -> Vec | None:
+    """The first of :func:`escape_directions` (None without obstacles)."""
+    directions = escape_directions(x, obstacles, reach, target)
+    return directions[0] if directions else None
 
 
 def _arc_centres(angles: np.ndarray) -> list[Vec]:
@@ -137,6 +150,8 @@ class Recovery:
         self._deadline = 0.0
         self._direction: Vec | None = None
         self._target: Vec | None = None
+        self._first_step = False
+        self._started = 0.0
 
     def set_params(self, params: RecoveryParams) -> None:
         """New validated settings, used from the next trigger on."""
@@ -162,8 +177,10 @@ class Recovery:
         self.active, self.reason = True, reason
         self._start = (float(x[0]), float(x[1]))
         self._deadline = t + self.params.backoff_timeout_s
+        self._started = t
         self._target = None if target is None else (float(target[0]), float(target[1]))
         self._direction = escape_normal(x, obstacles, self.params.backoff_m, self._target)
+        self._first_step = True
         return True
 
     def command(self, t: float, x: Sequence[float], obstacles: Obstacles, v_max: float,
@@ -172,28 +189,35 @@ class Recovery:
 
         The escape direction is taken again on every tick from that tick's obstacles: the
         lidar refits a door's jambs on every scan, and a direction frozen at the start soon
-        approached a refitted jamb. A tick whose step is unsafe (:func:`_step_is_safe`), or
-        whose direction turns more than 90° from the last one, holds still (zero velocity)
-        instead of ending the back-off: one refit of a jamb (a circle twice its size, for a
-        scan) ended the back-off after a step, and the three recoveries passed in 0.5 s
-        without moving. The back-off ends after ``backoff_m`` or ``backoff_timeout_s``."""
+        approached a refitted jamb. The tick takes the first of :func:`escape_directions`
+        whose step is safe (:func:`_step_is_safe`; for :data:`FALLBACK_WAIT_S` from the start
+        only the first of them) and, after the first step, lies within 90°
+        of the first step's direction (a back-off never turns round: through a door it does
+        not drift back out of it); with none it holds still (zero velocity) instead of ending the
+        back-off: one refit of a jamb (a circle twice its size, for a scan) ended the back-off
+        after a step, and the three recoveries passed in 0.5 s without moving. The back-off
+        ends after ``backoff_m`` or ``backoff_timeout_s``."""
         prm = self.params
         if self._direction is None or t >= self._deadline or \
                 math.dist(x, self._start) >= prm.backoff_m:
             self.active = False
             return None
-        direction = escape_normal(x, obstacles, prm.backoff_m, self._target)
-        if direction is None:
+        directions = escape_directions(x, obstacles, prm.backoff_m, self._target)
+        if not directions:
             self.active = False
             return None
         speed = min(prm.backoff_speed_mps, v_max)
-        u = (speed * direction[0], speed * direction[1])
-        last = self._direction
-        if direction[0] * last[0] + direction[1] * last[1] < 0.0 or \
-                not _step_is_safe(x, u, dt, obstacles, prm.backoff_min_clearance_m):
-            return (0.0, 0.0)
-        self._direction = direction
-        return u
+        sense, first = self._direction, self._first_step
+        if first and t < self._started + FALLBACK_WAIT_S:
+            directions = directions[:1]          # the preferred way only, for a while
+        for d in directions:
+            u = (speed * d[0], speed * d[1])
+            if (first or d[0] * sense[0] + d[1] * sense[1] >= 0.0) and \
+                    _step_is_safe(x, u, dt, obstacles, prm.backoff_min_clearance_m):
+                if first:
+                    self._direction, self._first_step = d, False
+                return u
+        return (0.0, 0.0)
 
 
 def _step_is_safe(x: Sequence[float], u: Vec, dt: float, obstacles: Obstacles,

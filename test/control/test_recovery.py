@@ -86,3 +86,17 @@ def test_backoff_leaves_a_door_whose_jambs_are_refitted_on_every_scan():
     assert not rec.active and rec.count == 1
     assert x[0] >= 0.3 and abs(x[1] - 0.02) < 0.05
     assert math.dist(x, (0.03, 0.02)) == pytest.approx(0.3, abs=0.011)
+
+
+def test_backoff_waits_for_the_way_through_while_a_scan_blocks_it():
+    # The first scan of the back-off fits the upper jamb as a circle centred past the wall
+    # line over the controlled point: the step through the door would close on it. The
+    # back-off holds for that scan instead of backing out of the door, then goes through.
+    glitch = Obstacles.from_segments(np.array([[0.0, -2.0], [0.19, 0.6]]),
+                                     np.array([[0.0, -0.45], [0.19, 0.6]]),
+                                     np.array([GROWN, 0.72]), ids=[1, 2])
+    rec = Recovery(RecoveryParams(backoff_m=0.3))
+    x = (0.02, 0.0)
+    assert rec.start(0.0, x, DOOR, 'BLOCKED', TARGET)
+    assert rec.command(0.05, x, glitch, 0.3, 0.05) == (0.0, 0.0)
+    assert rec.command(0.1, x, DOOR, 0.3, 0.05)[0] > 0.1

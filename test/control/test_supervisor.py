@@ -156,8 +156,13 @@ def test_blocked_is_reported_then_recovered_from():
     first = sup.tick((-0.05, 0.0), disks, 0.0)
     assert first.status is Status.BLOCKED and first.u == (0.0, 0.0)
     second = sup.tick((-0.05, 0.0), disks, 0.05)
-    assert second.status is Status.RECOVERING and second.u[0] < 0.0   # backs out, away
+    assert second.status is Status.RECOVERING
     assert 'BLOCKED' in second.reason and sup.recovery.count == 1
+    # On toward the target every step closes on both disks: the back-off waits for that way
+    # (recovery.FALLBACK_WAIT_S), then backs out, away.
+    moves = [sup.tick((-0.05, 0.0), disks, 0.05 * k).u for k in range(2, 30)]
+    assert second.u == (0.0, 0.0) and moves[0] == (0.0, 0.0)
+    assert any(u[0] < 0.0 for u in moves) and sup.recovery.count == 1
 
 
 # -- supervisor with a plan -------------------------------------------------------------------
