@@ -56,6 +56,10 @@ CAPSULE_COVER_TOL_M = 0.03
 #: moving track (0.2 s of a person at 0.5 m/s, within the growth of :mod:`.moving`), well
 #: above the filtered fit jitter of a static disk.
 DISK_FOLLOW_M = 0.1
+#: θ of the wedge margin of a disk at a reduced detection margin, δ(c) = min(δ, θ·c) for
+#: c < c0 (controller.md §3.3): the barrier's L_b(c) = c − δ(c) keeps the rest of c (§4.2).
+#: Chosen on the `hard` worlds 1000–1999 (docs/design.md "Wedge margin at a reduced c").
+REDUCED_MARGIN_SHARE = 1.0 / 3.0
 
 
 @dataclass(frozen=True)
@@ -309,7 +313,8 @@ class HybridController:
         stored = self._stored
         if stored is not None and (stored.state is st or (
                 stored.ell == st.ell and stored.half_axis == st.ell_half_axis
-                and stored.radius == st.ell_radius)):
+                and stored.radius == st.ell_radius
+                and (stored.c == st.c or not stored.disk))):
             stored.state = st
             return stored
         stored = self._stored = _Stored(st, self.params, self.target)
@@ -372,15 +377,17 @@ class _Stored:
     (k_B/L_b,i)·B′ = weight·B′ (the arguments of :func:`barrier_term`, :func:`barrier_slope`).
     """
 
-    __slots__ = ('state', 'ell', 'half_axis', 'radius', 'disk', 'r_s', 'wedge', 'frame',
-                 'feasible', 'length', 'weight', 'extra', 'start', 'end', 'rest')
+    __slots__ = ('state', 'ell', 'half_axis', 'radius', 'disk', 'c', 'delta', 'r_s', 'wedge',
+                 'frame', 'feasible', 'length', 'weight', 'extra', 'start', 'end', 'rest')
 
     def __init__(self, st: HybridState, params: ControllerParams, target: Vec) -> None:
         self.state = st
         self.ell, self.half_axis, self.radius = st.ell, st.ell_half_axis, st.ell_radius
         hx, hy = self.half_axis
         self.disk = hx == 0.0 and hy == 0.0
-        self.r_s = params.safety_radius(self.radius)
+        self.c = st.c
+        self.delta = wedge_margin(st.c, params) if self.disk else params.delta   # δ(c)
+        self.r_s = self.radius + self.delta
         self.wedge = CapsuleWedge.build(self.ell, self.half_axis, self.r_s, target)
         self.frame = self.wedge.frame
         self.feasible = self.wedge.feasible
@@ -397,18 +404,19 @@ class _Stored:
         """L_b and the weight of :func:`barrier_term` at the detection margin c (§4.2).
 
         A disk detected at a reduced c is entered on the circle |y| = b_o + c, where d̃_q is
-        at most c − δ (the arc facing away from C0_q, where d̃_q = |y| − r_s). L_b0 is sized
+        at most c − δ(c) (the arc facing away from C0_q, where d̃_q = |y| − r_s; δ(c) of
+        :func:`wedge_margin`, δ for a capsule). L_b0 is sized
         for c0 (§3.5: the barrier is zero where detection starts); kept at a reduced c it is
         far from zero there, pushes x back out of the hold band, C3 pulls it in again, and
         AVOIDING ↔ GO_TO_GOAL alternate tick by tick (issue 15). So the scale is
-        L_b(c) = min(L_b,i, max(c_i − δ, c_min) + |S|) at the same weight k_B = κ_B·L_b0,
+        L_b(c) = min(L_b,i, max(c_i − δ(c), c_min) + |S|) at the same weight k_B = κ_B·L_b0,
         with the capsule's margin c_i = c + (c0_i − c0)·c/c0 (R2) and |S| the length of its
         segment: a disk (|S| = 0, c_i = c) takes the rule, a short capsule tends to it, and a
         wall longer than L_b0 keeps L_b,i (measured on disks only). At c = c0 it is L_b,i.
         """
         if c >= params.c0:
             return self.length, self.weight
-        cap = max(c + self.extra * c / params.c0 - params.delta, params.c_min) \
+        cap = max(c + self.extra * c / params.c0 - self.delta, params.c_min) \
             + 2.0 * math.hypot(*self.half_axis)
         if cap >= self.length:
             return self.length, self.weight
@@ -594,6 +602,25 @@ def _point_segment(p: Vec, a: Vec, b: Vec) -> float:
     along = (p[0] - a[0]) * abx + (p[1] - a[1]) * aby
     s = 0.0 if length2 == 0.0 else max(0.0, min(1.0, along / length2))
     return math.hypot(p[0] - a[0] - s * abx, p[1] - a[1] - s * aby)
+
+
+def wedge_margin(c: float, params: ControllerParams) -> float:
+    """δ(c), the margin of a disk's wedge to its ball at the detection margin c: δ at c = c0,
+    min(δ, θ·c) after a reduction (θ = :data:`REDUCED_MARGIN_SHARE`, controller.md §3.3).
+
+    At c ≤ δ the detection circle |x − ℓ| = b_o + c lies inside the ball of radius
+    r_s = b_o + δ, which H_1 ∩ H_2 contains: a disk detected at such a c is entered in ESCAPE
+    on every side, and in a gap narrower than 2(δ + ε_ℓ) the robot can reach W_q of neither
+    disk without dropping it from the hold band, so ESCAPE pushed it from one disk to the
+    other (ℓ ping-pong) and round the far side of the last one (issue 15). With δ(c) < c the
+    arc of the circle facing away from C0_q lies in W_q (d̃_q = (1 − θ)·c there), and every
+    gap that G1b resolves (c < half its width) leaves a corridor outside both balls. The
+    flow still keeps d̃_q > 0, i.e. at least δ(c) ≥ θ·c_min from the ball. Shrinking δ only
+    shrinks H_q, so a point of W_q stays in W_q at G1b.
+    """
+    if c >= params.c0:
+        return params.delta
+    return min(params.delta, REDUCED_MARGIN_SHARE * c)
 
 
 def tangential_escape(g: Vec, radial: Vec, n: float) -> Vec:

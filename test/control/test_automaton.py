@@ -5,12 +5,13 @@ import math
 import numpy as np
 import pytest
 
-from hybrid_nav_ros.control.automaton import HybridController, HybridState, Mode, _Scene, _Seen
+from hybrid_nav_ros.control.automaton import (REDUCED_MARGIN_SHARE, HybridController,
+                                              HybridState, Mode, _Scene, _Seen, wedge_margin)
 from hybrid_nav_ros.control.geometry import ObstacleFrame, Obstacles, wedge_distance
 from hybrid_nav_ros.control.params import ControllerParams
 from hybrid_nav_ros.control.potentials import attraction
 from hybrid_nav_ros.sim.closed_loop import simulate
-from hybrid_nav_ros.sim.worlds import load_world
+from hybrid_nav_ros.sim.worlds import World, load_world
 
 P = ControllerParams()          # robot profile: b_o 0.5, c0 0.6, c_min 0.02, eta 0.9, eps 0.1
 TARGET = (2.5, 0.0)
@@ -101,8 +102,9 @@ def test_reduction_never_goes_below_c_min():
 
 
 def test_barrier_vanishes_where_a_disk_is_entered_at_a_reduced_c():
-    """L_b(c) = min(L_b0, max(c − δ, c_min)) (controller.md §4.2): on the arc of the detection
-    circle facing away from C0_q, d̃_q = c − δ, so the command there is the attraction's and
+    """L_b(c) = min(L_b0, max(c − δ(c), c_min)) (controller.md §4.2): on the arc of the
+    detection circle facing away from C0_q, d̃_q = c − δ(c), so the command there is the
+    attraction's and
     continuous with C3 outside (issue 15); at c0 the same point is within the barrier's reach."""
     c = 0.2
     x = (0.0, -(BO + c))                                   # q = 1 passes below: d̃_1 = c − δ
@@ -112,6 +114,40 @@ def test_barrier_vanishes_where_a_disk_is_entered_at_a_reduced_c():
     assert reduced.u == pytest.approx(free.u)
     nominal = controller(stored()).tick(x, one())          # c = c0: L_b0 ≈ 0.18 > d̃ = 0.1
     assert nominal.mode == Mode.AVOIDING and nominal.u[1] < free.u[1] - 1e-3
+
+
+def test_wedge_margin_follows_a_reduced_c_and_stays_delta_at_c0():
+    """δ(c) = min(δ, θ·c) after G1b, δ at c0 (controller.md §3.3)."""
+    assert wedge_margin(C0, P) == P.delta
+    assert wedge_margin(0.06, P) == pytest.approx(REDUCED_MARGIN_SHARE * 0.06)
+    assert wedge_margin(0.5, P) == P.delta
+    assert all(0.0 < wedge_margin(c, P) < c for c in np.linspace(P.c_min, 0.3, 50))
+
+
+def test_disk_entered_below_delta_is_avoided_not_escaped():
+    """At c < δ the detection circle lay inside the ball r_s = b_o + δ ⊂ H_1 ∩ H_2: every
+    entry was ESCAPE (issue 15). With δ(c) the arc facing away from C0_q is in W_q."""
+    c = 0.06
+    x = (0.0, -(BO + c))                                   # q = 1 passes below
+    res = controller(stored(c=c)).tick(x, one())
+    assert res.mode == Mode.AVOIDING and not res.events    # fixed δ: ESCAPE (|x − ℓ| < r_s)
+    assert res.u == pytest.approx(controller().tick(x, Obstacles()).u)   # d̃ = L_b(c)
+
+
+def test_narrow_gap_passed_without_ping_pong():
+    """A 0.22 m gap (just above 2δ) across the path: G1b resolves it at c < 0.11 < δ. The old
+    margin left no W_q inside either hold band there, so ESCAPE pushed x from one disk to the
+    other (ℓ switching back and forth) and round the far side; now it flows through."""
+    gap = 0.22
+    a = BO + 0.5 * gap
+    world = World('gap_022', (-3.0, 0.3), (3.0, -0.3),
+                  Obstacles.from_points([(0.0, a), (0.0, -a)], BO, [1, 2]), P)
+    res = simulate(world, noise_sigma=0.01, seed=0)
+    assert res.reached and not res.collided
+    switches = sum(1 for ev, _ in res.trajectory.events if ev.kind == 'D1a'
+                   and ev.before.ell_id is not None and ev.after.ell_id != ev.before.ell_id)
+    assert switches <= 2 and res.escapes == 0
+    assert res.path_length_m < 6.05                       # 6.11 with the fixed δ
 
 
 # -- D2 ----------------------------------------------------------------------------------

@@ -90,6 +90,18 @@ def test_worst_hard_worlds_no_longer_dither_their_way_through():
         assert rec.ratio < 1.45, (seed, rec.ratio)          # 1.17–1.31 with L_b(c)
 
 
+#: The four worst `hard` worlds (suite 2 seeds) while the wedge kept δ at every c: ratios
+#: 1.32–1.47 from ESCAPE between the disks of a gap narrower than 2(δ + ε_ℓ) (issue 15).
+NARROW_GAP_HARD_SEEDS = (88, 555, 936, 403)
+
+
+def test_narrow_gap_hard_worlds_pass_with_the_wedge_margin_of_a_reduced_c():
+    for seed in NARROW_GAP_HARD_SEEDS:
+        rec = run_one(RunSpec(f'random:hard:{MC_PROFILE}:{seed}', 'hybrid', MC_NOISE, seed))
+        assert rec.reached and not rec.collided
+        assert rec.ratio < 1.2, (seed, rec.ratio)           # 1.07–1.13 with δ(c)
+
+
 def test_quick_compute_bench_times_every_case_in_interleaved_passes(tmp_path):
     assert main(['bench', 'compute', '--quick', '--out', str(tmp_path)]) == 0
     text = (tmp_path / 'benchmarks.md').read_text()
