@@ -314,7 +314,8 @@ class HybridController:
         if stored is not None and (stored.state is st or (
                 stored.ell == st.ell and stored.half_axis == st.ell_half_axis
                 and stored.radius == st.ell_radius
-                and (stored.c == st.c or not stored.disk))):
+                and (stored.c == st.c or stored.delta == wedge_margin(
+                    st.c, self.params, 2.0 * math.hypot(*st.ell_half_axis))))):
             stored.state = st
             return stored
         stored = self._stored = _Stored(st, self.params, self.target)
@@ -386,7 +387,7 @@ class _Stored:
         hx, hy = self.half_axis
         self.disk = hx == 0.0 and hy == 0.0
         self.c = st.c
-        self.delta = wedge_margin(st.c, params) if self.disk else params.delta   # δ(c)
+        self.delta = wedge_margin(st.c, params, 2.0 * math.hypot(hx, hy))   # δ(c), §3.3
         self.r_s = self.radius + self.delta
         self.wedge = CapsuleWedge.build(self.ell, self.half_axis, self.r_s, target)
         self.frame = self.wedge.frame
@@ -604,9 +605,11 @@ def _point_segment(p: Vec, a: Vec, b: Vec) -> float:
     return math.hypot(p[0] - a[0] - s * abx, p[1] - a[1] - s * aby)
 
 
-def wedge_margin(c: float, params: ControllerParams) -> float:
+def wedge_margin(c: float, params: ControllerParams, length: float = 0.0) -> float:
     """δ(c), the margin of a disk's wedge to its ball at the detection margin c: δ at c = c0,
-    min(δ, θ·c) after a reduction (θ = :data:`REDUCED_MARGIN_SHARE`, controller.md §3.3).
+    min(δ, θ·c) after a reduction (θ = :data:`REDUCED_MARGIN_SHARE`, controller.md §3.3); a
+    capsule adds its segment length |S| = ``length`` to θ·c, as L_b(c) does (§4.2), so a
+    short capsule follows the disk and a wall longer than δ keeps δ.
 
     At c ≤ δ the detection circle |x − ℓ| = b_o + c lies inside the ball of radius
     r_s = b_o + δ, which H_1 ∩ H_2 contains: a disk detected at such a c is entered in ESCAPE
@@ -620,7 +623,7 @@ def wedge_margin(c: float, params: ControllerParams) -> float:
     """
     if c >= params.c0:
         return params.delta
-    return min(params.delta, REDUCED_MARGIN_SHARE * c)
+    return min(params.delta, REDUCED_MARGIN_SHARE * c + length)
 
 
 def tangential_escape(g: Vec, radial: Vec, n: float) -> Vec:

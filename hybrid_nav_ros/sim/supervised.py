@@ -3,11 +3,15 @@
 :func:`~.closed_loop.simulate` drives anything with ``tick(x, obstacles, t) -> TickResult``.
 :class:`SupervisedController` wraps a :class:`~..control.supervisor.Supervisor` that way: an
 automaton tick is returned as it is; a back-off tick as an ESCAPE-mode result with the
-back-off velocity; FAILED as a BLOCKED-mode stop (so the simulation ends there). The
+back-off velocity; a BLOCKED tick that starts a back-off as ESCAPE (the run goes on into
+the recovery, as the node's does); FAILED as a BLOCKED-mode stop (so the simulation ends
+there). The
 supervisor's status history is kept in :attr:`SupervisedController.log`.
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 from typing import Sequence
 
@@ -47,6 +51,8 @@ class SupervisedController:
         s = self.supervisor.tick(x, obstacles, t)
         if not self.log or self.log[-1][1] is not s.status:
             self.log.append((t, s.status, s.reason))
+        if s.tick is not None and s.status is Status.BLOCKED and self.supervisor.recovery.active:
+            return dataclasses.replace(s.tick, mode=Mode.ESCAPE)   # a back-off follows
         if s.tick is not None:
             return s.tick
         mode = Mode.BLOCKED if s.status is Status.FAILED else Mode.ESCAPE
