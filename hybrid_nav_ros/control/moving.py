@@ -62,12 +62,19 @@ def inflate_moving(obstacles: Obstacles, velocities: np.ndarray,
     if not len(obstacles) or params.inflation_s == 0.0 or params.max_inflation_m == 0.0:
         return obstacles
     v = np.asarray(velocities, dtype=float).reshape(-1, 2)
-    slowest = params.min_speed_mps
-    if not any(math.sqrt(vx * vx + vy * vy) >= slowest for vx, vy in v.tolist()):
-        return obstacles                    # the usual case, in Python floats: a few tracks
-    speed = np.sqrt(np.einsum('ij,ij->i', v, v))            # the same |v_i| to the bit
-    moving = speed >= slowest                               # NaN compares False: static
-    moving &= ~np.any(obstacles.half_axes, axis=1)
-    grow = np.where(moving, np.minimum(params.inflation_s * speed, params.max_inflation_m), 0.0)
+    moving = moving_disks(v, obstacles.half_axes, params.min_speed_mps)
+    if not moving:
+        return obstacles                    # the usual case: nothing moves
+    speed = np.sqrt(np.einsum('ij,ij->i', v[moving], v[moving]))
+    grow = np.zeros(len(obstacles))
+    grow[moving] = np.minimum(params.inflation_s * speed, params.max_inflation_m)
     return Obstacles.trusted(obstacles.centres, obstacles.radii + grow, obstacles.ids,
                              obstacles.half_axes)
+
+
+def moving_disks(velocities: np.ndarray, half_axes: np.ndarray, min_speed: float) -> list[int]:
+    """Indices of the tracks that move: disks (zero half axis) with |v_i| ≥ ``min_speed``
+    (non-finite velocities count as static). In Python floats: a scan has a few tracks."""
+    tracks = zip(velocities.tolist(), half_axes.tolist())
+    return [k for k, ((vx, vy), (hx, hy)) in enumerate(tracks)
+            if math.sqrt(vx * vx + vy * vy) >= min_speed and not (hx or hy)]

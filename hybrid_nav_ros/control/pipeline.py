@@ -82,7 +82,7 @@ from .final_approach import APPROACH, ApproachCommand, FinalApproach
 from .gate import GateParams, GateResult, clear_pass, gate_command, returns_in_odom
 from .geometry import Obstacles, Vec
 from .merging import merge_overlapping, nearest_of_overlapping
-from .moving import MovingParams, inflate_moving
+from .moving import MovingParams, inflate_moving, moving_disks
 from .params import ControllerParams, check_fields, param_field
 from ..perception.tracker import ObstacleTracker
 from ..perception.scan import ScanError, ScanParams, extract_obstacles
@@ -609,18 +609,15 @@ class ControlPipeline:
 
         A return belongs to a track when it lies inside the track's disk of radius ρ_i (the
         physical radius grown by ρ: generous, a return beside a person is predicted along
-        with it, which only makes the gate more careful). Moving as in :mod:`.moving`:
-        |v_i| ≥ ``moving.min_speed_mps``, disks only. Work: tracks (Python floats: a few
+        with it, which only makes the gate more careful). Moving as in :mod:`.moving`
+        (:func:`~.moving.moving_disks`). Work: tracks (Python floats: a few
         per scan) + returns × moving tracks.
         """
         out = np.zeros((len(points), 2))
         scan, v = self.scan.value, self.scan_velocities
         if not len(points) or len(v) != len(scan):
             return out, False
-        slowest = self.moving.min_speed_mps     # abs of a complex: np.hypot's C hypot
-        tracks = zip(v.tolist(), scan.half_axes.tolist())
-        moving = [k for k, ((vx, vy), (hx, hy)) in enumerate(tracks)
-                  if abs(complex(vx, vy)) >= slowest and not (hx or hy)]
+        moving = moving_disks(v, scan.half_axes, self.moving.min_speed_mps)
         if not moving:
             return out, False
         for k in moving:

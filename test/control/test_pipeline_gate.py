@@ -11,7 +11,7 @@ import pytest
 
 from hybrid_nav_ros.control.gate import GateParams, gate_command
 from hybrid_nav_ros.control.geometry import Obstacles
-from hybrid_nav_ros.control.moving import MovingParams, inflate_moving
+from hybrid_nav_ros.control.moving import MovingParams, inflate_moving, moving_disks
 from hybrid_nav_ros.control.params import profile
 from hybrid_nav_ros.control.pipeline import (Command, ControlPipeline, SafetyParams,
                                              check_gate_margin, default_gate)
@@ -138,6 +138,16 @@ def test_moving_disks_grow_by_tau_v_up_to_the_cap_and_walls_do_not():
     assert grown.ids == obstacles.ids
     np.testing.assert_array_equal(grown.centres, obstacles.centres)
     assert inflate_moving(obstacles, velocities, MovingParams(inflation_s=0.0)) is obstacles
+
+
+def test_only_disks_at_or_above_the_speed_floor_move_and_a_moving_wall_grows_nothing():
+    half_axes = np.array([[0.0, 0.0], [0.0, 0.0], [0.0, 0.0], [1.0, 0.0]])
+    velocities = np.array([[0.1, 0.0], [math.nan, 0.0], [0.06, 0.06], [0.5, 0.0]])
+    assert moving_disks(velocities, half_axes, 0.1) == [0]     # NaN, 0.085 m/s, a wall: no
+    wall_only = Obstacles(np.array([[2.0, 0.0], [0.0, 3.0]]), np.array([0.3, 0.23]), (1, 2),
+                          np.array([[0.0, 0.0], [1.0, 0.0]]))
+    assert inflate_moving(wall_only, np.array([[0.0, 0.0], [0.5, 0.0]]),
+                          MovingParams()) is wall_only
 
 
 def test_moving_parameters_are_range_checked():
