@@ -18,6 +18,17 @@ Velocity: an alpha-beta filter on each track's centre (α = ``track_gain``, β =
 its visible extent changes, so for segments only the velocity normal to the axis is estimated
 (the along-axis component is not observable from one line); a segment's shape is the latest
 detection (walls are long and precise; lagging their extent would shorten them).
+
+A disk's velocity is that of its near surface, not of its fitted centre. A circle fitted to the
+arc the lidar sees is pinned by that arc: its centre lies at the near surface point plus r·û (û
+the unit line of sight from the robot to the centre), so a change Δr of the fitted radius alone
+moves the centre by Δr·û, with nothing moving. That happens whenever the returns a fit gets
+change: two touching pillars whose common tile shifts as the robot moves (the fit of the
+nearer one took 2–6 cm of the other's arc, r 0.30–0.36 m tick by tick, centre jumping 4 cm
+along û: read as 0.12–0.16 m/s, the disk grew as "moving", merged with its neighbour and the
+stored ℓ flipped every tick between the two), a jamb end seen at a grazing angle. The
+velocity innovation is therefore the centre's innovation minus Δr·û (Δr against the track's
+radius): a rigid disk that moves keeps its radius, so its motion is kept whole.
 """
 
 from __future__ import annotations
@@ -117,11 +128,12 @@ class ObstacleTracker:
         radii = found.radii.tolist()
         matched = self._associate(centres, halves, radii, t,
                                   params.association_radius(radius))
+        viewpoint = None if origin is None else complex(float(origin[0]), float(origin[1]))
         live = []
         for row, track in enumerate(self._tracks):
             j = matched.get(row)
             if j is not None:
-                self._correct(track, centres[j], halves[j], radii[j], t)
+                self._correct(track, centres[j], halves[j], radii[j], t, viewpoint)
             elif track.missed < params.max_missed_scans:
                 track.missed += 1
             else:
@@ -154,8 +166,9 @@ class ObstacleTracker:
 
     # -- filtering ---------------------------------------------------------------------------
     def _correct(self, track: _Track, centre: complex, half: complex, radius: float,
-                 t: float | None) -> None:
-        """Alpha-beta update of a matched track (module docstring)."""
+                 t: float | None, viewpoint: complex | None = None) -> None:
+        """Alpha-beta update of a matched track (module docstring); ``viewpoint`` is the
+        robot position (None: a disk's velocity is its centre's)."""
         params = self.params
         dt = _elapsed(track.t, t)
         alpha = params.track_gain
@@ -165,10 +178,11 @@ class ObstacleTracker:
         predicted = track.centre + track.velocity * dt
         innovation = centre - predicted
         if half == 0 and track.half_axis == 0:                     # a disk
+            if dt > 0.0:
+                motion = innovation - _radius_shift(centre, radius - track.radius, viewpoint)
+                track.velocity += (beta / dt) * motion
             track.centre = predicted + alpha * innovation
             track.radius += alpha * (radius - track.radius)
-            if dt > 0.0:
-                track.velocity += (beta / dt) * innovation
         else:                                                      # a segment (or a switch)
             if (half * track.half_axis.conjugate()).real < 0.0:
                 half = -half                                       # keep the end order
@@ -237,6 +251,17 @@ class ObstacleTracker:
             if cost <= gate:
                 pairs.append((cost, row, col))
         return _greedy(pairs)
+
+
+def _radius_shift(centre: complex, growth: float, viewpoint: complex | None) -> complex:
+    """Δr·û: how far a fit pinned by its near surface moves its centre when its radius grows
+    by ``growth`` (û the unit line of sight from ``viewpoint`` to ``centre``; module
+    docstring). Zero without a viewpoint or at it."""
+    if viewpoint is None:
+        return 0j
+    sight = centre - viewpoint
+    distance = abs(sight)
+    return growth * sight / distance if distance > 0.0 else 0j
 
 
 def _greedy(pairs: list[tuple[float, int, int]]) -> dict[int, int]:

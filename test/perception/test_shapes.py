@@ -235,6 +235,48 @@ def test_static_obstacles_have_small_velocities_and_stable_ids():
     assert np.abs(tracker.velocities()).max() < 0.05
 
 
+def test_a_disk_whose_fitted_radius_changes_does_not_move():
+    # a fit pinned by the near arc: the radius alternates 0.30 / 0.36 m and the centre moves
+    # by the difference along the line of sight, nothing moves (read as 0.6 m/s before)
+    tracker = ObstacleTracker(ScanParams())
+    robot, near = np.array([0.0, 0.0]), np.array([1.2, 0.9])
+    sight = near / np.hypot(*near)
+    for k in range(50):
+        radius = 0.30 if k % 4 < 2 else 0.36
+        centre = near + radius * sight
+        tracker.update(Obstacles(centre[None, :], [radius]), 0.5, 0.01 * k, origin=robot)
+    assert np.hypot(*tracker.velocities()[0]) < 0.01
+
+
+def test_a_disk_coming_straight_at_the_robot_keeps_its_speed():
+    # the line-of-sight correction removes a radius change only: a rigid disk keeps its radius
+    tracker = ObstacleTracker(ScanParams())
+    velocity = np.array([-0.5, 0.0])
+    rng = np.random.default_rng(3)
+    for k in range(40):
+        t = 0.1 * k
+        centre = np.array([3.0, 0.0]) + velocity * t
+        ranges = cast([circle(centre, 0.25)], sigma=0.01, rng=rng)
+        tracker.update(extract(ranges).obstacles, 0.5, t, origin=(0.0, 0.0))
+    assert np.hypot(*(tracker.velocities()[0] - velocity)) < 0.05
+
+
+def test_touching_pillars_passed_closely_are_not_moving():
+    # two 0.3 m pillars 2 mm apart: the fit of the nearer takes part of the other's arc as the
+    # robot drives past (radius 0.30-0.36 m), which grew it as "moving" and merged the two
+    tracker = ObstacleTracker(ScanParams())
+    shapes = [circle((1.0, 0.55), 0.3), circle((1.602, 0.55), 0.3)]
+    fastest = 0.0
+    for k, x in enumerate(np.arange(0.0, 2.0, 0.005)):
+        pose = (x, 0.0, 0.0)
+        found = extract(cast(shapes, pose=pose), pose=pose).obstacles
+        out = tracker.update(found, 0.5, 0.01 * k, origin=pose[:2])
+        still = out.half_axes[:, 0] == 0.0
+        if still.any():
+            fastest = max(fastest, float(np.hypot(*tracker.velocities()[still].T).max()))
+    assert fastest < 0.05
+
+
 def test_a_wall_keeps_its_id_while_its_visible_extent_changes():
     tracker = ObstacleTracker(ScanParams())
     wall = [segment((-3.0, 1.0), (3.0, 1.0))]
