@@ -129,6 +129,8 @@
       search_step_m: 0.05
       # the projection searches this far ahead of its last arc length (monotone) [m] [0.1, 100]
       projection_window_m: 3.0
+      # after a goal_pose the robot holds still up to this long (ROS time) for a plan to it, then goes for the goal alone; set it when a planner answers goals (bringup --planner does); 0 = go at once [s] [0, 600]
+      plan_wait_s: 0.0
     progress:
       # STUCK when the distance to the carrot/goal has not decreased by min_progress_m for this long; 0 disables the watchdog [s] [0, 600]
       window_s: 10.0

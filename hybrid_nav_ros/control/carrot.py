@@ -55,6 +55,13 @@ HALF_PI = 0.5 * math.pi
 #: A kept carrot counts as infeasible only below this margin [rad] (3°): hysteresis, so the
 #: lidar's noise on a wall's fit does not move the carrot back and forth at 90°.
 KEEP_MARGIN = math.radians(3.0)
+#: A new carrot is chosen against the obstacles within this many times the detection radius
+#: c0 + ε of the robot, a kept one against those within c0 + ε: hysteresis in x. With one
+#: radius for both, an obstacle that entered and left it as the robot moved by a centimetre
+#: made the kept carrot infeasible (90° → 93–102° at a U's corner disk) and the next one
+#: too, from inside a U the carrot flipped between the mouth and a point behind the arm
+#: (600–700 changes in 120 s, never out).
+CHOICE_REACH_FACTOR = 1.5
 
 
 @dataclass(frozen=True)
@@ -76,6 +83,10 @@ class CarrotParams:
     projection_window_m: float = param_field(
         3.0, 'm', 'the projection searches this far ahead of its last arc length (monotone)',
         low=0.1, high=100.0)
+    plan_wait_s: float = param_field(
+        0.0, 's', 'after a goal_pose the robot holds still up to this long (ROS time) for a '
+        'plan to it, then goes for the goal alone; set it when a planner answers goals '
+        '(bringup --planner does); 0 = go at once', low=0.0, high=600.0)
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -239,20 +250,26 @@ class CarrotTracker:
 
         ``detection`` = c0 + ε of the automaton: feasibility counts only the obstacles it
         detects from x with the carrot as target (:func:`relevant`); inf counts all.
+        ``obstacles``: every obstacle perceived, not the
+        automaton's view, which keeps one member of a group of overlapping obstacles (a row
+        of disks 2 cm apart whose fits touch): a sight line through the others passed, and
+        the carrot's feasibility changed whenever the nearest member did.
         """
         self.changed = False
         if self.points is None:
             return None
         self._detection, self._hide_depth = detection, delta
-        self.s_projection = self._project(x)
+        self.s_projection = self._project(x, obstacles)
         if self.carrot is None or self._reached_or_passed(x) or self._sight_lost(x, obstacles):
             return self._choose(x, obstacles, delta)
-        if self.at_goal or self._feasible(self.carrot, x, obstacles, delta)[1] > -KEEP_MARGIN:
+        if self.at_goal or self._feasible(self.carrot, x, obstacles, delta,
+                                          self._detection)[1] > -KEEP_MARGIN:
             self.feasible = True
             return self.carrot
-        s, ok = self._search(x, obstacles, delta)
+        s, ok, seen = self._search(x, obstacles, delta)
         self.feasible = ok
         if ok:                        # a feasible alternative exists (else keep: no chatter)
+            self._in_sight = seen
             self._move_to(s)
         return self.carrot
 
@@ -278,21 +295,24 @@ class CarrotTracker:
         return not self._in_sight
 
     def _feasible(self, point: Vec, x: Sequence[float], obstacles: Obstacles,
-                  delta: float) -> tuple[bool, float]:
-        return feasible(point, obstacles, delta, self.params.min_target_clearance_m, x,
-                        self._detection)
+                  delta: float, reach: float) -> tuple[bool, float]:
+        """:func:`feasible` for the obstacles within ``reach`` of x (a kept carrot: c0 + ε;
+        a new one: CHOICE_REACH_FACTOR times that)."""
+        return feasible(point, obstacles, delta, self.params.min_target_clearance_m, x, reach)
 
     def _choose(self, x: Sequence[float], obstacles: Obstacles, delta: float) -> Vec:
         """Move the carrot to the best candidate (:meth:`_search`); counts a change."""
-        s, self.feasible = self._search(x, obstacles, delta)
+        s, self.feasible, self._in_sight = self._search(x, obstacles, delta)
         return self._move_to(s)
 
     def _search(self, x: Sequence[float], obstacles: Obstacles, delta: float
-                ) -> tuple[float, bool]:
-        """The best candidate and whether it is feasible: the farthest feasible candidate of
+                ) -> tuple[float, bool, bool]:
+        """The best candidate, whether it is feasible and whether it is in sight (a search
+        whose result is not taken changes nothing): the farthest feasible candidate of
         the stretch in sight of x (every candidate from the nearest up to it in sight), else
         the nearest feasible one beyond that stretch, else the candidate in sight (then any)
-        of largest margin.
+        of largest margin, one beyond the reach radius if there is any (a nearer one would
+        be reached at once: the nearest candidate lies one reach radius along the plan).
 
         Farthest: a far target subtends small angles at every wall, so it is feasible more
         often, and it moves less often (each move resets the hybrid state). Beyond the
@@ -308,13 +328,14 @@ class CarrotTracker:
         ahead = [*range(stretch - 1, -1, -1), *range(stretch, len(points))]
         margins: dict[int, float] = {}
         for k in ahead:
-            ok, margins[k] = self._feasible(points[k], x, obstacles, delta)
+            ok, margins[k] = self._feasible(points[k], x, obstacles, delta,
+                                            CHOICE_REACH_FACTOR * self._detection)
             if ok:
-                self._in_sight = seen[k]
-                return candidates[k], True
-        best = max(margins, key=lambda k: (seen[k], margins[k]))
-        self._in_sight = seen[best]
-        return candidates[best], False
+                return candidates[k], True, seen[k]
+        reach = self.params.reach_radius_m
+        best = max(margins, key=lambda k: (seen[k], math.dist(x, points[k]) > reach,
+                                           margins[k]))
+        return candidates[best], False, seen[best]
 
     def _move_to(self, s: float) -> Vec:
         carrot = self.point_at(s)
@@ -346,10 +367,13 @@ class CarrotTracker:
         f = 0.0 if seg <= 0.0 else (s - self._s[k]) / seg
         return _vec(self.points[k] + f * (self.points[k + 1] - self.points[k]))
 
-    def _project(self, x: Sequence[float]) -> float:
-        """Arc length of the nearest plan point within the window ahead (never decreases).
+    def _project(self, x: Sequence[float], obstacles: Obstacles) -> float:
+        """Arc length of the nearest plan point within the window ahead that x sees
+        (never decreases; unchanged when x sees none).
 
-        The first projection on a new plan searches the whole plan.
+        The first projection on a new plan searches the whole plan. In sight: the nearest
+        point of the plan beyond a U's arm lies 0.6 m from a robot inside the U, across the
+        arm; projected there, every carrot was behind the arm.
         """
         pts, s = self.points, self._s
         if len(pts) == 1:
@@ -370,7 +394,12 @@ class CarrotTracker:
         span = np.where(seg_hi > seg_lo, seg_hi - seg_lo, 1.0)
         near = a + ((s_on - seg_lo) / span)[:, None] * ab
         dist = np.where(valid, np.hypot(*(near - p).T), np.inf)
-        return max(self.s_projection, float(s_on[int(np.argmin(dist))]))
+        for k in np.argsort(dist, kind='stable'):
+            if not np.isfinite(dist[k]):
+                break
+            if in_sight(x, near[k], obstacles):
+                return max(self.s_projection, float(s_on[k]))
+        return self.s_projection
 
 
 def _vec(p: np.ndarray) -> Vec:

@@ -314,6 +314,10 @@ class ControlPipeline:
         self.pose_array_tracker = ObstacleTracker(self.scan_params)  # PoseArray centres
         self.controller: Any = None          # the hybrid automaton (or a baseline, offline)
         self.goal_yaw: float | None = None               # orientation of the goal pose
+        #: Waiting for a plan to the latest goal_pose, since the first tick after it (None
+        #: until that tick).
+        self._awaiting_plan = False
+        self._awaited_since: float | None = None
         self.approach = (None if robot is None
                          else FinalApproach(robot, params.goal_tolerance))
         self.pose: _Stamped | None = None            # (x, y, yaw)
@@ -373,6 +377,9 @@ class ControlPipeline:
             self._create_controller((x, y))
         else:
             self.supervisor.set_goal((x, y))
+        following = self.supervisor.tracker.active        # a plan to this goal came first
+        self._awaiting_plan = self.supervision.carrot.plan_wait_s > 0.0 and not following
+        self._awaited_since = None
         return None
 
     def _create_controller(self, target: Vec) -> None:
@@ -397,6 +404,8 @@ class ControlPipeline:
             if not len(points):
                 return None
             self._create_controller((float(points[-1, 0]), float(points[-1, 1])))
+        if len(points):
+            self._awaiting_plan = False
         return self.supervisor.set_plan(points)
 
     def set_supervision(self, supervision: 'SupervisionParams') -> None:
@@ -728,15 +737,15 @@ class ControlPipeline:
     def _step(self, t: float) -> Command:
         if self.controller is None:
             return Command.stop(IDLE, 'no goal')
-        problem = self._odom_problem(t) or self._obstacle_problem(t)
+        problem = self._odom_problem(t) or self._obstacle_problem(t) or self._plan_awaited(t)
         if problem:
             return Command.stop(STOPPED, problem)
         yaw = self.pose.value[2]
         point, prm = self.control_point(), self.control_params
-        seen = self._tick_seen = nearest_of_overlapping(self._tick_obstacles(), point,
-                                                        prm.c0 + prm.epsilon)
+        perceived = self._tick_obstacles()
+        seen = self._tick_seen = nearest_of_overlapping(perceived, point, prm.c0 + prm.epsilon)
         try:
-            sup = self.supervisor.tick(point, seen, t)
+            sup = self.supervisor.tick(point, seen, t, perceived)
         except HybridNavError as err:
             return Command.stop(STOPPED, f'controller rejected its input: {err}')
         self.last_supervision = sup
@@ -759,6 +768,22 @@ class ControlPipeline:
         if tick.mode in (Mode.BLOCKED, Mode.REACHED, Mode.JUMP_LIMIT):
             return Command.stop(tick.mode.value, _STOP_TEXT[tick.mode], tick)
         return self._checked(tick, yaw)
+
+    def _plan_awaited(self, t: float) -> str:
+        """Why the robot holds still for a plan to its goal (``plan_wait_s``), or ''.
+
+        A planner answers a goal_pose only after its plan reaches the controller (DDS
+        discovery of a latched topic took 2 s of wall time, 8 s simulated at 4x): a robot
+        that went for the goal alone meanwhile drove into the U the plan leads round."""
+        if not self._awaiting_plan:
+            return ''
+        if self._awaited_since is None:
+            self._awaited_since = t
+        waited, wait = t - self._awaited_since, self.supervision.carrot.plan_wait_s
+        if waited >= wait:
+            self._awaiting_plan = False
+            return ''
+        return f'waiting for a plan to the goal ({waited:.1f} of {wait:g} s, plan_wait_s)'
 
     def control_point(self) -> Vec:
         """The point the automaton steers (pose required): the robot position, or p (§7)."""

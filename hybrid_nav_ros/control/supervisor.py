@@ -125,8 +125,16 @@ class Supervisor:
         self.status, self.reason = Status.NAVIGATING, ''
 
     # -- the tick ------------------------------------------------------------------------
-    def tick(self, x: Sequence[float], obstacles: Obstacles, t: float) -> Supervision:
-        """Back-off, carrot, automaton tick, watchdog and status for measured x at time t."""
+    def tick(self, x: Sequence[float], obstacles: Obstacles, t: float,
+             perceived: Obstacles | None = None) -> Supervision:
+        """Back-off, carrot, automaton tick, watchdog and status for measured x at time t.
+
+        ``obstacles`` is the automaton's view; ``perceived`` (default ``obstacles``) every
+        obstacle perceived, for the carrot and the straight approach's line of sight: the
+        automaton's view may keep one member of an overlapping group, and a line through
+        the others is no line of sight (:meth:`.carrot.CarrotTracker.update`).
+        """
+        perceived = obstacles if perceived is None else perceived
         if self.status is Status.FAILED:
             return Supervision(Status.FAILED, self.reason, None, (0.0, 0.0))
         replan = False
@@ -135,16 +143,16 @@ class Supervisor:
             u = self.recovery.command(t, x, obstacles, prm.v_max, prm.dt)
             if u is not None:
                 return self._set(Supervision(Status.RECOVERING, self.recovery.reason, None, u))
-            replan = self._after_backoff(x, obstacles)
+            replan = self._after_backoff(x, perceived)
         if self.tracker.active:
             prm = self.controller.params
-            carrot = self.tracker.update(x, obstacles, prm.delta, prm.c0 + prm.epsilon)
+            carrot = self.tracker.update(x, perceived, prm.delta, prm.c0 + prm.epsilon)
             if self.tracker.changed:
                 self.controller.set_target(carrot)
                 self.watchdog.reset()
-        tick = self._straight(x, obstacles, self.controller.tick(x, obstacles, t))
+        tick = self._straight(x, perceived, self.controller.tick(x, obstacles, t))
         if tick.mode is Mode.REACHED and self.tracker.active and not self.tracker.at_goal:
-            self.controller.set_target(self.tracker.advance(x, obstacles,
+            self.controller.set_target(self.tracker.advance(x, perceived,
                                                             self.controller.params.delta))
         target = self.controller.target
         stuck = self.watchdog.update(t, math.dist(x, target), tick.mode is Mode.ESCAPE)
@@ -195,14 +203,14 @@ class Supervisor:
         return Status.FAILED, (f'{status.value} after {self.recovery.count} recoveries '
                                f'(max_recoveries): {reason}; stopped')
 
-    def _after_backoff(self, x: Sequence[float], obstacles: Obstacles) -> bool:
+    def _after_backoff(self, x: Sequence[float], perceived: Obstacles) -> bool:
         """End of a back-off: reset the hybrid state; with a plan, advance the carrot and
         request a new plan (returns True then)."""
         self.controller.reset()
         self.watchdog.reset()
         if not self.tracker.active:
             return False
-        self.controller.set_target(self.tracker.advance(x, obstacles,
+        self.controller.set_target(self.tracker.advance(x, perceived,
                                                         self.controller.params.delta))
         self.replans_requested += 1
         return True

@@ -80,6 +80,9 @@ from ..tools.offline import add_parameter_options, parse_overrides, summary_line
 
 #: Modes of ``~/state`` that end a run (and BLOCKED when the controller has no recovery).
 TERMINAL_MODES = (Mode.REACHED.value, Mode.JUMP_LIMIT.value, FAILED)
+#: With the planner the controller holds still this long [s] after the goal for its plan
+#: (``carrot.plan_wait_s``): planning takes 0.1 s, the latched plan's discovery longer.
+PLAN_WAIT_S = 5.0
 #: Modes the controller reports before it has a goal (not part of the run's trajectory).
 NO_GOAL_MODES = (None, 'IDLE')
 #: Modes of a tick in which the automaton ran (not STOPPED/IDLE).
@@ -184,10 +187,11 @@ class RunMonitor(Node):
     """Node ``bringup``: sends the goal, records ``controller/state``, decides the end."""
 
     def __init__(self, world: World, timeout_s: float, *, recovers: bool = True,
-                 **node_kwargs: Any) -> None:
+                 goal_listeners: int = 1, **node_kwargs: Any) -> None:
         super().__init__('bringup', **node_kwargs)
         self.world = world
         self.timeout_s = timeout_s
+        self.goal_listeners = goal_listeners     # the controller, and the planner if any
         #: Modes that end the run: BLOCKED too when the controller never recovers from it.
         self.terminal_modes = (TERMINAL_MODES if recovers
                                else (*TERMINAL_MODES, Mode.BLOCKED.value))
@@ -215,8 +219,9 @@ class RunMonitor(Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def send_goal_when_heard(self) -> None:
-        """Publish the world's target once the controller subscribes to goal_pose."""
-        if self._goal_sent or self._goal_pub.get_subscription_count() == 0:
+        """Publish the world's target once the controller (and the planner, if any)
+        subscribe to goal_pose (volatile: a late planner would never plan)."""
+        if self._goal_sent or self._goal_pub.get_subscription_count() < self.goal_listeners:
             return
         msg = PoseStamped()
         msg.header.frame_id = 'odom'
@@ -294,6 +299,8 @@ def controller_overrides(world: World, options: RunOptions) -> list[Parameter]:
     values += [Parameter('obstacle_source', value=options.source),
                Parameter('enable_stamped_cmd_vel', value=options.stamped),
                Parameter('use_sim_time', value=True)]
+    if options.planner:
+        values.append(Parameter('carrot.plan_wait_s', value=PLAN_WAIT_S))
     return values + robot_overrides(world, options)
 
 
@@ -356,7 +363,8 @@ def run(world: World, options: RunOptions, context: Context, *,
     nodes = make_nodes(context, world, options)
     simulator, controller = nodes[0], nodes[2]
     recovers = controller.pipeline.supervision.recovery.max_recoveries > 0
-    monitor = RunMonitor(world, timeout, recovers=recovers, context=context,
+    monitor = RunMonitor(world, timeout, recovers=recovers,
+                         goal_listeners=2 if options.planner else 1, context=context,
                          parameter_overrides=[Parameter('use_sim_time', value=True)])
     nodes += [monitor] + [factory(context, world) for factory in extra_nodes]
     executor = SingleThreadedExecutor(context=context)

@@ -195,6 +195,24 @@ def test_carrot_is_chosen_again_when_an_obstacle_seen_later_hides_it():
     assert t.changed and in_sight((0.05, 0.0), carrot, disk)
 
 
+def test_a_new_carrot_counts_obstacles_a_little_beyond_detection_a_kept_one_does_not():
+    # hysteresis in x: a disk 0.56 m from the robot (beyond c0 + ε = 0.5, within 1.5 times
+    # it) makes the point beside it infeasible for a new carrot, not for the kept one
+    disk = Obstacles(np.array([[2.0, 0.5]]), np.array([0.3]))
+    x = (1.3, 0.0)
+    assert 0.5 < disk.distances(x)[0] < 0.75
+    t = tracker(lookahead_m=2.0, reach_radius_m=0.3)
+    first = t.update((0.0, 0.0), Obstacles(), DELTA, DETECTION)
+    assert first == pytest.approx((2.0, 0.0))
+    assert not feasible(first, disk, DELTA, 0.05)[0]
+    kept = t.update(x, disk, DELTA, DETECTION)
+    assert kept == first and t.feasible and not t.changed
+    fresh = tracker(lookahead_m=2.0, reach_radius_m=0.3)
+    fresh.s_projection = 1.3
+    chosen = fresh.update(x, disk, DELTA, DETECTION)
+    assert chosen != pytest.approx((2.0, 0.0))
+
+
 def test_without_a_feasible_carrot_in_sight_the_first_feasible_one_past_the_door():
     # A door 0.9 m wide in the wall x = 2; every point in the door subtends more than 90° at a
     # jamb, and the robot, off the door's axis, does not see past the jambs.

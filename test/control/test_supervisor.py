@@ -12,7 +12,7 @@ from hybrid_nav_ros.control.automaton import HybridController, Mode
 from hybrid_nav_ros.control.carrot import CarrotParams
 from hybrid_nav_ros.control.geometry import Obstacles
 from hybrid_nav_ros.control.params import ControllerParams
-from hybrid_nav_ros.control.pipeline import ControlPipeline, SafetyParams
+from hybrid_nav_ros.control.pipeline import ControlPipeline, SafetyParams, SupervisionParams
 from hybrid_nav_ros.control.progress import ProgressParams, ProgressWatchdog
 from hybrid_nav_ros.control.recovery import Recovery, RecoveryParams, Status, escape_normal
 from hybrid_nav_ros.control.supervisor import Supervisor
@@ -281,3 +281,38 @@ def test_infeasible_target_in_clear_sight_is_approached_straight():
                      (7, 8), np.vstack((wall.half_axes, [[0.0, 0.0]])))
     sup.tick(x, post, 0.05)
     assert not sup.straight
+
+
+def test_the_carrot_is_hidden_by_every_obstacle_perceived_not_only_the_automatons():
+    # a row of disks whose inflated fits touch: the automaton gets only its nearest member
+    # (nearest_of_overlapping); the carrot must not be in sight through the others
+    row = Obstacles(np.array([[1.0, -0.5], [1.0, 0.0], [1.0, 0.5]]), np.full(3, 0.26))
+    nearest = Obstacles(row.centres[:1], row.radii[:1], row.ids[:1])
+    plan = [(0.0, 0.0), (4.0, 0.0)]
+    for perceived, hidden in ((nearest, False), (row, True)):
+        sup = _supervisor(lookahead_m=3.0, reach_radius_m=0.3)
+        sup.set_plan(plan)
+        sup.tick((0.0, 0.0), nearest, 0.0, perceived)
+        assert (sup.controller.target[0] < 1.0) is hidden
+
+
+def test_after_a_goal_the_robot_waits_for_a_plan_up_to_plan_wait_s():
+    pipe = _pipe()
+    pipe.set_supervision(SupervisionParams(carrot=CarrotParams(plan_wait_s=2.0)))
+    pipe.set_goal(3.0, 0.0)
+
+    def step(t):
+        pipe.on_odom(t, 0.0, 0.0, 0.0)
+        pipe.on_obstacles(t, [])
+        return pipe.step(t)
+
+    held = step(0.05)
+    assert held.speed == 0.0 and 'waiting for a plan' in held.stop_reason
+    assert step(1.9).speed == 0.0
+    pipe.set_plan([(0.0, 0.0), (1.0, 1.0), (3.0, 0.0)], 'odom')
+    moving = step(2.0)
+    assert moving.speed > 0.0 and pipe.status_dict(2.0)['plan'] is True
+    pipe.set_goal(-3.0, 0.0)                              # no plan comes: goes alone
+    assert step(2.1).speed == 0.0
+    alone = step(4.2)
+    assert alone.vx < 0.0 and pipe.status_dict(4.2)['plan'] is False

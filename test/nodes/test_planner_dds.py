@@ -30,8 +30,15 @@ pytestmark = pytest.mark.multiprocess
 
 DOMAIN = 71
 REAL_TIME_FACTOR = 4.0
-RUN_WALL_S = 90.0
+#: Wall-time bound of the run: about 25 s of simulated time at up to 4x real time take 8 s
+#: here; a loaded machine runs the four processes far slower (CI once reached t = 29 s in
+#: 90 s), so the bound is generous and the failure message says how far the run got.
+RUN_WALL_S = 140.0
 SPACING = 0.52                 # disk centres [m]; radius 0.25: 2 cm gaps
+#: The controller holds still this long (simulated) for the plan: the planner's latched plan
+#: reached it up to 2 s of wall time (8 s simulated) after the goal, and a robot that set off
+#: for the goal alone was inside the U by then.
+PLAN_WAIT_S = 20.0
 
 
 def u_trap_world(path) -> str:
@@ -64,7 +71,8 @@ def test_controller_follows_the_planners_plan_out_of_a_u_trap(tmp_path):
     w = f'world:={world}'
     procs = [start('simulator', w, f'real_time_factor:={REAL_TIME_FACTOR}'),
              start('range_sensor', w, 'use_sim_time:=true', 'scan_rate_hz:=20.0'),
-             start('controller', 'use_sim_time:=true', 'obstacle_radius:=0.25'),
+             start('controller', 'use_sim_time:=true', 'obstacle_radius:=0.25',
+                   f'carrot.plan_wait_s:={PLAN_WAIT_S}'),
              start('planner', w, 'use_sim_time:=true')]
     ros = RosHarness(domain_id=DOMAIN)
     statuses: list[dict] = []
@@ -78,7 +86,8 @@ def test_controller_follows_the_planners_plan_out_of_a_u_trap(tmp_path):
                              lambda m: collisions.__setitem__(0, m.data), LATCHED)
     goal_pub = node.create_publisher(PoseStamped, 'goal_pose', 5)
     try:
-        end = time.monotonic() + RUN_WALL_S
+        started = time.monotonic()
+        end = started + RUN_WALL_S
         while time.monotonic() < end:
             ros.executor.spin_once(timeout_sec=0.05)
             if not plans and goal_pub.get_subscription_count() >= 2:
@@ -92,7 +101,9 @@ def test_controller_follows_the_planners_plan_out_of_a_u_trap(tmp_path):
         ys = [p.pose.position.y for p in plans[-1].poses]
         assert max(abs(y) for y in ys) > 2 * SPACING + 0.25      # round an arm of the U
         final = statuses[-1]
-        assert final['status'] == 'REACHED', final
+        progress = (f'{len(statuses)} statuses in {time.monotonic() - started:.0f} s of wall '
+                    f'time, last at t = {final["t"]:.1f} s')
+        assert final['status'] == 'REACHED', (progress, final)
         assert final['plan'] and final['carrot_changes'] >= 3
         assert collisions[0] == 0
         print(f"\nU-trap over DDS: reached at t = {final['t']:.1f} s, "
