@@ -22,7 +22,7 @@ from hybrid_nav_ros.control.params import profile
 from hybrid_nav_ros.control.pipeline import ControlPipeline, SafetyParams
 from hybrid_nav_ros.nodes import bringup
 from hybrid_nav_ros.nodes.bringup import RunMonitor, RunOptions, run
-from hybrid_nav_ros.sim.closed_loop import simulate
+from hybrid_nav_ros.sim.closed_loop import RunResult, simulate
 from hybrid_nav_ros.sim.worlds import default_worlds_dir, load_world
 from hybrid_nav_ros.tools.plotting import draw_potential
 
@@ -31,6 +31,19 @@ pytestmark = pytest.mark.ros
 AS_FAST_AS_POSSIBLE = 50.0
 WORLDS = sorted(p.stem for p in default_worlds_dir().glob('*.yaml')
                 if p.stem.startswith(('paper_', 'robot_')))
+
+
+#: One ROS run per (world, source), shared by the tests of this module: each costs 4–9 s of
+#: wall time, and the jump-count worlds paper_4 and robot_3 are shipped scenarios too.
+_RUNS: dict[tuple[str, str], RunResult] = {}
+
+
+def ros_run(ros, name: str, source: str) -> RunResult:
+    """The bringup run of shipped world ``name`` through ``source`` (made once)."""
+    if (name, source) not in _RUNS:
+        _RUNS[name, source] = run(load_world(name), RunOptions(
+            source=source, real_time_factor=AS_FAST_AS_POSSIBLE), ros.context)
+    return _RUNS[name, source]
 
 
 def cases() -> list:
@@ -44,8 +57,7 @@ def cases() -> list:
 @pytest.mark.parametrize('name, source', cases())
 def test_reaches_target_without_collision(ros, name: str, source: str) -> None:
     world = load_world(name)
-    result = run(world, RunOptions(source=source, real_time_factor=AS_FAST_AS_POSSIBLE),
-                 ros.context)
+    result = ros_run(ros, name, source)
     offline = simulate(world)
     assert result.reached, result.summary()
     assert not result.collided and result.min_clearance_m > 0.0
@@ -69,8 +81,7 @@ JUMP_WORLDS = ('paper_4_reduction', 'code_5_four_obstacles', 'code_4_second_evas
 @pytest.mark.parametrize('name', JUMP_WORLDS)
 def test_jump_counts_match_offline(ros, name: str) -> None:
     world = load_world(name)
-    result = run(world, RunOptions(source='obstacles', real_time_factor=AS_FAST_AS_POSSIBLE),
-                 ros.context)
+    result = ros_run(ros, name, 'obstacles')
     offline = simulate(world)
     assert result.reached, result.summary()
     # the loop's one step of latency may shift a G1b reduction by a tick, nothing more

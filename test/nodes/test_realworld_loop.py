@@ -6,9 +6,9 @@ controller with ``obstacle_source: scan`` and the run monitor over rclpy and Fas
 holonomic and the unicycle run of a scene go at once, as two processes in two ROS domains, one
 per core. Asserted: the target reached and no contact reported by the simulator (the run ends
 at the first one, so ``collided`` false means zero). The lidar scenes (mixed radii, the person
-crossing at 0.5 m/s), a 2 m wall across the path and the rooms scenes with the planner (the 1.2 m
-door off the line, U-trap, L-shape, corridor turn) are closed-loop cases of docs/benchmarks.md
-suite 7.
+crossing at 0.5 m/s), a 2 m wall across the path, the corridor with a box (0.85 m gap) and
+the rooms scenes with the planner (the 0.9 m doors on and off the line, the 1.2 m door off
+it, U-trap, L-shape, corridor turn) are closed-loop cases of docs/benchmarks.md suite 7.
 """
 
 from __future__ import annotations
@@ -35,12 +35,13 @@ AS_FAST_AS_POSSIBLE = 50.0
 #: Wall budget of one pair of runs [s].
 RUN_WALL_S = 360.0
 #: (world, with the planner node): scenes both models reach in every seed of suite 7.
-#: Left out, with their figures in docs/benchmarks.md: the corridor with a box and the two
-#: boxes (the unicycle stops BLOCKED: its look-ahead l closes the gap), the 0.9 m doors (the
-#: unicycle stops in some seeds), the person at 0.3 m/s and the 1.2 m door on the line
-#: (milder forms of the person at 0.5 m/s and of the door off the line, kept).
+#: Left out for the suite's time (about 13 s each), with their figures in docs/benchmarks.md:
+#: the two boxes (the corridor with a box, kept, has the narrower gap), the person at 0.3 m/s
+#: and the 1.2 m door on the line (milder forms of the person at 0.5 m/s and of the 1.2 m
+#: door off the line, kept).
 SCENES = (('tb_mixed_radii', False), ('tb_person_crossing_05', False), ('tb_wall_2m', False),
-          ('tb_rooms_door_12_off', True), ('tb_u_trap', True),
+          ('tb_corridor_box', False), ('tb_rooms_door_09_on', True),
+          ('tb_rooms_door_09_off', True), ('tb_rooms_door_12_off', True), ('tb_u_trap', True),
           ('tb_l_shape', True), ('tb_corridor_turn', True))
 
 
