@@ -71,6 +71,7 @@ class SceneRecord:
     gate_interventions: int
     blocked_ticks: int
     stuck: bool
+    recoveries: int = 0
 
 
 def scene_specs(seeds: int, quick: bool, groups: Sequence[str] = tuple(GROUPS)
@@ -111,7 +112,7 @@ def run_scene(spec: SceneSpec) -> SceneRecord:
     return SceneRecord(spec.group, spec.world, spec.controller, spec.model, spec.seed,
                        res.outcome, res.time_s, res.contacts, res.min_body_clearance_m,
                        res.gate_interventions, res.modes.get('BLOCKED', 0),
-                       res.outcome == 'stuck')
+                       res.outcome == 'stuck', res.recoveries)
 
 
 def run_realworld(seeds: int, quick: bool, workers: int | None = None) -> list[SceneRecord]:
@@ -154,7 +155,8 @@ def summary_rows(records: Sequence[SceneRecord]) -> list[dict]:
             'stuck': sum(r.stuck for r in recs) / len(recs),
             'time_s': float(np.median([r.time_s for r in reached])) if reached else math.nan,
             'min_body_clearance_m': min(r.min_body_clearance_m for r in recs),
-            'gate_interventions': sum(r.gate_interventions for r in recs)})
+            'gate_interventions': sum(r.gate_interventions for r in recs),
+            'recoveries': sum(r.recoveries for r in recs) / len(recs)})
     return rows
 
 
@@ -172,10 +174,11 @@ def realworld_section(records: Sequence[SceneRecord], out_dir, plot) -> list[str
              '*reached* / *blocked* (zero command for 10 s) / '
              '*stuck* (no progress for 30 s): fractions of the seeds; *contacts*: entries into '
              'contact over all seeds; *time*: median over reached runs; *clearance*: least '
-             'body-to-surface distance over all seeds; *gate*: collision-gate interventions.',
+             'body-to-surface distance over all seeds; *gate*: collision-gate interventions; '
+             '*recoveries*: back-offs per run (each after a STUCK or BLOCKED).',
              '']
     header = ('world', 'controller', 'model', 'reached', 'contacts', 'blocked', 'stuck',
-              'time [s]', 'clearance [m]', 'gate')
+              'time [s]', 'clearance [m]', 'gate', 'recoveries')
     for group in GROUPS:
         group_rows = [r for r in rows if r['group'] == group]
         if not group_rows:
@@ -187,7 +190,8 @@ def realworld_section(records: Sequence[SceneRecord], out_dir, plot) -> list[str
                 r['world'], r['controller'], r['model'], f'{r["reached"]:.0%}',
                 str(r['contacts']), f'{r["blocked"]:.0%}', f'{r["stuck"]:.0%}',
                 '–' if math.isnan(r['time_s']) else f'{r["time_s"]:.1f}',
-                f'{r["min_body_clearance_m"]:.3f}', str(r['gate_interventions'])]) + ' |')
+                f'{r["min_body_clearance_m"]:.3f}', str(r['gate_interventions']),
+                f'{r["recoveries"]:.2f}']) + ' |')
         lines.append('')
     hybrid = [r for r in rows if r['controller'] in ('hybrid', WITH_PLAN)]
     if hybrid:

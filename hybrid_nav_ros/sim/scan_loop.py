@@ -66,6 +66,7 @@ class ScanLoopResult:
     contacts: int                        # steps that went from free space into contact
     min_body_clearance_m: float          # least body-to-surface distance over the run
     gate_interventions: int
+    recoveries: int = 0                  # back-offs the supervisor started (STUCK/BLOCKED)
     modes: dict[str, int] = field(default_factory=dict)
     positions: list[tuple[float, float]] = field(default_factory=list)
 
@@ -133,6 +134,7 @@ def run_scan_loop(world: World, *, controller: ControllerFactory = HybridControl
             result.outcome = 'stuck'
             break
     result.time_s = t
+    result.recoveries = pipeline.status_dict(t)['recoveries']
     if result.contacts:
         result.outcome = 'collided'          # a run that touched anything did not succeed
     return result

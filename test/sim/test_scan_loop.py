@@ -145,3 +145,12 @@ def test_the_unicycle_passes_the_gaps_beside_boxes_through_the_scan(name):
     res = run_scan_loop(load_world(name), robot=ROBOT, seed=0)
     assert res.outcome == 'reached', (res.outcome, res.modes)
     assert res.contacts == 0 and res.min_body_clearance_m > 0.0
+
+
+def test_the_recoveries_a_run_started_are_counted():
+    # the paper's four touching disks at σ = 1 cm: seed 5 dithers at a reduced c until the
+    # watchdog says STUCK and the supervisor backs off once; seed 0 passes without
+    world = load_world('paper_3_four_down')
+    runs = {seed: run_scan_loop(world, seed=seed) for seed in (0, 5)}
+    assert runs[0].reached and runs[0].recoveries == 0 and 'RECOVERING' not in runs[0].modes
+    assert runs[5].reached and runs[5].recoveries >= 1 and runs[5].modes['RECOVERING'] > 0

@@ -167,7 +167,9 @@ def test_quick_realworld_suite_runs_the_scenes_through_the_scan_and_reports(tmp_
                                                              ('hybrid', 'unicycle')}
     hybrid = [r for r in rows if r['controller'] == 'hybrid']
     assert all(r['reached'] == 1.0 and r['contacts'] == 0 for r in hybrid)
+    assert all(r['recoveries'] >= 0.0 for r in rows)
     path = write_report(BenchResults('test', {}, realworld=records), tmp_path)
     text = path.read_text()
     assert 'Suite 7' in text and '| tb_wall_2m | hybrid | unicycle | 100% | 0 |' in text
+    assert '| gate | recoveries |' in text
     assert (tmp_path / 'bench_realworld.png').stat().st_size > 1000
