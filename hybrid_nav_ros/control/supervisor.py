@@ -130,9 +130,10 @@ class Supervisor:
         """Back-off, carrot, automaton tick, watchdog and status for measured x at time t.
 
         ``obstacles`` is the automaton's view; ``perceived`` (default ``obstacles``) every
-        obstacle perceived, for the carrot and the straight approach's line of sight: the
-        automaton's view may keep one member of an overlapping group, and a line through
-        the others is no line of sight (:meth:`.carrot.CarrotTracker.update`).
+        obstacle perceived, for the carrot, the straight approach's line of sight and the
+        back-off: the automaton's view may keep one member of an overlapping group, and a
+        line through the others is no line of sight, nor a way out between them
+        (:meth:`.carrot.CarrotTracker.update`).
         """
         perceived = obstacles if perceived is None else perceived
         if self.status is Status.FAILED:
@@ -140,7 +141,7 @@ class Supervisor:
         replan = False
         if self.recovery.active:
             prm = self.controller.params
-            u = self.recovery.command(t, x, obstacles, prm.v_max, prm.dt)
+            u = self.recovery.command(t, x, perceived, prm.v_max, prm.dt)
             if u is not None:
                 return self._set(Supervision(Status.RECOVERING, self.recovery.reason, None, u))
             replan = self._after_backoff(x, perceived)
@@ -158,7 +159,7 @@ class Supervisor:
         stuck = self.watchdog.update(t, math.dist(x, target), tick.mode is Mode.ESCAPE)
         status, reason = self._status(tick, stuck, t)
         if status in (Status.STUCK, Status.BLOCKED):
-            status, reason = self._trigger(t, x, obstacles, status, reason)
+            status, reason = self._trigger(t, x, perceived, status, reason)
         return self._set(Supervision(status, reason, tick, tick.u, replan))
 
     def _straight(self, x: Sequence[float], obstacles: Obstacles, tick: TickResult
