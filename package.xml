@@ -25,6 +25,7 @@
   <!-- optional at run time: without it the nodes publish no TF (nodes/tf_broadcast.py) -->
   <exec_depend>tf2_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-shapely</exec_depend>
   <exec_depend>python3-networkx</exec_depend>

@@ -21,7 +21,7 @@ setup(
         (os.path.join('share', package_name, 'config', 'rooms'), glob('config/rooms/*.yaml')),
     ],
     install_requires=['setuptools'],
-    zip_safe=True,
+    zip_safe=False,
     maintainer='hybrid_nav_ros maintainers',
     maintainer_email='maintainers@hybrid-nav.dev',
     description='Hybrid feedback controller for reactive navigation among unknown obstacles.',

@@ -60,6 +60,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..compiled import kernel
 from ..perception.laser import LaserMount
 from .params import check_fields, param_field
 
@@ -142,15 +143,13 @@ def gate_command(vx: float, vy: float, wz: float, points: np.ndarray, body_radiu
     if speed == 0.0 or len(points) == 0:
         return GateResult(vx, vy, wz, 1.0, math.inf, '')
     reach = body_radius + params.stop_margin_m
-    pts, moving = swept_returns(np.asarray(points, dtype=float).reshape(-1, 2), velocities,
-                                params.moving_horizon_s, params.sweep_step_m, reach)
-    squared = np.einsum('ij,ij->i', pts, pts)
-    nearest = math.sqrt(float(squared.min()))
+    pts, moving = swept_returns(np.ascontiguousarray(points, dtype=float).reshape(-1, 2),
+                                velocities, params.moving_horizon_s, params.sweep_step_m, reach)
+    nearest = math.sqrt(least_squared_norm(pts))
     if nearest < reach:
         band = nearest + params.inside_tolerance_m
-        near = squared <= band * band
-        result = _inside(vx, vy, wz, pts[near])
-        if result.scale == 0.0 and moving[near].any():
+        result = _inside(vx, vy, wz, recedes(pts, vx, vy, band * band))
+        if result.scale == 0.0 and moving.any() and _moving_within(pts, moving, band):
             return _yield(pts[:len(points)], velocities, params.moving_horizon_s, unicycle,
                           can_reverse, speed if yield_speed is None else yield_speed,
                           wz) or result
@@ -160,12 +159,10 @@ def gate_command(vx: float, vy: float, wz: float, points: np.ndarray, body_radiu
     # beyond reach + travel cannot be met before the horizon: exact to leave it out.
     if nearest >= reach + travel:
         return GateResult(vx, vy, wz, 1.0, math.inf, '')
-    within = squared < (reach + travel) ** 2
-    pts = pts[within]
     if unicycle and abs(wz) * params.horizon_s > STRAIGHT_TURN_RAD:
-        sigma = arc_contact_distance(vx, wz, pts, reach)
+        sigma = arc_contact_distance(vx, wz, pts, reach, reach + travel)
     else:
-        sigma = line_contact_distance(vx / speed, vy / speed, pts, reach, squared[within])
+        sigma = line_contact_distance(vx / speed, vy / speed, pts, reach, reach + travel)
     if sigma >= travel:
         return GateResult(vx, vy, wz, 1.0, sigma, '')
     scale = max(0.0, min(1.0, sigma / travel))
@@ -173,6 +170,12 @@ def gate_command(vx: float, vy: float, wz: float, points: np.ndarray, body_radiu
     w_out = wz * scale if unicycle else wz
     return GateResult(vx * scale, vy * scale, w_out, scale, sigma,
                       f'return within {sigma:.2f} m of the predicted path: scaled to {scale:.2f}')
+
+
+def _moving_within(points: np.ndarray, moving: np.ndarray, band: float) -> bool:
+    """True when a point of a moving return lies within ``band`` of the origin."""
+    near = points[moving]
+    return bool((np.einsum('ij,ij->i', near, near) <= band * band).any())
 
 
 def clear_pass(vx: float, vy: float, wz: float, least_distance: float, body_radius: float,
@@ -189,52 +192,84 @@ def clear_pass(vx: float, vy: float, wz: float, least_distance: float, body_radi
     return GateResult(vx, vy, wz, 1.0, math.inf, '')
 
 
+@kernel
 def line_contact_distance(ux: float, uy: float, points: np.ndarray, reach: float,
-                          squared: np.ndarray | None = None) -> float:
+                          within: float) -> float:
     """First σ ≥ 0 with |σ·û − p| = reach for some p (G1, straight path); inf if none.
 
     Every p lies outside the reach at σ = 0 (checked by the caller), so a root exists only
     ahead or behind; the smaller root ``σ = û·p − √((û·p)² − |p|² + reach²)`` is the entry.
-    ``squared``: the |p|² of the points when the caller has them.
+    Points at ``within`` or more from the origin are left out (the caller's bound on what
+    the horizon can meet; inf: none). One compiled pass over the points.
     """
-    along = points[:, 0] * ux + points[:, 1] * uy
-    if squared is None:
-        squared = np.einsum('ij,ij->i', points, points)
-    disc = along * along - squared + reach * reach
-    hit = (disc >= 0.0) & (along > 0.0)
-    if not hit.any():
-        return math.inf
-    return float((along[hit] - np.sqrt(disc[hit])).min())
+    best = math.inf
+    reach2, within2 = reach * reach, within * within
+    for i in range(points.shape[0]):
+        px, py = points[i, 0], points[i, 1]
+        squared = px * px + py * py
+        along = px * ux + py * uy
+        if squared >= within2 or along <= 0.0:
+            continue
+        disc = along * along - squared + reach2
+        if disc >= 0.0:
+            best = min(best, along - math.sqrt(disc))
+    return best
 
 
-def arc_contact_distance(v: float, omega: float, points: np.ndarray, reach: float) -> float:
+@kernel
+def arc_contact_distance(v: float, omega: float, points: np.ndarray, reach: float,
+                         within: float) -> float:
     """First arc length σ ≥ 0 at which the body centre on the arc of (v, ω) meets a reach
     circle about some p (G1, unicycle); inf if none within one full turn.
 
     The centre moves on the circle of radius ρ_a = |v/ω| about C = (0, v/ω) in base_link,
     starting at the origin and turning about C in the sense of ω. A point at distance D from
     C is met when the angle between (c − C) and (p − C) reaches Δ* with
-    ``cos Δ* = (ρ_a² + D² − reach²) / (2·ρ_a·D)`` (law of cosines).
+    ``cos Δ* = (ρ_a² + D² − reach²) / (2·ρ_a·D)`` (law of cosines). Points at ``within`` or
+    more from the origin are left out (inf: none). One compiled pass over the points.
     """
     radius_signed = v / omega
     rho_a = abs(radius_signed)
-    rel = points - np.array([0.0, radius_signed])
-    dist = np.hypot(rel[:, 0], rel[:, 1])
-    with np.errstate(divide='ignore', invalid='ignore'):
-        cos_star = (rho_a * rho_a + dist * dist - reach * reach) / (2.0 * rho_a * dist)
-    met = np.abs(cos_star) <= 1.0
-    if not met.any():
-        return math.inf
     turn = 1.0 if omega > 0.0 else -1.0                    # the centre turns with ω
     start = math.atan2(-radius_signed, 0.0)                  # angle of the origin about C
-    angle_p = np.arctan2(rel[met, 1], rel[met, 0])
-    # angular travel (in the direction of motion) from the start to p's angle, in [0, 2π)
-    ahead = np.mod(turn * (angle_p - start), 2.0 * math.pi)
-    entry = ahead - np.arccos(cos_star[met])
-    entry = entry[entry >= 0.0]
-    if not len(entry):
-        return math.inf
-    return float(entry.min() * rho_a)
+    best, within2, full = math.inf, within * within, 2.0 * math.pi
+    for i in range(points.shape[0]):
+        px, py = points[i, 0], points[i, 1]
+        if px * px + py * py >= within2:
+            continue
+        rx, ry = px, py - radius_signed
+        dist = math.sqrt(rx * rx + ry * ry)
+        if dist == 0.0:
+            continue
+        cos_star = (rho_a * rho_a + dist * dist - reach * reach) / (2.0 * rho_a * dist)
+        if not abs(cos_star) <= 1.0:
+            continue
+        # angular travel (in the direction of motion) from the start to p's angle, [0, 2π)
+        turned = turn * (math.atan2(ry, rx) - start)
+        entry = turned - full * math.floor(turned / full) - math.acos(cos_star)
+        if entry >= 0.0:
+            best = min(best, entry)
+    return best * rho_a
+
+
+@kernel
+def least_squared_norm(points: np.ndarray) -> float:
+    """min |p|² over the points (inf: none)."""
+    best = math.inf
+    for i in range(points.shape[0]):
+        best = min(best, points[i, 0] * points[i, 0] + points[i, 1] * points[i, 1])
+    return best
+
+
+@kernel
+def recedes(points: np.ndarray, vx: float, vy: float, band2: float) -> bool:
+    """True when the velocity (vx, vy) moves away from every point with |p|² ≤ band2
+    (d|c − p|²/dt at c = 0 is −2 p·ċ < 0 for each)."""
+    for i in range(points.shape[0]):
+        px, py = points[i, 0], points[i, 1]
+        if px * px + py * py <= band2 and px * vx + py * vy >= 0.0:
+            return False
+    return True
 
 
 def swept_returns(points: np.ndarray, velocities: np.ndarray | None, horizon: float,
@@ -316,11 +351,10 @@ def least_clearance(points: np.ndarray, velocities: np.ndarray, vx: float, vy: f
     return float(np.sqrt(np.einsum('ij,ij->i', rel, rel).min()))
 
 
-def _inside(vx: float, vy: float, wz: float, near: np.ndarray) -> GateResult:
-    """G3: pass a command only if it moves the body away from every nearest return."""
-    # d|c − p|²/dt at c = 0 is −2 p·ċ; the initial velocity of either model is (vx, vy).
-    closing = near[:, 0] * vx + near[:, 1] * vy
-    if (closing < 0.0).all():
+def _inside(vx: float, vy: float, wz: float, away: bool) -> GateResult:
+    """G3: pass a command only if it moves the body away from every nearest return
+    (``away``: :func:`recedes` of the nearest band)."""
+    if away:
         return GateResult(vx, vy, wz, 1.0, 0.0, '')
     return GateResult(0.0, 0.0, wz, 0.0, 0.0,
                       'a return is inside the stop margin: translation stopped')

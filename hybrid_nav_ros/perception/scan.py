@@ -27,12 +27,12 @@ seen surface grown by ρ, whatever the parameters; there is no radius setting th
 centre deeper than the surface.
 
 Points are complex numbers (x + iy). At a few hundred returns numpy's per-call overhead, not
-the per-point work, sets the cost, so every per-point step is one numpy call for all clusters
-(reduceat over contiguous tiles) and the per-cluster algebra (a handful) is on Python
-scalars. Work per scan is bounded: the first fit covers every return once, each of the
-:data:`MAX_SPLIT_ROUNDS` split rounds fits only the pieces it cuts, each merge pass fits
-only its candidate pairs (:func:`_fit_circles`), so no return is fitted more than
-1 + MAX_SPLIT_ROUNDS times before the merges.
+the per-point work, sets the cost, so the fits of all tiles are one compiled pass
+(:mod:`.tile_fit`), the other per-point steps one numpy call for all clusters, and the
+per-cluster logic (a handful) is on Python scalars. Work per scan is bounded: the first fit
+covers every return once, each of the :data:`MAX_SPLIT_ROUNDS` split rounds fits only the
+pieces it cuts, each merge pass fits only its candidate pairs (:func:`_fit_circles`), so no
+return is fitted more than 1 + MAX_SPLIT_ROUNDS times before the merges.
 """
 
 from __future__ import annotations
@@ -48,6 +48,7 @@ from typing import Sequence
 import numpy as np
 
 from .laser import LaserMount
+from .tile_fit import fit_tiles
 from ..control.geometry import Obstacles
 from ..control.params import check_fields, param_field
 from ..errors import HybridNavError, ParameterError
@@ -56,8 +57,8 @@ FULL_TURN = 2.0 * math.pi
 #: Gauss–Newton steps of the circle fit after the algebraic (Kåsa) start; the residuals are
 #: then evaluated at the final centre. Measured against the converged fit with σ = 1 cm on
 #: partial arcs (1440 beams): one step leaves < 0.2 mm for r ≥ 0.3 m, 3 mm at r = 0.1 m and
-#: 13 mm on 5 cm legs (a 2nd step: 3 mm), within the radius tolerances; each step costs about
-#: 8 numpy calls per scan.
+#: 13 mm on 5 cm legs (a 2nd step: 3 mm), within the radius tolerances; each step is one
+#: more compiled pass over the returns.
 FIT_ITERATIONS = 1
 #: Levenberg damping of the 2×2 Gauss–Newton system, relative to the squared point count.
 FIT_DAMPING = 1e-9
@@ -433,184 +434,22 @@ class _Fit:
 FIT_COLUMNS = operator.attrgetter(*(f.name for f in fields(_Fit)))
 
 
-def _moments(points: np.ndarray) -> np.ndarray:
-    """The per-return quantities whose tile sums :func:`_fit_tiles` needs, concatenated:
-    p, p², |p|², p|p|²."""
-    square = np.abs(points)
-    square *= square
-    return np.concatenate((points, points * points, square, points * square))
-
-
 def _fit_tiles(points: np.ndarray, starts: list[int], sizes: list[int],
                params: ScanParams) -> _Fit:
-    """Circle and line fits of every tile, vectorised over the tiles, which cover ``points``
-    in order (tile sums of the :func:`_moments`).
-
-    Line: the total-least-squares line through the mean, direction ½·arg Σw² (w = p − mean),
-    RMS residual √((Σ|w|² − |Σw²|)/2n) (the smaller eigenvalue of the scatter matrix).
-    Circle: Kåsa's algebraic fit in centred coordinates (solve Σ w wᵀ z = ½ Σ w|w|², centre
-    mean + z, r² = |z|² + Σ|w|²/n), refined by :data:`FIT_ITERATIONS` Gauss–Newton steps on
-    the geometric error Σ(|p − c| − r)² (:func:`_gauss_newton`). The largest line residual
-    of a tile (one more pass over its returns) is computed only where :func:`_classify`
-    needs it: not when the RMS already fails the flat test (max ≥ RMS), nor when the circle
-    is accepted whatever the flatness; elsewhere it is +inf.
-    """
-    count, tiles = len(points), len(starts)
-    size_arr = np.array(sizes)
-    index = np.array(_stacked(starts, count, 4))
-    raw = np.add.reduceat(_moments(points), index).tolist()
-    totals = raw[:tiles]
-    mean, direction, centre, line_rms, spread = [], [], [], [], []
-    for k in range(tiles):
-        # centred moments from the raw ones (w = p − m): Σw² = Σp² − n m², Σ|w|² = Σ|p|² −
-        # n|m|², Σ w|w|² = Σ p|p|² − m̄ Σp² − 2m Σ|p|² + 2n m|m|² (exact algebra; the
-        # cancellation costs ~1e-12 m² at lidar ranges, far below any tolerance here)
-        n, total, p2, q, t = sizes[k], raw[k], raw[tiles + k], raw[2 * tiles + k].real, \
-            raw[3 * tiles + k]
-        m = total / n
-        mm = m.real * m.real + m.imag * m.imag
-        s2 = p2 - n * m * m
-        m2 = max(q - n * mm, 0.0)
-        t = t - m.conjugate() * p2 - 2.0 * m * q + 2.0 * n * m * mm
-        mean.append(m)
-        spread.append(m2)
-        size2 = abs(s2)
-        line_rms.append(math.sqrt(max(m2 - size2, 0.0) / (2.0 * n)))
-        direction.append(cmath.sqrt(s2 / size2) if size2 else 1.0 + 0j)
-        det = m2 * m2 - size2 * size2          # 4·det Σ w wᵀ: 0 for collinear points
-        centre.append(m + (m2 * t - s2 * t.conjugate()) / det
-                      if det > 1e-12 * m2 * m2 else complex(math.nan, math.nan))
-    centre, radius, circle_misfit, circle_rms = _gauss_newton(
-        points, index, size_arr, totals, mean, spread, centre, line_rms, params)
-    good, needed = [], []
-    r_max, line_tol, circle_tol = params.r_max_m, params.line_residual_m, params.circle_residual_m
-    for k in range(tiles):
-        c, m = centre[k], mean[k]
-        ok = cmath.isfinite(c) and radius[k] <= r_max and ((c - m) * m.conjugate()).real > 0.0
-        good.append(ok)
-        if line_rms[k] <= line_tol and not (ok and circle_misfit[k] <= circle_tol
-                                            and line_rms[k] > RESOLVED_RATIO * circle_rms[k]
-                                            + 1e-9):
-            needed.append(k)
-    line_misfit = [math.inf] * tiles
-    if needed:
-        w = points - np.array(mean).repeat(size_arr)
-        line = np.abs((w * np.array(direction).conjugate().repeat(size_arr)).imag)
-        worst = np.maximum.reduceat(line, index[:tiles]).tolist()
-        for k in needed:
-            line_misfit[k] = worst[k]
+    """Circle and line fits of every tile (contiguous runs of ``points`` at ``starts``, of
+    ``sizes``) in one compiled pass (:func:`.tile_fit.fit_tiles`: total-least-squares line,
+    Kåsa's circle refined by :data:`FIT_ITERATIONS` Gauss–Newton steps, residuals at the
+    final centre), as the Python lists :func:`_classify` and the shape builders read."""
+    shapes, figures = fit_tiles(points, np.array(starts, dtype=np.int64),
+                                np.array(sizes, dtype=np.int64), params.r_max_m,
+                                FIT_ITERATIONS, FIT_DAMPING)
+    mean, direction, centre = shapes.T.tolist()
+    line_misfit, line_rms, radius, circle_misfit, circle_rms, good = figures.T.tolist()
     ends = points[starts + [s + n - 1 for s, n in zip(starts, sizes)]].tolist()
+    tiles = len(starts)
     return _Fit(list(starts), list(sizes), ends[:tiles], ends[tiles:], mean, direction,
-                line_misfit, line_rms, centre, radius, circle_misfit, circle_rms, good)
-
-
-def _stacked(starts: list[int], count: int, blocks: int) -> list[int]:
-    """reduceat indices of ``blocks`` concatenated copies of an array of ``count`` values
-    tiled at ``starts`` (one reduceat for several per-return quantities)."""
-    return [s + count * b for b in range(blocks) for s in starts]
-
-
-def _gauss_newton(points: np.ndarray, index: np.ndarray, sizes: np.ndarray,
-                  totals: list[complex], means: list[complex], spread: list[float],
-                  centres: list[complex], line_rms: list[float], params: ScanParams
-                  ) -> tuple[list[complex], list[float], list[float], list[float]]:
-    """Gauss–Newton on Σ_i(|p_i − c| − r)² per tile, with r eliminated (r = mean |p_i − c|).
-
-    With u_i = (p_i − c)/|p_i − c| and ū their mean, the residual f_i = |p_i − c| − r̄ has the
-    Jacobian ū − u_i in c, so the step solves (Σ u uᵀ − n ū ūᵀ) δ = Σ u_i f_i
-    = Σ p_i − n c − r̄ Σ u_i. In complex numbers the matrix acts as δ ↦ ½(a δ + B δ̄),
-    a = n(1 − |ū|²), B = Σ u_i² − n ū², whence δ = 2(a g − B ḡ)/(a² − |B|²). Tiles without
-    a circle (NaN centre) start from a point behind their mean and are ignored by the caller.
-
-    Returns the final centres, radii r̄, largest |f_i| and RMS of f_i, as :func:`_classify`
-    reads them. The residuals are evaluated before the last step δ (largest |f_i| =
-    max(max d − r̄, r̄ − min d); RMS from Σ f_i² = Σ|p_i − c|²
-    − n r̄², Σ|p_i − c|² = Σ|w_i|² + n|mean − c|², ``spread`` = Σ|w_i|², no per-point pass).
-    The step moves every |p_i − c| and r̄ by at most |δ|, so every f_i by at most 2|δ|:
-    after it the largest |f_i| and (triangle inequality) the RMS are within 2|δ| of those
-    before. A tile is *clear* when neither interval straddles a threshold of
-    :func:`_classify` (``circle_residual_m`` for the largest residual; for the RMS the
-    line-RMS comparisons, ``RESOLVED_RATIO``·RMS and RMS itself) and |δ|²/r̄ ≤ 1 mm (the error
-    of the first-order radius r̄ − Re(conj(ū) δ)): its decisions are those of exact
-    residuals, and it returns the bound, the RMS before the step and that radius. So is a
-    tile whose circle cannot be *good* whatever its residuals (non-finite or concave final
-    centre, or r̄ − |δ| > ``r_max_m``: no radius within |δ| of r̄ is small enough): its
-    circle figures are never read. Residuals are evaluated again at the final centres (one
-    pass) only for the tiles that are neither, so a tile's figures depend on its own returns
-    only. The per-tile algebra is Python complex arithmetic: for a handful of tiles it is
-    cheaper than numpy calls on arrays of that length. ``index`` holds the reduceat indices
-    of (at least three) concatenated per-return arrays (:func:`_stacked`).
-    """
-    counts = sizes.tolist()
-    tiles = len(counts)
-    tolerance, r_max = params.circle_residual_m, params.r_max_m
-    centres = [c if cmath.isfinite(c) else 2.0 * m for c, m in zip(centres, means)]
-    unclear: list[int] = []
-    for iteration in range(FIT_ITERATIONS):
-        offset = points - np.array(centres).repeat(sizes)
-        dist = np.abs(offset)
-        unit = offset / dist
-        sums = np.add.reduceat(np.concatenate((unit, unit * unit, dist)),
-                               index[:3 * tiles]).tolist()
-        last = iteration == FIT_ITERATIONS - 1
-        if last:
-            highest, lowest = _extremes(dist, index[:tiles])
-            mean_dist, misfit, rms = [], [], []
-        for k in range(tiles):
-            n, c, u, s = counts[k], centres[k], sums[k], sums[tiles + k]
-            r = sums[2 * tiles + k].real / n
-            g = totals[k] - n * c - r * u
-            a, b = n - (u.real * u.real + u.imag * u.imag) / n, s - u * u / n
-            den = a * a - (b.real * b.real + b.imag * b.imag) + FIT_DAMPING * n * n
-            step = 2.0 * (a * g - b * g.conjugate()) / den
-            centres[k] = c + step
-            if last:
-                worst, moved = max(highest[k] - r, r - lowest[k]), abs(step)
-                d = means[k] - c
-                before = math.sqrt(max(spread[k] / n + d.real * d.real + d.imag * d.imag
-                                       - r * r, 0.0))
-                if not _clear(worst, before, 2.0 * moved, r, line_rms[k], tolerance) \
-                        and _may_be_good(centres[k], means[k], r - moved, r_max):
-                    unclear.append(k)
-                mean_dist.append(r - (u.conjugate() * step).real / n)
-                misfit.append(worst + 2.0 * moved)
-                rms.append(before)
-    if unclear:
-        dist = np.abs(points - np.array(centres).repeat(sizes))
-        total = np.add.reduceat(dist, index[:tiles]).tolist()
-        highest, lowest = _extremes(dist, index[:tiles])
-        for k in unclear:
-            n, r = counts[k], total[k] / counts[k]
-            mean_dist[k], misfit[k] = r, max(highest[k] - r, r - lowest[k])
-            d = means[k] - centres[k]
-            rms[k] = math.sqrt(max(spread[k] / n + d.real * d.real + d.imag * d.imag - r * r,
-                                   0.0))
-    return centres, mean_dist, misfit, rms
-
-
-def _extremes(dist: np.ndarray, index: np.ndarray) -> tuple[list[float], list[float]]:
-    """Largest and smallest distance of every tile (``index``: the tiles' starts)."""
-    return np.maximum.reduceat(dist, index).tolist(), np.minimum.reduceat(dist, index).tolist()
-
-
-def _clear(worst: float, rms: float, slack: float, radius: float, line_rms: float,
-           tolerance: float) -> bool:
-    """True when residuals within ``slack`` of (worst, rms) give the decisions of
-    :func:`_classify` that (worst, rms) give, and the first-order radius is within 1 mm."""
-    if not slack * slack <= 4e-3 * radius:                 # |δ|² ≤ 1e-3·r̄ (NaN: False)
-        return False
-    if not (worst + slack <= tolerance or worst - slack > tolerance):
-        return False
-    low, high = max(rms - slack, 0.0), rms + slack
-    return ((line_rms > RESOLVED_RATIO * high + 1e-9) == (line_rms > RESOLVED_RATIO * low + 1e-9)
-            and (high < line_rms) == (low < line_rms))
-
-
-def _may_be_good(centre: complex, mean: complex, smallest_radius: float, r_max: float) -> bool:
-    """False when a circle of this final centre, and of a radius of at least
-    ``smallest_radius``, fails the *good* test of :func:`_fit_tiles` whatever its residuals."""
-    return (cmath.isfinite(centre) and smallest_radius <= r_max
-            and ((centre - mean) * mean.conjugate()).real > 0.0)
+                line_misfit, line_rms, centre, radius, circle_misfit, circle_rms,
+                [g > 0.0 for g in good])
 
 
 @dataclass
@@ -728,7 +567,7 @@ def _fit_shapes(points: np.ndarray, starts: list[int], sizes: list[int], increme
                                      round_ < MAX_SPLIT_ROUNDS, sight)
     if len(kinds) > len(starts) and ROUND & set(kinds):
         fit, kinds, cluster = _merge_circles(points, fit, kinds, cluster, params, sight)
-    kinds = _corner_fragments(points, fit, kinds, cluster, params)
+    kinds = _corner_fragments(fit, kinds, cluster, params)
     shapes = _Shapes()
     segments: list[int] = []
     for k, kind in enumerate(kinds):
@@ -742,7 +581,7 @@ def _fit_shapes(points: np.ndarray, starts: list[int], sizes: list[int], increme
     return shapes
 
 
-def _corner_fragments(points: np.ndarray, fit: _Fit, kinds: list[int], cluster: list[int],
+def _corner_fragments(fit: _Fit, kinds: list[int], cluster: list[int],
                       params: ScanParams) -> list[int]:
     """``kinds`` with every flat round tile that meets a neighbouring SEGMENT of its cluster
     at a corner turned into a SEGMENT: the face of a box (or a wall) seen at a grazing angle.
@@ -768,7 +607,7 @@ def _corner_fragments(points: np.ndarray, fit: _Fit, kinds: list[int], cluster: 
             continue
         fragment = j if kinds[k] == SEGMENT else k
         if not (_fragment_kind(fit, fragment, kinds[fragment])
-                and _flat(points, fit, fragment, params)):
+                and _flat(fit, fragment, params)):
             continue
         left, right = _segment_ends(fit, k), _segment_ends(fit, j)
         corner = _crossing(*left, *right)
@@ -803,11 +642,9 @@ def _fragment_kind(fit: _Fit, k: int, kind: int) -> bool:
     return kind == SMALL or (kind == CIRCLE and fit.sizes[k] >= RESOLVING_RETURNS)
 
 
-def _flat(points: np.ndarray, fit: _Fit, k: int, params: ScanParams) -> bool:
+def _flat(fit: _Fit, k: int, params: ScanParams) -> bool:
     """Every return of tile k within ``line_residual_m`` of the tile's least-squares line."""
-    run = points[fit.starts[k]:fit.starts[k] + fit.sizes[k]] - fit.mean[k]
-    return float(np.abs((run * fit.direction[k].conjugate()).imag).max()) \
-        <= params.line_residual_m
+    return fit.line_misfit[k] <= params.line_residual_m
 
 
 def _classify(fit: _Fit, k: int, params: ScanParams, splittable: bool) -> int:

@@ -90,10 +90,10 @@ def test_arc_and_line_contact_distances_match_the_sampled_path(v, w, points):
     if not len(points) or abs(v) < 1e-3:
         return
     if abs(w) < 1e-3:
-        exact = line_contact_distance(math.copysign(1.0, v), 0.0, points, REACH)
+        exact = line_contact_distance(math.copysign(1.0, v), 0.0, points, REACH, math.inf)
         centres = path_centres(math.copysign(1.0, v), 0.0, 0.0, False, 6.0)
     else:
-        exact = arc_contact_distance(v, w, points, REACH)
+        exact = arc_contact_distance(v, w, points, REACH, math.inf)
         turn_time = 2.0 * math.pi / abs(w)
         centres = path_centres(v, 0.0, w, True, turn_time, samples=4000)
     sampled = sampled_contact(centres, points, REACH)
