@@ -61,7 +61,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..compiled import kernel
-from ..perception.laser import LaserMount
 from .params import check_fields, param_field
 
 #: |ω|·(horizon path) below which an arc is treated as a line [rad] (curvature negligible).
@@ -358,39 +357,3 @@ def _inside(vx: float, vy: float, wz: float, away: bool) -> GateResult:
         return GateResult(vx, vy, wz, 1.0, 0.0, '')
     return GateResult(0.0, 0.0, wz, 0.0, 0.0,
                       'a return is inside the stop margin: translation stopped')
-
-
-def returns_in_base(ranges: np.ndarray, angle_min: float, angle_increment: float,
-                    range_min: float, range_max: float, mount: LaserMount) -> np.ndarray:
-    """The gate's points: every return of a scan that marks an object, in base_link (n, 2).
-
-    REP-117: finite ranges in [range_min, range_max] are returns; −inf means an object closer
-    than range_min, placed at range_min on its beam (the nearest it can be and still be
-    measured: the conservative choice); NaN, +inf and out-of-range values mark nothing.
-    """
-    return _returns(ranges, angle_min, angle_increment, range_min, range_max,
-                    mount.laser_offset, mount.laser_yaw_rad)
-
-
-def returns_in_odom(ranges: np.ndarray, angle_min: float, angle_increment: float,
-                    range_min: float, range_max: float, mount: LaserMount,
-                    pose: tuple[float, float, float]) -> np.ndarray:
-    """The returns of :func:`returns_in_base` placed in odom with the robot ``pose``
-    (x, y, yaw) in one pass (the pipeline keeps them there between scans)."""
-    origin, heading = mount.laser_in_odom(pose)
-    return _returns(ranges, angle_min, angle_increment, range_min, range_max, origin, heading)
-
-
-def _returns(ranges: np.ndarray, angle_min: float, angle_increment: float, range_min: float,
-             range_max: float, origin: complex, heading: float) -> np.ndarray:
-    """Valid returns (REP-117, see :func:`returns_in_base`) of a laser at ``origin`` whose
-    x axis points at ``heading``, in the frame of both (n, 2)."""
-    r = np.asarray(ranges, dtype=float).ravel()
-    r = np.where(r == -math.inf, range_min, r)
-    index = ((r >= range_min) & (r <= range_max)).nonzero()[0]
-    angles = (angle_min + heading) + angle_increment * index
-    rr = r[index]
-    out = np.empty((len(index), 2))
-    out[:, 0] = origin.real + rr * np.cos(angles)
-    out[:, 1] = origin.imag + rr * np.sin(angles)
-    return out

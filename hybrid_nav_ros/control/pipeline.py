@@ -79,7 +79,7 @@ from .automaton import HybridController, JumpEvent, Mode, TickResult
 from .carrot import CarrotParams
 from ..errors import HybridNavError, ParameterError
 from .final_approach import APPROACH, ApproachCommand, FinalApproach
-from .gate import GateParams, GateResult, clear_pass, gate_command, returns_in_odom
+from .gate import GateParams, GateResult, clear_pass, gate_command
 from .geometry import Obstacles, Vec
 from .merging import merge_overlapping, nearest_of_overlapping
 from .moving import MovingParams, inflate_moving, moving_disks
@@ -539,7 +539,7 @@ class ControlPipeline:
         obstacles = self.tracker.update(result.obstacles, self.params.obstacle_radius, t,
                                         origin=self.pose.value[:2])
         self.scan, self.scan_failure = _Stamped(t, obstacles), ''
-        self._keep_gate_inputs(ranges, angle_min, angle_increment, range_min, range_max)
+        self._keep_gate_inputs(result.returns)
         if self.pose.stamp_ns is not None:
             self.input_stamps['scan_pose'] = self.pose.stamp_ns
         return None
@@ -599,12 +599,11 @@ class ControlPipeline:
         return command
 
     # -- the moving-obstacle and gate stages (REAL_WORLD R5) ------------------------------
-    def _keep_gate_inputs(self, ranges: np.ndarray, angle_min: float, angle_increment: float,
-                          range_min: float, range_max: float) -> None:
+    def _keep_gate_inputs(self, returns: np.ndarray) -> None:
         """On an accepted scan: its valid returns in odom (placed with the scan's pose, as
-        the obstacles are) and the tracks' velocities, row for row with ``self.scan``."""
-        self.gate_points = returns_in_odom(ranges, angle_min, angle_increment, range_min,
-                                           range_max, self.scan_params, self.pose.value)
+        the obstacles are: :attr:`~..perception.scan.ScanResult.returns`) and the tracks'
+        velocities, row for row with ``self.scan``."""
+        self.gate_points = returns
         self.scan_velocities = self.tracker.velocities()
         self.gate_velocities, self._gate_moving = self._return_velocities(self.gate_points)
         self._gate_origin = self.pose.value[:2]

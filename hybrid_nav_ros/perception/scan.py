@@ -38,8 +38,6 @@ return is fitted more than 1 + MAX_SPLIT_ROUNDS times before the merges.
 from __future__ import annotations
 
 import cmath
-import functools
-import itertools
 import math
 import operator
 from dataclasses import dataclass, field, fields
@@ -48,7 +46,8 @@ from typing import Sequence
 import numpy as np
 
 from .laser import LaserMount
-from .tile_fit import fit_tiles
+from .returns import INVALID_AROUND, NAN_BEAMS, TOO_CLOSE_BEAMS, scan_returns
+from .tile_fit import FIRST_OF_CLUSTER, LAST_OF_CLUSTER, fit_tiles, refute_seen_through
 from ..control.geometry import Obstacles
 from ..control.params import check_fields, param_field
 from ..errors import HybridNavError, ParameterError
@@ -201,7 +200,9 @@ class ScanResult:
     (the controller then stops): an empty ``ranges`` array, or a NaN fraction above
     ``max_nan_fraction``; shapes are still computed from the remaining beams of a failed scan,
     for display only. ``clusters`` counts the kept clusters before splitting; ``circles`` and
-    ``segments`` the shapes.
+    ``segments`` the shapes. ``returns`` (n, 2) are every return in odom (REP-117: finite
+    ranges in [range_min, range_max], −inf placed at range_min on its beam, the nearest it can
+    be: the conservative choice), the raw points the collision gate keeps clear of.
     """
 
     obstacles: Obstacles = field(default_factory=Obstacles)
@@ -212,6 +213,7 @@ class ScanResult:
     failure: str = ''
     circles: int = 0
     segments: int = 0
+    returns: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
     @property
     def ok(self) -> bool:
@@ -256,46 +258,43 @@ def extract_obstacles(ranges: Sequence[float] | np.ndarray, angle_min: float,
             raise ScanError(str(err)) from None
     if not beams:
         return ScanResult(failure='empty scan: no beams')
-    nan_fraction, invalid, too_close = 0.0, None, None
-    if not r.min() >= range_min:            # some beam is NaN, −inf or below range_min
-        nan_fraction = np.count_nonzero(np.isnan(r)) / beams
-        too_close = r == -math.inf
-        r = np.where(too_close, range_min, r)           # −inf: a return at range_min
-        invalid = (~(r >= range_min)).nonzero()[0]      # NaN, or finite below range_min
+    points, beam_index, too_close, breaks, counts = scan_returns(
+        r, float(angle_min), float(angle_increment), float(range_min), float(range_max),
+        params.cluster_gap_m, params.max_dropout_beams)
+    nan_fraction = counts.item(NAN_BEAMS) / beams
     failure = ''
     if nan_fraction > params.max_nan_fraction:
         failure = (f'sensor failure: {nan_fraction:.0%} of {beams} beams are NaN '
                    f'(max_nan_fraction = {params.max_nan_fraction:g})')
-    returned = r <= range_max
-    if invalid is not None:                 # else every beam is at least range_min
-        returned &= r >= range_min
-    beam_index = returned.nonzero()[0]
-    points = r[beam_index] * _beam_directions(float(angle_min), float(angle_increment),
-                                              beams)[beam_index]
+    position, yaw = params.laser_in_odom(pose)
+    returns = (position + cmath.exp(1j * yaw) * points).view(float).reshape(-1, 2)
     wraps = _covers_full_circle(beams, angle_increment)
-    order, starts, sizes = _clusters(points, beam_index, beams, invalid, wraps, params)
+    order, starts, sizes = _clusters(points, beam_index, beams, breaks.tolist(),
+                                     counts.item(INVALID_AROUND), wraps, params)
     if order is not None:
-        points, beam_index = points[order], beam_index[order]
+        points, beam_index, too_close = points[order], beam_index[order], too_close[order]
     least = params.min_cluster_points
     clusters = len([n for n in sizes if n >= least])
     shapes = _Shapes()
     if clusters:
         keep = np.repeat(np.array(sizes) >= least, sizes) if clusters < len(sizes) else None
-        if too_close is not None and too_close.any():
-            keep = _fit_returns(too_close[beam_index if order is None else beam_index[order]],
-                                sizes, least, keep)
+        if counts.item(TOO_CLOSE_BEAMS):
+            keep = _fit_returns(too_close.view(bool), sizes, least, keep)
         if keep is not None:                 # keep the tiling contiguous
             sizes = [n for n in np.add.reduceat(keep, np.array(starts)).tolist() if n]
             points, beam_index, starts = points[keep], beam_index[keep], [0] * len(sizes)
             for k in range(1, len(sizes)):
                 starts[k] = starts[k - 1] + sizes[k - 1]
-        sight = _Sight(r, beam_index, set(starts), {s + n - 1 for s, n in zip(starts, sizes)},
-                       float(angle_min), float(angle_increment), wraps)
+        edge = np.zeros(len(points), dtype=np.uint8)
+        edge[starts] = FIRST_OF_CLUSTER
+        edge[[s + n - 1 for s, n in zip(starts, sizes)]] |= LAST_OF_CLUSTER
+        sight = _Sight(r, beam_index, edge, float(angle_min), float(angle_increment), wraps,
+                       float(range_min))
         shapes = _fit_shapes(points, starts, sizes, abs(float(angle_increment)), params,
                              float(inflation), sight)
     obstacles = _laser_to_odom(shapes, pose, params, float(inflation))
     return ScanResult(obstacles, beams, len(beam_index), clusters, nan_fraction, failure,
-                      len(shapes.circles), len(shapes.segments))
+                      len(shapes.circles), len(shapes.segments), returns)
 
 
 def _fit_returns(too_close: np.ndarray, sizes: list[int], least: int,
@@ -335,14 +334,6 @@ def _check_header(beams: int, angle_min: float, angle_increment: float, range_mi
                         f'got {inflation!r}')
 
 
-@functools.lru_cache(maxsize=8)
-def _beam_directions(angle_min: float, angle_increment: float, beams: int) -> np.ndarray:
-    """Unit vectors e^{iθ_i} of the beams, θ_i = angle_min + i·angle_increment (cached)."""
-    directions = np.exp(1j * (angle_min + angle_increment * np.arange(beams)))
-    directions.setflags(write=False)
-    return directions
-
-
 def _covers_full_circle(beams: int, angle_increment: float) -> bool:
     """True when the beams go all the way round (last beam next to the first).
 
@@ -352,32 +343,27 @@ def _covers_full_circle(beams: int, angle_increment: float) -> bool:
     return beams * abs(angle_increment) >= FULL_TURN - 0.5 * abs(angle_increment)
 
 
-def _clusters(points: np.ndarray, beam_index: np.ndarray, beams: int,
-              invalid: np.ndarray | None, wraps: bool,
+def _clusters(points: np.ndarray, beam_index: np.ndarray, beams: int, breaks: list[int],
+              invalid_around: int, wraps: bool,
               params: ScanParams) -> tuple[np.ndarray | None, list[int], list[int]]:
     """Cluster the returns (in beam order); return every cluster, kept or not.
 
-    Return k is beam ``beam_index[k]`` of ``beams``; ``invalid`` are the beams that are
-    neither a return nor a no-return (NaN, or finite below range_min; None: there are none);
-    on a full circle (``wraps``) the last return is followed by the first. Consecutive returns
-    ``steps`` beams apart are linked iff at most ``max_dropout_beams`` of the beams between
-    them are no-returns (+inf, beyond range_max) and their points are at most
-    ``cluster_gap_m·steps`` apart. Invalid beams never break a link: NaN says nothing about
-    its direction (REP-117 "invalid reading"). A short no-return run is a dropout when the
-    returns on either side are that close: were it a real opening, it would be at most
-    ``cluster_gap_m·steps`` wide, and joining across it only adds obstacle. Returns the order
-    of the returns cluster after cluster (None when that is beam order, i.e. unless the first
-    cluster continues the last one round the circle), each cluster's start in it and its size.
+    Return k is beam ``beam_index[k]`` of ``beams``; ``breaks`` are the returns that do not
+    continue the one before (:func:`.returns.scan_returns`: consecutive returns ``steps``
+    beams apart are linked iff at most ``max_dropout_beams`` of the beams between them are
+    no-returns, +inf or beyond range_max, and their points are at most ``cluster_gap_m·steps``
+    apart; invalid beams never break a link: NaN says nothing about its direction, REP-117
+    "invalid reading"). A short no-return run is a dropout when the returns on either side
+    are that close: were it a real opening, it would be at most ``cluster_gap_m·steps`` wide,
+    and joining across it only adds obstacle. On a full circle (``wraps``) the last return is
+    followed by the first, with ``invalid_around`` invalid beams between them. Returns the
+    order of the returns cluster after cluster (None when that is beam order, i.e. unless the
+    first cluster continues the last one round the circle), each cluster's start in it and
+    its size.
     """
     count = len(points)
     if count < params.min_cluster_points:
         return None, [], []
-    gap, dropouts = params.cluster_gap_m, params.max_dropout_beams
-    steps = beam_index[1:] - beam_index[:-1]
-    invalid_between, invalid_around = _invalid_between(beam_index, invalid)
-    broken = ((steps > invalid_between + (dropouts + 1))
-              | (np.abs(points[1:] - points[:-1]) > gap * steps))
-    breaks = [k + 1 for k in broken.nonzero()[0].tolist()]
     order = None
     # on a full circle the last and the first return are linked like any other pair
     if breaks and wraps and _links_around(points, beam_index, beams, invalid_around, params):
@@ -389,16 +375,6 @@ def _clusters(points: np.ndarray, beam_index: np.ndarray, beams: int,
         starts = [0] + breaks
     sizes = [end - start for start, end in zip(starts, starts[1:] + [count])]
     return order, starts, sizes
-
-
-def _invalid_between(beam_index: np.ndarray,
-                     invalid: np.ndarray | None) -> tuple[np.ndarray | int, int]:
-    """Invalid beams between consecutive returns, and between the last and (round the
-    circle) the first return; 0 when the scan has none (the usual case)."""
-    if invalid is None or not len(invalid):
-        return 0, 0
-    before = invalid.searchsorted(beam_index)
-    return before[1:] - before[:-1], before.item(0) + len(invalid) - before.item(-1)
 
 
 def _links_around(points: np.ndarray, beam_index: np.ndarray, beams: int,
@@ -434,107 +410,51 @@ class _Fit:
 FIT_COLUMNS = operator.attrgetter(*(f.name for f in fields(_Fit)))
 
 
-def _fit_tiles(points: np.ndarray, starts: list[int], sizes: list[int],
-               params: ScanParams) -> _Fit:
-    """Circle and line fits of every tile (contiguous runs of ``points`` at ``starts``, of
-    ``sizes``) in one compiled pass (:func:`.tile_fit.fit_tiles`: total-least-squares line,
-    Kåsa's circle refined by :data:`FIT_ITERATIONS` Gauss–Newton steps, residuals at the
-    final centre), as the Python lists :func:`_classify` and the shape builders read."""
-    shapes, figures = fit_tiles(points, np.array(starts, dtype=np.int64),
-                                np.array(sizes, dtype=np.int64), params.r_max_m,
-                                FIT_ITERATIONS, FIT_DAMPING)
-    mean, direction, centre = shapes.T.tolist()
-    line_misfit, line_rms, radius, circle_misfit, circle_rms, good = figures.T.tolist()
-    ends = points[starts + [s + n - 1 for s, n in zip(starts, sizes)]].tolist()
-    tiles = len(starts)
-    return _Fit(list(starts), list(sizes), ends[:tiles], ends[tiles:], mean, direction,
-                line_misfit, line_rms, centre, radius, circle_misfit, circle_rms,
-                [g > 0.0 for g in good])
-
-
 @dataclass
 class _Sight:
-    """What the beams beside each tile saw: the free-space test of a circle (R3).
+    """What the beams beside each tile saw: the free-space test of a circle (R3,
+    :func:`.tile_fit.refute_seen_through`).
 
     ``ranges`` holds every beam's range (+inf: no return, NaN: no information), ``beam`` the
-    beam number of each return in the order of the fitted points, ``firsts`` / ``lasts`` the
-    indices of the returns that start / end a cluster."""
+    beam number of each return in the order of the fitted points, ``edge`` whether each
+    return starts / ends its cluster (FIRST_OF_CLUSTER, LAST_OF_CLUSTER flags)."""
 
     ranges: np.ndarray
     beam: np.ndarray
-    firsts: set[int]
-    lasts: set[int]
+    edge: np.ndarray
     angle_min: float
     increment: float
     wraps: bool
-
-    def beside(self, i: int, step: int) -> tuple[complex, float] | None:
-        """(unit direction, range) of the beam beside return i on the side ``step`` (±1) when
-        i ends its cluster there: a no-return, or another cluster's return. None inside a
-        cluster (a return of the same surface, or an outlier of it, is no free space) and
-        when the beam says nothing (NaN, or past the end of a scan that is not a full
-        circle)."""
-        if i not in (self.lasts if step > 0 else self.firsts):
-            return None
-        b, count = self.beam.item(i) + step, len(self.ranges)
-        if not 0 <= b < count:
-            if not self.wraps:
-                return None
-            b %= count
-        seen = self.ranges.item(b)
-        if math.isnan(seen):
-            return None
-        return cmath.exp(1j * (self.angle_min + b * self.increment)), seen
-
-
-def _refute_seen_through(fit: _Fit, sight: _Sight | None, params: ScanParams) -> _Fit:
-    """Mark a good circle not good when a beam beside its tile passes through it, deeper than
-    ``circle_residual_m``, and sees farther than where it would enter the disk (free space
-    where the disk would be: no disk is there). A flat face with one return of the next
-    surface (a box's far corner, the wall behind a box) fits a circle of 1 m within the
-    tolerance, yet the beams beside it see through that circle by 0.3–0.6 m; the beams beside
-    a real disk graze it at most (its silhouette lies between the last return and the next
-    beam), and a beam stopped nearer (an occluder) refutes nothing. Returns ``fit``."""
-    if sight is None:
-        return fit
-    tol = params.circle_residual_m
-    for k, ok in enumerate(fit.good):
-        if not ok:
-            continue
-        c, radius = fit.centre[k], fit.radius[k]
-        ends = (fit.starts[k], -1), (fit.starts[k] + fit.sizes[k] - 1, 1)
-        for i, step in ends:
-            ray = sight.beside(i, step)
-            if ray is None:
-                continue
-            local = c * ray[0].conjugate()                 # centre in the ray's frame
-            depth = radius - abs(local.imag)
-            if depth > tol and local.real > 0.0 and ray[1] > local.real - math.sqrt(
-                    depth * (2.0 * radius - depth)) + tol:
-                fit.good[k] = False
-                break
-    return fit
+    range_min: float
 
 
 def _fit_circles(points: np.ndarray, tiles: list[tuple[int, int]], params: ScanParams,
                  sight: _Sight | None) -> _Fit:
-    """:func:`_fit_tiles` of ``tiles`` (start, size: runs of ``points``, not necessarily all
-    of them, possibly overlapping) with the circles the scan sees through marked not
-    good (:func:`_refute_seen_through`).
+    """Circle and line fits of ``tiles`` (start, size: runs of ``points``, not necessarily
+    all of them, possibly overlapping) in one compiled pass (:func:`.tile_fit.fit_tiles`:
+    total-least-squares line, Kåsa's circle refined by :data:`FIT_ITERATIONS` Gauss–Newton
+    steps, residuals at the final centre), with the circles the scan sees through marked
+    not good (:func:`.tile_fit.refute_seen_through`), as the Python lists :func:`_classify`
+    and the shape builders read.
 
     A tile's fit depends on its own returns only, so a split or a merge fits just the tiles
-    it makes and keeps the fits of the others (:func:`_spliced`): the returns of ``tiles``
-    are gathered into one contiguous run when they do not already cover ``points``.
+    it makes and keeps the fits of the others (:func:`_spliced`).
     """
-    starts, sizes = [s for s, _ in tiles], [n for _, n in tiles]
-    packed = list(itertools.accumulate(sizes[:-1], initial=0))
-    if starts == packed and packed[-1] + sizes[-1] == len(points):
-        fit = _fit_tiles(points, starts, sizes, params)
-    else:
-        run = np.concatenate([points[s:s + n] for s, n in tiles])
-        fit = _fit_tiles(run, packed, sizes, params)
-        fit.starts = starts
-    return _refute_seen_through(fit, sight, params)
+    starts = [s for s, _ in tiles]
+    sizes = [n for _, n in tiles]
+    start_arr, size_arr = np.array(starts, dtype=np.int64), np.array(sizes, dtype=np.int64)
+    shapes, figures = fit_tiles(points, start_arr, size_arr, params.r_max_m, FIT_ITERATIONS,
+                                FIT_DAMPING)
+    if sight is not None:
+        refute_seen_through(shapes, figures, start_arr, size_arr, sight.ranges, sight.beam,
+                            sight.edge, sight.angle_min, sight.increment, sight.wraps,
+                            sight.range_min, params.circle_residual_m)
+    mean, direction, centre = shapes.T.tolist()
+    line_misfit, line_rms, radius, circle_misfit, circle_rms, good = figures.T.tolist()
+    ends = points[starts + [s + n - 1 for s, n in zip(starts, sizes)]].tolist()
+    count = len(starts)
+    return _Fit(starts, sizes, ends[:count], ends[count:], mean, direction, line_misfit,
+                line_rms, centre, radius, circle_misfit, circle_rms, [g > 0.0 for g in good])
 
 
 def _spliced(old: _Fit, new: _Fit, order: list[int]) -> _Fit:

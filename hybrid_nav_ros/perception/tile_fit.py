@@ -131,3 +131,54 @@ def _line_misfit(run: np.ndarray, mean: complex, direction: complex) -> float:
     for i in range(run.shape[0]):
         worst = max(worst, abs(((run[i] - mean) * across).imag))
     return worst
+
+
+#: Flags of :func:`refute_seen_through`'s ``edge`` array: the return starts / ends its cluster.
+FIRST_OF_CLUSTER, LAST_OF_CLUSTER = 1, 2
+
+
+@kernel
+def refute_seen_through(shapes: np.ndarray, figures: np.ndarray, starts: np.ndarray,
+                        sizes: np.ndarray, ranges: np.ndarray, beam: np.ndarray,
+                        edge: np.ndarray, angle_min: float, increment: float, wraps: bool,
+                        range_min: float, tolerance: float) -> None:
+    """Mark a good circle not good (``figures[k, GOOD]`` = 0, in place) when a beam beside
+    its tile passes through it, deeper than ``tolerance``, and sees farther than where it
+    would enter the disk: free space where the disk would be, so no disk is there.
+
+    A flat face with one return of the next surface (a box's far corner, the wall behind a
+    box) fits a circle of 1 m within the tolerance, yet the beams beside it see through that
+    circle by 0.3–0.6 m; the beams beside a real disk graze it at most (its silhouette lies
+    between the last return and the next beam), and a beam stopped nearer (an occluder)
+    refutes nothing. The beam beside a tile's end return is looked at only when that return
+    ends its cluster on that side (``edge`` flags per return, ``beam`` its beam number in
+    ``ranges``): inside a cluster it is a return of the same surface. A NaN beam says
+    nothing; past the end of a scan that is not a full circle (``wraps``) there is none;
+    −inf is a return at ``range_min``.
+    """
+    count = ranges.shape[0]
+    for k in range(starts.shape[0]):
+        if figures[k, GOOD] == 0.0:
+            continue
+        centre, radius = shapes[k, CENTRE], figures[k, RADIUS]
+        for end in range(2):
+            i = starts[k] if end == 0 else starts[k] + sizes[k] - 1
+            if not edge[i] & (FIRST_OF_CLUSTER if end == 0 else LAST_OF_CLUSTER):
+                continue
+            b = beam[i] + (-1 if end == 0 else 1)
+            if b < 0 or b >= count:
+                if not wraps:
+                    continue
+                b %= count
+            seen = ranges[b]
+            if math.isnan(seen):
+                continue
+            if seen == -math.inf:
+                seen = range_min
+            angle = angle_min + b * increment
+            local = centre * complex(math.cos(angle), -math.sin(angle))   # the ray's frame
+            depth = radius - abs(local.imag)
+            if depth > tolerance and local.real > 0.0 and seen > local.real - math.sqrt(
+                    depth * (2.0 * radius - depth)) + tolerance:
+                figures[k, GOOD] = 0.0
+                break

@@ -136,11 +136,11 @@ def test_applied_every_tick_the_robot_slows_down_and_never_reaches_the_margin():
 
 
 def test_gate_points_keep_returns_and_too_close_beams_in_base_link():
-    from hybrid_nav_ros.control.gate import returns_in_base
-    from hybrid_nav_ros.perception.laser import LaserMount
-    mount = LaserMount(laser_x_m=0.1, laser_y_m=0.0, laser_yaw_rad=math.pi / 2)
+    from hybrid_nav_ros.perception.scan import ScanParams, extract_obstacles
+    mount = ScanParams(laser_x_m=0.1, laser_y_m=0.0, laser_yaw_rad=math.pi / 2)
     ranges = np.array([1.0, math.nan, math.inf, -math.inf, 0.01, 50.0])
-    pts = returns_in_base(ranges, 0.0, math.pi / 2, 0.1, 12.0, mount)
+    pts = extract_obstacles(ranges, 0.0, math.pi / 2, 0.1, 12.0, (0.0, 0.0, 0.0), mount,
+                            inflation=0.2).returns      # robot at the origin: base_link
     # beam 0 (laser +x = base +y) at 1 m; beam 3 (−inf, laser −y = base +x) at range_min
     np.testing.assert_allclose(pts, [[0.1, 1.0], [0.2, 0.0]], atol=1e-12)
 

@@ -234,16 +234,21 @@ def test_overlay_wedge_is_the_stored_capsule_boundary_and_carries_obstacles():
 
 
 def test_returns_in_odom_are_the_base_link_returns_placed_with_the_pose():
-    from hybrid_nav_ros.control.gate import returns_in_base, returns_in_odom
-    from hybrid_nav_ros.perception.laser import LaserMount
-    mount = LaserMount(laser_x_m=0.1, laser_y_m=-0.05, laser_yaw_rad=0.3)
+    from hybrid_nav_ros.perception.scan import ScanParams, extract_obstacles
+    mount = ScanParams(laser_x_m=0.1, laser_y_m=-0.05, laser_yaw_rad=0.3)
     ranges = np.random.default_rng(1).uniform(0.2, 3.0, 90)
     ranges[::7] = math.nan
     ranges[3] = -math.inf
-    base = returns_in_base(ranges, -1.0, 0.02, 0.12, 3.5, mount)
+
+    def returns(pose):
+        return extract_obstacles(ranges, -1.0, 0.02, 0.12, 3.5, pose, mount,
+                                 inflation=0.2).returns
+
+    base = returns((0.0, 0.0, 0.0))       # beam 3 (-inf) is the third return (beam 0 is NaN)
+    assert len(base) == 90 - 13 and np.hypot(*base[2] - [0.1, -0.05]) == pytest.approx(0.12)
     x, y, yaw = 1.0, -2.0, 2.5
     c, s = math.cos(yaw), math.sin(yaw)
-    odom = returns_in_odom(ranges, -1.0, 0.02, 0.12, 3.5, mount, (x, y, yaw))
+    odom = returns((x, y, yaw))
     np.testing.assert_allclose(odom, np.column_stack((x + c * base[:, 0] - s * base[:, 1],
                                                       y + s * base[:, 0] + c * base[:, 1])))
 

@@ -148,9 +148,9 @@ def test_the_unicycle_passes_the_gaps_beside_boxes_through_the_scan(name):
 
 
 def test_the_recoveries_a_run_started_are_counted():
-    # the paper's four touching disks at σ = 1 cm: seed 5 dithers at a reduced c until the
-    # watchdog says STUCK and the supervisor backs off once; seed 0 passes without
+    # the paper's four touching disks at σ = 1 cm: seed 0 dithers at a reduced c until the
+    # watchdog says STUCK and the supervisor backs off once; seed 1 passes without
     world = load_world('paper_3_four_down')
-    runs = {seed: run_scan_loop(world, seed=seed) for seed in (0, 5)}
-    assert runs[0].reached and runs[0].recoveries == 0 and 'RECOVERING' not in runs[0].modes
-    assert runs[5].reached and runs[5].recoveries >= 1 and runs[5].modes['RECOVERING'] > 0
+    runs = {seed: run_scan_loop(world, seed=seed) for seed in (0, 1)}
+    assert runs[1].reached and runs[1].recoveries == 0 and 'RECOVERING' not in runs[1].modes
+    assert runs[0].reached and runs[0].recoveries >= 1 and runs[0].modes['RECOVERING'] > 0
