@@ -148,12 +148,6 @@ def _bare_saturate(u: np.ndarray, v_max: float) -> np.ndarray:
     return u * (v_max / n) if n > v_max else u
 
 
-def reference_poses(count: int, world_name: str = COMPUTE_WORLD) -> tuple[object, np.ndarray]:
-    """World and (count, 3) poses (x, y, yaw) along the hybrid's run through a world."""
-    world, poses, _ = _run_poses(count, world_name)
-    return world, poses
-
-
 def _run_poses(count: int, world_name: str) -> tuple[object, np.ndarray, np.ndarray]:
     """World, (count, 3) poses and their times [s] along the hybrid's run through it."""
     world = load_world(world_name)
@@ -192,7 +186,7 @@ def run_compute(quick: bool) -> tuple[list[Timing], dict[str, float]]:
     the median over all calls and the median of its best pass; the goal is judged on both.
     """
     count, passes = (60, 5) if quick else (150, 20)
-    world, poses = reference_poses(count)
+    world, poses, times = _run_poses(count, COMPUTE_WORLD)
     params, target = world.params, world.target
     scans = {n: [cast_scan(p, world.shapes_at(0.0), RangeSensorParams(beams=n),
                            np.random.default_rng(k)) for k, p in enumerate(poses)]
@@ -207,15 +201,16 @@ def run_compute(quick: bool) -> tuple[list[Timing], dict[str, float]]:
     noisy = [cast_scan(p, world.shapes_at(0.0),
                        RangeSensorParams(beams=360, range_noise_sigma_m=NOISY_SIGMA_M),
                        np.random.default_rng(k)) for k, p in enumerate(poses)]
-    cases.append(('hybrid', 'pipeline360', _pipeline_step(params, target, poses, scans[360])))
-    cases.append(('hybrid', NOISY_PIPELINE, _pipeline_step(params, target, poses, noisy)))
+    cases.append(('hybrid', 'pipeline360',
+                  _pipeline_step(params, target, poses, times, scans[360])))
+    cases.append(('hybrid', NOISY_PIPELINE, _pipeline_step(params, target, poses, times, noisy)))
     dense_world, dense_poses, dense_times = _run_poses(count, DENSE_WORLD)
     dense_sensor = RangeSensorParams(beams=360, range_noise_sigma_m=NOISY_SIGMA_M)
     dense = [cast_scan(p, dense_world.shapes_at(t), dense_sensor, np.random.default_rng(k))
              for k, (p, t) in enumerate(zip(dense_poses, dense_times))]
     dense_returns = min(int(np.count_nonzero(np.isfinite(s.ranges))) for s in dense)
     cases.append(('hybrid', DENSE_PIPELINE, _pipeline_step(
-        dense_world.params, dense_world.target, dense_poses, dense)))
+        dense_world.params, dense_world.target, dense_poses, dense_times, dense)))
     cases.append(('bare-numpy', 'truth', _bare_step(params, target, poses, world.obstacles)))
     samples: list[list[np.ndarray]] = [[] for _ in cases]
     calibration = []
@@ -288,14 +283,16 @@ def _scan_step(name: str, params: ControllerParams, target: Sequence[float],
 
 
 def _pipeline_step(params: ControllerParams, target: Sequence[float], poses: np.ndarray,
-                   scans: list) -> Callable[[int], object]:
+                   times: np.ndarray, scans: list) -> Callable[[int], object]:
+    """The node's work per scan: odometry, scan and tick of one pipeline along the poses,
+    each at its own time of the run (so the tracker sees the obstacles' true motion)."""
     pipe = ControlPipeline(params)
     pipe.set_goal(*target)
     sensor = RangeSensorParams(beams=360)
 
     def step(k: int) -> None:
         pose, scan = poses[k], scans[k]
-        t = 0.05 * k
+        t = float(times[k])
         pipe.on_odom(t, float(pose[0]), float(pose[1]), float(pose[2]))
         pipe.on_scan(t, scan.ranges, scan.angle_min, scan.angle_increment,
                      sensor.range_min_m, sensor.range_max_m)
