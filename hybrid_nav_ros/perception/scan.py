@@ -47,6 +47,7 @@ import numpy as np
 
 from .laser import LaserMount
 from .returns import INVALID_AROUND, NAN_BEAMS, TOO_CLOSE_BEAMS, scan_returns
+from .splitting import CIRCLE, SEGMENT, SMALL, classify_tile, split_tiles
 from .tile_fit import FIRST_OF_CLUSTER, LAST_OF_CLUSTER, fit_tiles, refute_seen_through
 from ..control.geometry import Obstacles
 from ..control.params import check_fields, param_field
@@ -66,15 +67,9 @@ FIT_DAMPING = 1e-9
 MAX_SPLIT_ROUNDS = 5
 #: Largest sin of half the angular width used for the silhouette radius (keeps it finite).
 MAX_SILHOUETTE_SIN = 0.95
-#: A flat tile is still a circle when its line fit's RMS residual exceeds the circle fit's by
-#: this factor: the arc's curvature is resolved above the noise (an F-test in spirit; for a
-#: straight wall both are the noise σ, ratio ≈ 1; an arc of sagitta s gives about
-#: sqrt(σ² + s²/12)/σ).
-RESOLVED_RATIO = 1.5
 #: Least sin of the angle at which two pieces meet to count as a box's corner (45°): pieces
 #: of one disk seen from afar (a flat piece beside three returns) meet at a shallower angle.
 CORNER_SIN = math.sin(math.pi / 4)
-CIRCLE, SEGMENT, SPLIT, SMALL = 0, 1, 2, 3      # SMALL: a circle whose arc leaves r open
 ROUND = {CIRCLE, SMALL}
 #: Fewest returns whose circle residual can confirm a fitted radius: a circle has three
 #: parameters, so it passes through any three returns exactly (RMS 0). Three nearly
@@ -449,6 +444,12 @@ def _fit_circles(points: np.ndarray, tiles: list[tuple[int, int]], params: ScanP
         refute_seen_through(shapes, figures, start_arr, size_arr, sight.ranges, sight.beam,
                             sight.edge, sight.angle_min, sight.increment, sight.wraps,
                             sight.range_min, params.circle_residual_m)
+    return _fit_lists(points, starts, sizes, shapes, figures)
+
+
+def _fit_lists(points: np.ndarray, starts: list[int], sizes: list[int], shapes: np.ndarray,
+               figures: np.ndarray) -> _Fit:
+    """The :class:`_Fit` (Python lists) of the compiled fits of tiles ``starts``/``sizes``."""
     mean, direction, centre = shapes.T.tolist()
     line_misfit, line_rms, radius, circle_misfit, circle_rms, good = figures.T.tolist()
     ends = points[starts + [s + n - 1 for s, n in zip(starts, sizes)]].tolist()
@@ -465,26 +466,25 @@ def _spliced(old: _Fit, new: _Fit, order: list[int]) -> _Fit:
 
 
 def _fit_shapes(points: np.ndarray, starts: list[int], sizes: list[int], increment: float,
-                params: ScanParams, inflation: float, sight: _Sight | None = None) -> _Shapes:
+                params: ScanParams, inflation: float, sight: _Sight) -> _Shapes:
     """Circles and segments (laser frame) of the clusters: split, classify, merge.
 
     Every tile (at first: every cluster) is classified by :func:`_classify`; a tile that is
-    neither a circle nor flat is split in two (:func:`_cut_index`: at its most concave
-    return, else iterative end-point fit), for at most :data:`MAX_SPLIT_ROUNDS` rounds; only
-    the new pieces are fitted and classified in a round. Then adjacent pieces of one cluster
+    neither a circle nor flat is split in two (:func:`.splitting.cut_index`: at its most
+    concave return, else iterative end-point fit), for at most :data:`MAX_SPLIT_ROUNDS`
+    rounds (:func:`.splitting.split_tiles`, compiled). Then adjacent pieces of one cluster
     that one circle explains are merged back (:func:`_merge_circles`), adjacent segment
     pieces meet at their corner (:func:`_join_corners`) and collinear segments whose capsules
     overlap are merged (:func:`_merge_segments`), so a straight wall is one capsule.
     """
-    tiles = list(zip(starts, sizes))
-    cluster = list(range(len(tiles)))
-    fit = _fit_circles(points, tiles, params, sight)
-    kinds = [_classify(fit, k, params, MAX_SPLIT_ROUNDS > 0) for k in range(len(tiles))]
-    for round_ in range(1, MAX_SPLIT_ROUNDS + 1):
-        if SPLIT not in kinds:
-            break
-        fit, kinds, cluster = _split(points, fit, kinds, cluster, params,
-                                     round_ < MAX_SPLIT_ROUNDS, sight)
+    tile_starts, tile_sizes, owners, tile_kinds, shapes, figures = split_tiles(
+        points, np.array(starts, dtype=np.int64), np.array(sizes, dtype=np.int64),
+        sight.ranges, sight.beam, sight.edge, sight.angle_min, sight.increment, sight.wraps,
+        sight.range_min, params.r_max_m, params.circle_residual_m, params.line_residual_m,
+        params.min_segment_length_m, params.min_cluster_points, MAX_SPLIT_ROUNDS,
+        FIT_ITERATIONS, FIT_DAMPING)
+    fit = _fit_lists(points, tile_starts.tolist(), tile_sizes.tolist(), shapes, figures)
+    kinds, cluster = tile_kinds.tolist(), owners.tolist()
     if len(kinds) > len(starts) and ROUND & set(kinds):
         fit, kinds, cluster = _merge_circles(points, fit, kinds, cluster, params, sight)
     kinds = _corner_fragments(fit, kinds, cluster, params)
@@ -568,94 +568,12 @@ def _flat(fit: _Fit, k: int, params: ScanParams) -> bool:
 
 
 def _classify(fit: _Fit, k: int, params: ScanParams, splittable: bool) -> int:
-    """CIRCLE, SMALL, SEGMENT or SPLIT for tile k: the split test of R3.
-
-    A circle fit is *good* when every return is within ``circle_residual_m`` of it, its radius
-    is at most ``r_max_m``, its centre lies behind the returns (the surface bulges toward
-    the sensor: a concave surface is no disk) and the beams beside it do not see through it
-    (:func:`_refute_seen_through`); the tile is *flat* when every return is within
-    ``line_residual_m`` of its least-squares line.
-
-    1. Good circle, and not flat or its curvature resolved (line RMS above
-       :data:`RESOLVED_RATIO` times the circle RMS): a CIRCLE of the fitted radius (of three
-       returns: at most the small circle's, :func:`_circle`).
-    2. Flat: a SEGMENT if at least ``min_segment_length_m`` long, else SMALL, a circle whose
-       arc does not determine its radius (:func:`_circle`).
-    3. Else SPLIT (two touching disks, a corner, a curved wall), or, when the tile is too
-       short to split or the rounds are used up, the better explanation of the two (a circle
-       if its RMS residual is the smaller, else a segment).
-    """
-    good = fit.good[k]
-    flat = fit.line_misfit[k] <= params.line_residual_m
-    if good and fit.circle_misfit[k] <= params.circle_residual_m and (
-            not flat or fit.line_rms[k] > RESOLVED_RATIO * fit.circle_rms[k] + 1e-9):
-        return CIRCLE
-    if flat:
-        return SEGMENT if abs(fit.last[k] - fit.first[k]) >= params.min_segment_length_m \
-            else SMALL
-    if splittable and fit.sizes[k] >= 2 * params.min_cluster_points:
-        return SPLIT
-    return CIRCLE if good and fit.circle_rms[k] < fit.line_rms[k] else SEGMENT
-
-
-def _split(points: np.ndarray, fit: _Fit, kinds: list[int], cluster: list[int],
-           params: ScanParams, splittable: bool,
-           sight: _Sight | None) -> tuple[_Fit, list[int], list[int]]:
-    """Cut every SPLIT tile in two at :func:`_cut_index`; fit and classify the new pieces
-    (the other tiles keep their fits and kinds: a kind other than SPLIT does not depend on
-    ``splittable``)."""
-    pieces, order, new_kinds, new_cluster = [], [], [], []
-    count = len(kinds)
-    for k, kind in enumerate(kinds):
-        if kind != SPLIT:
-            order.append(k)
-            new_kinds.append(kind)
-            new_cluster.append(cluster[k])
-            continue
-        start, size = fit.starts[k], fit.sizes[k]
-        cut = _cut_index(points[start:start + size], params)
-        order += [count + len(pieces), count + len(pieces) + 1]
-        pieces += [(start, cut), (start + cut, size - cut)]
-        new_kinds += [SPLIT, SPLIT]                    # classified below
-        new_cluster += [cluster[k], cluster[k]]
-    fit = _spliced(fit, _fit_circles(points, pieces, params, sight), order)
-    for j, k in enumerate(order):
-        if k >= count:
-            new_kinds[j] = _classify(fit, j, params, splittable)
-    return fit, new_kinds, new_cluster
-
-
-def _cut_index(run: np.ndarray, params: ScanParams) -> int:
-    """Where to cut a run of returns (index of the first return of the second part).
-
-    Seen from the sensor, where two disks meet, or in a room's corner, the surface turns away
-    from it: the most concave return, measured beyond the chord between the returns a quarter
-    of the run before and after it, is the place to cut, when it lies more than
-    ``line_residual_m`` beyond that chord. Otherwise (a box's corner bulges toward the
-    sensor) the cut is at the return farthest from the chord of the whole run (iterative
-    end-point fit). Both keep ``min_cluster_points`` returns on either side.
-    """
-    size, least = len(run), params.min_cluster_points
-    reach = max(least, size // 4)
-    if size > 2 * reach:
-        middle, before = run[reach:size - reach], run[:size - 2 * reach]
-        chord = run[2 * reach:] - before
-        flipped = np.conj(chord)
-        beyond = (flipped * (middle - before)).imag
-        sensor = (flipped * -before).imag
-        concavity = -beyond * np.sign(sensor) / np.maximum(np.abs(chord), 1e-12)
-        best = int(np.argmax(concavity))
-        if concavity[best] > params.line_residual_m:
-            return min(max(reach + best, least), size - least)
-    return _end_point_cut(run, least)
-
-
-def _end_point_cut(run: np.ndarray, least: int) -> int:
-    """The iterative end-point fit's cut of a run: its return farthest from the chord of the
-    run, keeping ``least`` returns on either side."""
-    chord = run[-1] - run[0]
-    away = np.abs((np.conj(chord) * (run - run[0])).imag)
-    return min(max(int(np.argmax(away)), least), len(run) - least)
+    """CIRCLE, SMALL, SEGMENT or SPLIT for tile k (:func:`.splitting.classify_tile`)."""
+    return classify_tile(fit.good[k], fit.circle_misfit[k], fit.line_misfit[k],
+                         fit.line_rms[k], fit.circle_rms[k], fit.sizes[k],
+                         abs(fit.last[k] - fit.first[k]), splittable,
+                         params.circle_residual_m, params.line_residual_m,
+                         params.min_segment_length_m, params.min_cluster_points)
 
 
 def _merge_circles(points: np.ndarray, fit: _Fit, kinds: list[int], cluster: list[int],
