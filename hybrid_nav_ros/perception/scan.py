@@ -28,7 +28,7 @@ centre deeper than the surface.
 
 Points are complex numbers (x + iy). At a few hundred returns numpy's per-call overhead, not
 the per-point work, sets the cost, so the fits of all tiles are one compiled pass
-(:mod:`.tile_fit`), the other per-point steps one numpy call for all clusters, and the
+(:mod:`.tiles`), the other per-point steps one numpy call for all clusters, and the
 per-cluster logic (a handful) is on Python scalars. Work per scan is bounded: the first fit
 covers every return once, each of the :data:`MAX_SPLIT_ROUNDS` split rounds fits only the
 pieces it cuts, each merge pass fits only its candidate pairs (:func:`_fit_circles`), so no
@@ -47,8 +47,8 @@ import numpy as np
 
 from .laser import LaserMount
 from .returns import INVALID_AROUND, NAN_BEAMS, TOO_CLOSE_BEAMS, scan_returns
-from .splitting import CIRCLE, SEGMENT, SMALL, classify_tile, split_tiles
-from .tile_fit import FIRST_OF_CLUSTER, LAST_OF_CLUSTER, fit_tiles, refute_seen_through
+from .tiles import (CIRCLE, FIRST_OF_CLUSTER, LAST_OF_CLUSTER, SEGMENT, SMALL, classify_tile,
+                    fit_tiles, refute_seen_through, split_tiles)
 from ..control.geometry import Obstacles
 from ..control.params import check_fields, param_field
 from ..errors import HybridNavError, ParameterError
@@ -408,7 +408,7 @@ FIT_COLUMNS = operator.attrgetter(*(f.name for f in fields(_Fit)))
 @dataclass
 class _Sight:
     """What the beams beside each tile saw: the free-space test of a circle (R3,
-    :func:`.tile_fit.refute_seen_through`).
+    :func:`.tiles.refute_seen_through`).
 
     ``ranges`` holds every beam's range (+inf: no return, NaN: no information), ``beam`` the
     beam number of each return in the order of the fitted points, ``edge`` whether each
@@ -426,10 +426,10 @@ class _Sight:
 def _fit_circles(points: np.ndarray, tiles: list[tuple[int, int]], params: ScanParams,
                  sight: _Sight | None) -> _Fit:
     """Circle and line fits of ``tiles`` (start, size: runs of ``points``, not necessarily
-    all of them, possibly overlapping) in one compiled pass (:func:`.tile_fit.fit_tiles`:
+    all of them, possibly overlapping) in one compiled pass (:func:`.tiles.fit_tiles`:
     total-least-squares line, Kåsa's circle refined by :data:`FIT_ITERATIONS` Gauss–Newton
     steps, residuals at the final centre), with the circles the scan sees through marked
-    not good (:func:`.tile_fit.refute_seen_through`), as the Python lists :func:`_classify`
+    not good (:func:`.tiles.refute_seen_through`), as the Python lists :func:`_classify`
     and the shape builders read.
 
     A tile's fit depends on its own returns only, so a split or a merge fits just the tiles
@@ -470,9 +470,9 @@ def _fit_shapes(points: np.ndarray, starts: list[int], sizes: list[int], increme
     """Circles and segments (laser frame) of the clusters: split, classify, merge.
 
     Every tile (at first: every cluster) is classified by :func:`_classify`; a tile that is
-    neither a circle nor flat is split in two (:func:`.splitting.cut_index`: at its most
+    neither a circle nor flat is split in two (:func:`.tiles.cut_index`: at its most
     concave return, else iterative end-point fit), for at most :data:`MAX_SPLIT_ROUNDS`
-    rounds (:func:`.splitting.split_tiles`, compiled). Then adjacent pieces of one cluster
+    rounds (:func:`.tiles.split_tiles`, compiled). Then adjacent pieces of one cluster
     that one circle explains are merged back (:func:`_merge_circles`), adjacent segment
     pieces meet at their corner (:func:`_join_corners`) and collinear segments whose capsules
     overlap are merged (:func:`_merge_segments`), so a straight wall is one capsule.
@@ -568,7 +568,7 @@ def _flat(fit: _Fit, k: int, params: ScanParams) -> bool:
 
 
 def _classify(fit: _Fit, k: int, params: ScanParams, splittable: bool) -> int:
-    """CIRCLE, SMALL, SEGMENT or SPLIT for tile k (:func:`.splitting.classify_tile`)."""
+    """CIRCLE, SMALL, SEGMENT or SPLIT for tile k (:func:`.tiles.classify_tile`)."""
     return classify_tile(fit.good[k], fit.circle_misfit[k], fit.line_misfit[k],
                          fit.line_rms[k], fit.circle_rms[k], fit.sizes[k],
                          abs(fit.last[k] - fit.first[k]), splittable,

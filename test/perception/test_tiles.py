@@ -9,8 +9,8 @@ import math
 
 import numpy as np
 
-from hybrid_nav_ros.perception import tile_fit
-from hybrid_nav_ros.perception.tile_fit import fit_tiles
+from hybrid_nav_ros.perception import tiles as tile_fit
+from hybrid_nav_ros.perception.tiles import fit_tiles
 
 
 def _reference(run: np.ndarray, r_max: float, iterations: int) -> dict:
