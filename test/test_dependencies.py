@@ -15,7 +15,7 @@ from test.package_surface import ROOT
 #: import name → requirements.txt line (ROS Python packages come with the ros-jazzy wheels).
 REQUIREMENT_OF = {
     'numpy': 'numpy', 'yaml': 'pyyaml', 'matplotlib': 'matplotlib', 'rosbags': 'rosbags',
-    'pytest': 'pytest', 'hypothesis': 'hypothesis', 'mcap': 'mcap',
+    'numba': 'numba', 'pytest': 'pytest', 'hypothesis': 'hypothesis', 'mcap': 'mcap',
     'shapely': 'shapely', 'networkx': 'networkx', 'pytest_timeout': 'pytest-timeout',
     'rclpy': 'ros-jazzy-rclpy', 'rcl_interfaces': 'ros-jazzy-rclpy',
     'builtin_interfaces': 'ros-jazzy-rclpy', 'rosgraph_msgs': 'ros-jazzy-rclpy',

@@ -70,6 +70,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
@@ -1051,6 +1052,45 @@ def _age_problem(name: str, stamped: _Stamped | None, t: float, timeout: float) 
     if age > timeout:
         return f'{name} stale: {age:.3f} s old > timeout {timeout:g} s'
     return ''
+
+
+def warm_up_kernels() -> float:
+    """Load every compiled kernel of the scan step (hybrid_nav_ros/compiled.py) and return
+    the wall time it took [s].
+
+    numba loads a kernel from its cache, or compiles it on the first run after installation
+    (about 4 s for all), at its first call; a node calls this before it subscribes, so that
+    its first scan is not held up by that. Runs a synthetic scan (two overlapping disks, which
+    the perception splits and merges, a wall, a NaN and a −inf beam) through the perception
+    and commands through the gate for both models, with the nearest return beyond the
+    horizon, within it and inside the stop margin.
+    """
+    start = time.perf_counter()
+    beams = 360
+    directions = np.exp(1j * (-math.pi + (2.0 * math.pi / beams) * np.arange(beams)))
+    ranges = np.minimum(_disk_ranges(directions, 1.5 - 0.25j, 0.3),
+                        _disk_ranges(directions, 1.5 + 0.25j, 0.3))
+    right = directions.imag < -0.2
+    ranges[right] = np.minimum(ranges[right], -1.5 / directions.imag[right])   # wall y = −1.5
+    ranges[100], ranges[300:303] = math.nan, -math.inf      # −inf: a run too close behind
+    result = extract_obstacles(ranges, -math.pi, 2.0 * math.pi / beams, 0.12, 3.5,
+                               (0.0, 0.0, 0.0), ScanParams(), inflation=0.2)
+    nearest = float(np.hypot(*result.returns.T).min())
+    for unicycle, wz in ((False, 0.0), (True, 0.5)):
+        for ahead in (1.0, 0.4, 0.21):          # beyond the horizon, within it, inside
+            gate_command(0.3, 0.0, wz, result.returns * (ahead / nearest), 0.2, GateParams(),
+                         unicycle)
+    return time.perf_counter() - start
+
+
+def _disk_ranges(directions: np.ndarray, centre: complex, radius: float) -> np.ndarray:
+    """Range along each unit beam direction from the origin to a disk (+inf: missed)."""
+    along = (directions.conjugate() * centre).real
+    across2 = abs(centre) ** 2 - along * along
+    hit = (along > 0.0) & (across2 < radius * radius)
+    out = np.full(len(directions), math.inf)
+    out[hit] = along[hit] - np.sqrt(radius * radius - across2[hit])
+    return out
 
 
 def scan_problem(ranges: np.ndarray, range_min: float, range_max: float,

@@ -88,7 +88,7 @@ from ..control.geometry import capsule_outline
 from ..control.moving import MovingParams
 from ..control.pipeline import (FAILED, ROBOT_MODELS, Command, ControlPipeline, SafetyParams,
                                 SupervisionParams, check_gate_margin, default_gate,
-                                yaw_from_quaternion)
+                                warm_up_kernels, yaw_from_quaternion)
 from ..control.progress import ProgressParams
 from ..control.recovery import RecoveryParams
 from ..control.unicycle_mapping import UnicycleParams, feasibility_warnings
@@ -175,6 +175,7 @@ class ControllerNode(Node):
             None if self._unicycle is None else self._unicycle.value,
             gate=self._gate.value, moving=self._moving.value)
         self.pipeline.set_supervision(SupervisionParams(*(b.value for b in self._supervision)))
+        self.get_logger().info(f'compiled kernels ready in {warm_up_kernels():.2f} s')
         self._warn_feasibility()
         self._set_initial_goal()
         self._watch = CommandWatch(self._watch_params.value)

@@ -7,7 +7,8 @@
   ``range_min``; ``+inf`` and finite ranges beyond ``range_max`` *no return* (free space);
   NaN and finite ranges below ``range_min`` *invalid* (no information);
 * every return as a point ``r·e^{iθ}`` of the laser frame, θ = angle_min + i·angle_increment
-  (the ray count is the truth, angle_max is never read), with its beam number;
+  (the ray count is the truth, angle_max is never read: :func:`beam_directions`), with its
+  beam number;
 * the *breaks* of the clustering rule (perception.scan ``_clusters``): consecutive returns
   ``steps`` beams apart stay linked iff at most ``max_dropout_beams`` of the beams between
   them are no-returns (invalid beams never break a link) and their points are at most
@@ -16,6 +17,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -27,10 +29,11 @@ NAN_BEAMS, TOO_CLOSE_BEAMS, INVALID_BEAMS, INVALID_AROUND = range(4)
 
 
 @kernel
-def scan_returns(ranges: np.ndarray, angle_min: float, increment: float, range_min: float,
+def scan_returns(ranges: np.ndarray, directions: np.ndarray, range_min: float,
                  range_max: float, gap: float, dropouts: int
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The returns of a scan and their cluster breaks (module docstring).
+    """The returns of a scan and their cluster breaks (module docstring); ``directions``
+    are the beams' unit vectors e^{iθ_i} (:func:`beam_directions`).
 
     Returns the points (complex, laser frame, beam order), their beam numbers, which of them
     were −inf beams (uint8), the breaks (indices into the returns, ascending) and the counts
@@ -57,8 +60,7 @@ def scan_returns(ranges: np.ndarray, angle_min: float, increment: float, range_m
             continue
         if r > range_max:                       # no return: free space along the beam
             continue
-        angle = angle_min + increment * i
-        point = complex(r * math.cos(angle), r * math.sin(angle))
+        point = r * directions[i]
         if found == 0:
             counts[INVALID_AROUND] = invalid_since
         else:
@@ -72,3 +74,12 @@ def scan_returns(ranges: np.ndarray, angle_min: float, increment: float, range_m
         invalid_since = 0
     counts[INVALID_AROUND] += invalid_since
     return (points[:found], beam[:found], too_close[:found], breaks[:broken], counts)
+
+
+@functools.lru_cache(maxsize=8)
+def beam_directions(angle_min: float, angle_increment: float, beams: int) -> np.ndarray:
+    """Unit vectors e^{iθ_i} of the beams, θ_i = angle_min + i·angle_increment (cached: a
+    lidar sends the same header every scan)."""
+    directions = np.exp(1j * (angle_min + angle_increment * np.arange(beams)))
+    directions.setflags(write=False)
+    return directions

@@ -46,7 +46,7 @@ from typing import Sequence
 import numpy as np
 
 from .laser import LaserMount
-from .returns import INVALID_AROUND, NAN_BEAMS, TOO_CLOSE_BEAMS, scan_returns
+from .returns import INVALID_AROUND, NAN_BEAMS, TOO_CLOSE_BEAMS, beam_directions, scan_returns
 from .tiles import (CIRCLE, FIRST_OF_CLUSTER, LAST_OF_CLUSTER, SEGMENT, SMALL, classify_tile,
                     fit_tiles, refute_seen_through, split_tiles)
 from ..control.geometry import Obstacles
@@ -254,8 +254,8 @@ def extract_obstacles(ranges: Sequence[float] | np.ndarray, angle_min: float,
     if not beams:
         return ScanResult(failure='empty scan: no beams')
     points, beam_index, too_close, breaks, counts = scan_returns(
-        r, float(angle_min), float(angle_increment), float(range_min), float(range_max),
-        params.cluster_gap_m, params.max_dropout_beams)
+        r, beam_directions(float(angle_min), float(angle_increment), beams), float(range_min),
+        float(range_max), params.cluster_gap_m, params.max_dropout_beams)
     nan_fraction = counts.item(NAN_BEAMS) / beams
     failure = ''
     if nan_fraction > params.max_nan_fraction:
