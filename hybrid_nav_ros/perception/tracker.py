@@ -11,7 +11,14 @@ pieces overlap) while the two sides of a box, which touch at the corner, do not 
 disks it is the centre distance, as controller.md §5.2. Work is bounded: at most ``max_detections``
 detections per update (the nearest to the robot), so at most (max_missed_scans + 2) times that
 many live tracks, and candidate pairs come from a sort-and-sweep on x (spatial gating) instead
-of all pairs, with Python scalars only below :data:`PYTHON_PAIRS` pairs.
+of all pairs.
+
+One compiled pass (:func:`_update_tracks`) does the whole update: the sweep, the shape
+distances, the greedy matching, the filter, the misses and the new tracks. The track state is
+kept in arrays that pass is given and writes (an update of a few shapes is otherwise dominated
+by the cost of Python objects and of numpy calls on arrays of three rows); the
+:class:`Obstacles` of an update and :meth:`ObstacleTracker.velocities` are read-only views of
+those arrays, never written again (the next update writes new ones).
 
 Velocity: an alpha-beta filter on each track's centre (α = ``track_gain``, β =
 ``velocity_gain``), given the update times. A segment's centre moves along its axis whenever
@@ -34,21 +41,14 @@ radius): a rigid disk that moves keeps its radius, so its motion is kept whole.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
 
-from .scan import ScanParams, segment_gap
+from ..compiled import kernel
 from ..control.geometry import Obstacles
 from ..errors import HybridNavError
-
-#: Below this many track × detection pairs the tracker pairs them in Python scalars (cheaper
-#: than numpy's per-call overhead for a handful of shapes); beyond, a numpy sort-and-sweep.
-PYTHON_PAIRS = 150
-#: Rounding slack [m] of the lower bound that skips far capsule pairs (:meth:`_associate`).
-PRUNE_SLACK_M = 1e-9
-
+from .scan import ScanParams
 
 #: Time constant of the velocity estimate [s]: at most dt/VELOCITY_TIME_S of an innovation
 #: goes into the velocity, so a 100 Hz scan does not read 1 cm of fit jitter as 1 m/s (which
@@ -56,18 +56,12 @@ PRUNE_SLACK_M = 1e-9
 #: within about a second.
 VELOCITY_TIME_S = 0.5
 
-
-@dataclass(slots=True)
-class _Track:
-    """One tracked obstacle: fixed id, filtered capsule, velocity, update time, misses."""
-
-    id: int
-    centre: complex
-    half_axis: complex
-    radius: float
-    velocity: complex = 0j
-    t: float | None = None
-    missed: int = 0
+#: Rows of the track state's vector array (each (n, 2), x and y [m or m/s, odom]).
+CENTRE, HALF_AXIS, VELOCITY = range(3)
+#: Rows of the track state's real array: ρ [m] and the latest update time [s] (NaN: none).
+RADIUS, TIME = range(2)
+#: Rows of the track state's integer array: the id and the consecutive missed updates.
+ID, MISSED = range(2)
 
 
 class ObstacleTracker:
@@ -83,16 +77,17 @@ class ObstacleTracker:
 
     :meth:`velocities` gives the filtered velocity [m/s, odom] of each obstacle of the latest
     :meth:`obstacles`/:meth:`update` result, row for row (zero without update times).
-    :attr:`pairs_evaluated` counts the shape distances of the latest update (the work bound).
-    Call :meth:`update` only with usable detections (skip it after a failed scan).
+    :attr:`pairs_evaluated` counts the track × detection pairs the sweep examined in the
+    latest update (the work bound). Call :meth:`update` only with usable detections (skip it
+    after a failed scan).
     """
 
     def __init__(self, params: ScanParams | None = None) -> None:
         self.params = params if params is not None else ScanParams()
-        self._tracks: list[_Track] = []
         self._next_id = 0
         self.pairs_evaluated = 0
         self.ignored_detections = 0
+        self.reset()
 
     def set_params(self, params: ScanParams) -> None:
         """Use new parameters from the next update on; tracks are kept."""
@@ -100,7 +95,7 @@ class ObstacleTracker:
 
     def reset(self) -> None:
         """Forget every track; ids keep increasing, so old ids are never handed out again."""
-        self._tracks = []
+        self._keep(*_track_arrays(0), 0)
 
     def update(self, detections: Obstacles | Sequence[Sequence[float]] | np.ndarray,
                radius: float, t: float | None = None,
@@ -112,7 +107,9 @@ class ObstacleTracker:
         ``radius`` is also the b_o of the default gate. ``t`` [s] is the detections' time
         (velocities need it; None: no velocity update). ``origin`` is the robot position: when
         more than ``max_detections`` arrive, the nearest to it are kept (without it, the
-        first). Raises :class:`HybridNavError` for non-finite input, leaving tracks untouched.
+        first); a disk's velocity is that of its surface seen from it (module docstring;
+        without it, its centre's). Raises :class:`HybridNavError` for non-finite input,
+        leaving tracks untouched.
         """
         if not (math.isfinite(radius) and radius > 0.0):
             raise HybridNavError(f'tracker: radius must be finite and > 0, got {radius!r}')
@@ -123,81 +120,37 @@ class ObstacleTracker:
             raise HybridNavError('tracker: detections must be finite')
         found = self._capped(found, origin)
         params = self.params
-        centres = found.centres.view(complex).ravel().tolist()
-        halves = found.half_axes.view(complex).ravel().tolist()
-        radii = found.radii.tolist()
-        matched = self._associate(centres, halves, radii, t,
-                                  params.association_radius(radius))
-        viewpoint = None if origin is None else complex(float(origin[0]), float(origin[1]))
-        live = []
-        for row, track in enumerate(self._tracks):
-            j = matched.get(row)
-            if j is not None:
-                self._correct(track, centres[j], halves[j], radii[j], t, viewpoint)
-            elif track.missed < params.max_missed_scans:
-                track.missed += 1
-            else:
-                continue                                   # missed too often: dropped
-            live.append(track)
-        if len(matched) < len(centres):
-            used = set(matched.values())
-            for j, (c, h, r) in enumerate(zip(centres, halves, radii)):
-                if j not in used:
-                    live.append(_Track(self._next_id, c, h, r, t=t))
-                    self._next_id += 1
-        self._tracks = live
-        return self.obstacles()
+        vectors, reals, counters = _track_arrays(self._counters.shape[1] + len(found))
+        view_x, view_y = (math.nan, math.nan) if origin is None else (origin[0], origin[1])
+        live, self._next_id, self.pairs_evaluated = _update_tracks(
+            self._vectors, self._reals, self._counters, found.centres, found.half_axes,
+            found.radii, math.nan if t is None else float(t), float(view_x), float(view_y),
+            float(params.association_radius(radius)), float(params.track_gain),
+            float(params.velocity_gain), int(params.max_missed_scans), self._next_id,
+            vectors, reals, counters)
+        self._keep(vectors, reals, counters, live)
+        return self._obstacles
 
     def obstacles(self, radius: float | None = None) -> Obstacles:
         """The live tracks as :class:`Obstacles`, sorted by id (``radius`` is not used: each
         track has its own; kept for older callers)."""
-        tracks = self._tracks
-        centres = np.array([t.centre for t in tracks], dtype=complex).view(float).reshape(-1, 2)
-        halves = [t.half_axis for t in tracks]
-        return Obstacles.trusted(centres, np.array([t.radius for t in tracks], dtype=float),
-                                 tuple([t.id for t in tracks]),
-                                 np.array(halves, dtype=complex).view(float).reshape(-1, 2)
-                                 if any(halves) else None)
+        return self._obstacles
 
     def velocities(self) -> np.ndarray:
-        """Filtered velocities (n, 2) [m/s, odom], aligned with :meth:`obstacles`."""
-        return np.array([t.velocity for t in self._tracks],
-                        dtype=complex).view(float).reshape(-1, 2)
+        """Filtered velocities (n, 2) [m/s, odom], aligned with :meth:`obstacles` (read-only)."""
+        return self._vectors[VELOCITY]
 
-    # -- filtering ---------------------------------------------------------------------------
-    def _correct(self, track: _Track, centre: complex, half: complex, radius: float,
-                 t: float | None, viewpoint: complex | None = None) -> None:
-        """Alpha-beta update of a matched track (module docstring); ``viewpoint`` is the
-        robot position (None: a disk's velocity is its centre's)."""
-        params = self.params
-        dt = _elapsed(track.t, t)
-        alpha = params.track_gain
-        # β/dt would make the velocity noise grow with the scan rate (σ/dt per update): the
-        # gain is capped at dt/VELOCITY_TIME_S, a fixed time constant whatever the rate
-        beta = min(params.velocity_gain, dt / VELOCITY_TIME_S) if dt > 0.0 else 0.0
-        predicted = track.centre + track.velocity * dt
-        innovation = centre - predicted
-        if half == 0 and track.half_axis == 0:                     # a disk
-            if dt > 0.0:
-                motion = innovation - _radius_shift(centre, radius - track.radius, viewpoint)
-                track.velocity += (beta / dt) * motion
-            track.centre = predicted + alpha * innovation
-            track.radius += alpha * (radius - track.radius)
-        else:                                                      # a segment (or a switch)
-            if (half * track.half_axis.conjugate()).real < 0.0:
-                half = -half                                       # keep the end order
-            axis = half if half != 0 else track.half_axis
-            normal = 1j * axis / abs(axis)
-            speed = (track.velocity * normal.conjugate()).real
-            if dt > 0.0:
-                speed += (beta / dt) * (innovation * normal.conjugate()).real
-            track.centre, track.half_axis, track.radius = centre, half, radius
-            track.velocity = speed * normal
-        track.missed = 0
-        if t is not None:
-            track.t = t
+    def _keep(self, vectors: np.ndarray, reals: np.ndarray, counters: np.ndarray,
+              live: int) -> None:
+        """Make the first ``live`` tracks of new state arrays the tracker's state (read-only
+        from now on) and build their :class:`Obstacles`."""
+        vectors.flags.writeable = reals.flags.writeable = counters.flags.writeable = False
+        self._vectors, self._reals = vectors[:, :live], reals[:, :live]
+        self._counters = counters[:, :live]
+        self._obstacles = Obstacles.trusted(self._vectors[CENTRE], self._reals[RADIUS],
+                                            tuple(self._counters[ID].tolist()),
+                                            self._vectors[HALF_AXIS])
 
-    # -- association -------------------------------------------------------------------------
     def _capped(self, found: Obstacles, origin: Sequence[float] | None) -> Obstacles:
         """At most ``max_detections`` detections: the nearest to ``origin`` (or the first)."""
         cap = self.params.max_detections
@@ -211,77 +164,11 @@ class ObstacleTracker:
             keep = np.sort(np.argpartition(gap, cap - 1)[:cap])
         return Obstacles(found.centres[keep], found.radii[keep], (), found.half_axes[keep])
 
-    def _associate(self, centres: list[complex], halves: list[complex], radii: list[float],
-                   t: float | None, gate: float) -> dict[int, int]:
-        """Track row → detection index, closest pairs first, each side used at most once.
 
-        Tracks are compared at their predicted centre (last centre + velocity × elapsed).
-        """
-        tracks = self._tracks
-        predicted = [tr.centre + tr.velocity * (t - tr.t) if t is not None and tr.t is not None
-                     and t > tr.t else tr.centre for tr in tracks]
-        track_halves = [tr.half_axis for tr in tracks]
-        if len(tracks) * len(centres) <= PYTHON_PAIRS and not any(track_halves) \
-                and not any(halves):                   # disks only: centre distances
-            self.pairs_evaluated = len(tracks) * len(centres)
-            return _greedy([(cost, row, col) for row, p in enumerate(predicted)
-                            for col, c in enumerate(centres) if (cost := abs(p - c)) <= gate])
-        if len(tracks) * len(centres) <= PYTHON_PAIRS:
-            candidates = [(row, col) for row in range(len(tracks))
-                          for col in range(len(centres))]
-            self.pairs_evaluated = len(candidates)
-        else:
-            reach = gate + max(max(tr.radius for tr in tracks), max(radii))
-            candidates, self.pairs_evaluated = _sweep(predicted, track_halves, centres, halves,
-                                                      reach)
-        pairs = []
-        track_lengths = [abs(h) for h in track_halves]
-        lengths = [abs(h) for h in halves]
-        for row, col in candidates:
-            apart = abs(predicted[row] - centres[col])
-            if track_halves[row] or halves[col]:
-                if _cost_floor(predicted[row], track_halves[row], track_lengths[row],
-                               tracks[row].radius, centres[col], halves[col], lengths[col],
-                               radii[col], apart, gate) > gate + PRUNE_SLACK_M:
-                    continue                               # cannot match: skip the distance
-                cost = _shape_distance(predicted[row], track_halves[row], tracks[row].radius,
-                                       centres[col], halves[col], radii[col], gate)
-            else:                                          # two disks (the usual case)
-                cost = apart
-            if cost <= gate:
-                pairs.append((cost, row, col))
-        return _greedy(pairs)
-
-
-def _radius_shift(centre: complex, growth: float, viewpoint: complex | None) -> complex:
-    """Δr·û: how far a fit pinned by its near surface moves its centre when its radius grows
-    by ``growth`` (û the unit line of sight from ``viewpoint`` to ``centre``; module
-    docstring). Zero without a viewpoint or at it."""
-    if viewpoint is None:
-        return 0j
-    sight = centre - viewpoint
-    distance = abs(sight)
-    return growth * sight / distance if distance > 0.0 else 0j
-
-
-def _greedy(pairs: list[tuple[float, int, int]]) -> dict[int, int]:
-    """Track row → detection index from (cost, row, col) pairs, closest first, each side
-    used at most once (ties: lower row, then lower column)."""
-    pairs.sort()
-    matched: dict[int, int] = {}
-    taken: set[int] = set()
-    for _, row, col in pairs:
-        if row not in matched and col not in taken:
-            matched[row] = col
-            taken.add(col)
-    return matched
-
-
-def _elapsed(before: float | None, now: float | None) -> float:
-    """Seconds between two update times (0 when either is unknown or time went back)."""
-    if before is None or now is None:
-        return 0.0
-    return max(0.0, now - before)
+def _track_arrays(count: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Uninitialised state arrays for ``count`` tracks: vectors (3, count, 2) (rows CENTRE,
+    HALF_AXIS, VELOCITY), reals (2, count) (RADIUS, TIME), counters (2, count) (ID, MISSED)."""
+    return np.empty((3, count, 2)), np.empty((2, count)), np.empty((2, count), dtype=np.int64)
 
 
 def _as_capsules(detections: Obstacles | Sequence[Sequence[float]] | np.ndarray,
@@ -293,6 +180,177 @@ def _as_capsules(detections: Obstacles | Sequence[Sequence[float]] | np.ndarray,
     return Obstacles(centres, np.full(len(centres), float(radius)))
 
 
+# -- the compiled update ---------------------------------------------------------------------
+@kernel
+def _update_tracks(vectors: np.ndarray, reals: np.ndarray, counters: np.ndarray,
+                   centres: np.ndarray, halves: np.ndarray, radii: np.ndarray, t: float,
+                   view_x: float, view_y: float, gate: float, alpha: float,
+                   velocity_gain: float, max_missed: int, next_id: int, out_vectors: np.ndarray,
+                   out_reals: np.ndarray, out_counters: np.ndarray) -> tuple[int, int, int]:
+    """One update of the tracks (``vectors``, ``reals``, ``counters``: the state arrays of
+    :func:`_track_arrays`) by the detections (``centres``, ``halves`` (k, 2), ``radii``),
+    written to the ``out_`` arrays (n + k columns): the kept tracks in their order, then the
+    new ones in detection order, so ids stay sorted.
+
+    ``t`` and the viewpoint are NaN when unknown. Returns (live tracks, next id, pairs
+    examined).
+    """
+    n, k = counters.shape[1], centres.shape[0]
+    predicted = np.empty(n, dtype=np.complex128)
+    elapsed = np.empty(n)
+    for row in range(n):
+        elapsed[row] = _elapsed(reals[TIME, row], t)
+        predicted[row] = (_point(vectors, CENTRE, row)
+                          + _point(vectors, VELOCITY, row) * elapsed[row]
+                          if elapsed[row] > 0.0 else _point(vectors, CENTRE, row))
+    match, examined = _associate(predicted, vectors, reals, centres, halves, radii, gate)
+    viewpoint = complex(view_x, view_y)
+    taken = np.zeros(k, dtype=np.bool_)
+    live = 0
+    for row in range(n):
+        col = match[row]
+        if col < 0 and counters[MISSED, row] >= max_missed:
+            continue                                       # missed too often: dropped
+        out_vectors[:, live] = vectors[:, row]
+        out_reals[RADIUS, live], out_reals[TIME, live] = reals[RADIUS, row], reals[TIME, row]
+        out_counters[ID, live] = counters[ID, row]
+        out_counters[MISSED, live] = counters[MISSED, row] + 1
+        if col >= 0:
+            taken[col] = True
+            _correct(out_vectors, out_reals, out_counters, live, predicted[row], elapsed[row],
+                     complex(centres[col, 0], centres[col, 1]),
+                     complex(halves[col, 0], halves[col, 1]), radii[col], t, viewpoint,
+                     alpha, velocity_gain)
+        live += 1
+    for col in range(k):
+        if not taken[col]:
+            out_vectors[CENTRE, live] = centres[col]
+            out_vectors[HALF_AXIS, live] = halves[col]
+            out_vectors[VELOCITY, live] = 0.0
+            out_reals[RADIUS, live], out_reals[TIME, live] = radii[col], t
+            out_counters[ID, live], out_counters[MISSED, live] = next_id, 0
+            next_id += 1
+            live += 1
+    return live, next_id, examined
+
+
+@kernel
+def _associate(predicted: np.ndarray, vectors: np.ndarray, reals: np.ndarray,
+               centres: np.ndarray, halves: np.ndarray, radii: np.ndarray,
+               gate: float) -> tuple[np.ndarray, np.ndarray, int]:
+    """Track row → detection column (−1: none), closest pairs first, each side used at most
+    once (ties: lower row, then lower column), and the number of pairs examined.
+
+    Tracks are compared at their ``predicted`` centres. Candidate pairs come from a sweep on
+    x over the tracks sorted by x, then a test on y: their bounding boxes come within the
+    gate plus the largest radius (a disk–segment cost subtracts |ρ_1 − ρ_2|), so every pair
+    within the gate is a candidate.
+    """
+    n, k = predicted.shape[0], centres.shape[0]
+    match = np.full(n, -1, dtype=np.int64)
+    if n == 0 or k == 0:
+        return match, 0
+    reach = gate + max(reals[RADIUS].max(), radii.max())
+    order = np.argsort(predicted.real)
+    xs = predicted.real[order]
+    widest = np.abs(vectors[HALF_AXIS, :, 0]).max()
+    costs = np.empty(n * k)
+    keys = np.empty(n * k, dtype=np.int64)
+    pairs = 0
+    examined = 0
+    for col in range(k):
+        centre = complex(centres[col, 0], centres[col, 1])
+        half = complex(halves[col, 0], halves[col, 1])
+        margin = reach + widest + abs(half.real)
+        low = np.searchsorted(xs, centre.real - margin, side='left')
+        high = np.searchsorted(xs, centre.real + margin, side='right')
+        examined += high - low
+        for i in range(low, high):
+            row = order[i]
+            track_half = _point(vectors, HALF_AXIS, row)
+            if abs(predicted[row].imag - centre.imag) > \
+                    reach + abs(track_half.imag) + abs(half.imag):
+                continue
+            cost = _shape_distance(predicted[row], track_half, reals[RADIUS, row], centre,
+                                   half, radii[col], gate)
+            if cost <= gate:
+                costs[pairs], keys[pairs] = cost, row * k + col
+                pairs += 1
+    by_key = np.argsort(keys[:pairs])
+    by_cost = by_key[np.argsort(costs[:pairs][by_key], kind='mergesort')]
+    taken = np.zeros(k, dtype=np.bool_)
+    for p in by_cost:
+        row, col = keys[p] // k, keys[p] % k
+        if match[row] < 0 and not taken[col]:
+            match[row], taken[col] = col, True
+    return match, examined
+
+
+@kernel
+def _correct(vectors: np.ndarray, reals: np.ndarray, counters: np.ndarray, row: int,
+             predicted: complex, dt: float, centre: complex, half: complex, radius: float,
+             t: float, viewpoint: complex, alpha: float, velocity_gain: float) -> None:
+    """Alpha-beta update of track ``row`` (already copied to the output arrays) by a matched
+    detection (module docstring); ``predicted`` is its centre after ``dt`` [s] at its
+    velocity."""
+    track_half = _point(vectors, HALF_AXIS, row)
+    track_radius = reals[RADIUS, row]
+    velocity = _point(vectors, VELOCITY, row)
+    # β/dt would make the velocity noise grow with the scan rate (σ/dt per update): the
+    # gain is capped at dt/VELOCITY_TIME_S, a fixed time constant whatever the rate
+    beta = min(velocity_gain, dt / VELOCITY_TIME_S) if dt > 0.0 else 0.0
+    innovation = centre - predicted
+    if half == 0 and track_half == 0:                      # a disk
+        if dt > 0.0:
+            motion = innovation - _radius_shift(centre, radius - track_radius, viewpoint)
+            velocity += (beta / dt) * motion
+        centre = predicted + alpha * innovation
+        radius = track_radius + alpha * (radius - track_radius)
+    else:                                                  # a segment (or a switch)
+        if (half * track_half.conjugate()).real < 0.0:
+            half = -half                                   # keep the end order
+        axis = half if half != 0 else track_half
+        normal = 1j * axis / abs(axis)
+        speed = (velocity * normal.conjugate()).real
+        if dt > 0.0:
+            speed += (beta / dt) * (innovation * normal.conjugate()).real
+        velocity = speed * normal
+    vectors[CENTRE, row, 0], vectors[CENTRE, row, 1] = centre.real, centre.imag
+    vectors[HALF_AXIS, row, 0], vectors[HALF_AXIS, row, 1] = half.real, half.imag
+    vectors[VELOCITY, row, 0], vectors[VELOCITY, row, 1] = velocity.real, velocity.imag
+    reals[RADIUS, row] = radius
+    counters[MISSED, row] = 0
+    if not math.isnan(t):
+        reals[TIME, row] = t
+
+
+@kernel
+def _point(vectors: np.ndarray, which: int, row: int) -> complex:
+    """Row ``which`` (CENTRE, HALF_AXIS, VELOCITY) of track ``row`` as a complex number."""
+    return complex(vectors[which, row, 0], vectors[which, row, 1])
+
+
+@kernel
+def _elapsed(before: float, now: float) -> float:
+    """Seconds between two update times (0 when either is unknown (NaN) or time went back)."""
+    if math.isnan(before) or math.isnan(now):
+        return 0.0
+    return max(0.0, now - before)
+
+
+@kernel
+def _radius_shift(centre: complex, growth: float, viewpoint: complex) -> complex:
+    """Δr·û: how far a fit pinned by its near surface moves its centre when its radius grows
+    by ``growth`` (û the unit line of sight from ``viewpoint`` to ``centre``; module
+    docstring). Zero without a viewpoint (NaN) or at it."""
+    if math.isnan(viewpoint.real):
+        return 0j
+    sight = centre - viewpoint
+    distance = abs(sight)
+    return growth * sight / distance if distance > 0.0 else 0j
+
+
+@kernel
 def _shape_distance(c1: complex, h1: complex, r1: float, c2: complex, h2: complex, r2: float,
                     gate: float) -> float:
     """Association cost of two capsules (module docstring): centre distance for two disks;
@@ -301,57 +359,35 @@ def _shape_distance(c1: complex, h1: complex, r1: float, c2: complex, h2: comple
     surface, dist(S_1, S_2) − |ρ_1 − ρ_2| (0 when the segment lies on it)."""
     if h1 == 0 and h2 == 0:
         return abs(c1 - c2)
-    gap = segment_gap(c1 - h1, c1 + h1, c2 - h2, c2 + h2)
+    gap = _segment_gap(c1 - h1, c1 + h1, c2 - h2, c2 + h2)
     if h1 != 0 and h2 != 0:
         return gap + 2.0 * gate * abs((h1.conjugate() * h2).imag) / (abs(h1) * abs(h2))
     return abs(gap - abs(r1 - r2))
 
 
-def _cost_floor(c1: complex, h1: complex, l1: float, r1: float, c2: complex, h2: complex,
-                l2: float, r2: float, apart: float, gate: float) -> float:
-    """A lower bound of :func:`_shape_distance` for a pair with a segment (``l = |h|``,
-    ``apart = |c1 − c2|``), cheap enough to skip most far pairs without the exact distance.
-
-    Every point of a segment lies within |h| of its centre, so dist(S_1, S_2) ≥ apart − l1 − l2;
-    and S_1 lies on its line, so dist(S_1, S_2) ≥ dist(line_1, S_2) = |e| − |f| (e, f the
-    offsets of c_2 and h_2 normal to line_1; ≤ 0 when S_2 crosses it), and likewise for line_2.
-    Two segments add 2·gate·|sin Δθ| exactly as the cost; a disk and a segment subtract
-    |ρ_1 − ρ_2| (the cost is |gap − |ρ_1 − ρ_2||).
-    """
-    low = apart - l1 - l2
-    d = c2 - c1
-    if l1:
-        low = max(low, (abs((h1.conjugate() * d).imag) - abs((h1.conjugate() * h2).imag)) / l1)
-    if l2:
-        low = max(low, (abs((h2.conjugate() * d).imag) - abs((h2.conjugate() * h1).imag)) / l2)
-    if l1 and l2:
-        return low + 2.0 * gate * abs((h1.conjugate() * h2).imag) / (l1 * l2)
-    return low - abs(r1 - r2)
+@kernel
+def _segment_gap(a: complex, b: complex, c: complex, d: complex) -> float:
+    """Distance between the segments [a, b] and [c, d] (0 when they cross; points allowed),
+    as :func:`.scan.segment_gap` computes it."""
+    u, v = b - a, d - c
+    den = (u.conjugate() * v).imag
+    if abs(den) > 1e-12 * abs(u) * abs(v) and _straddles(a, b, c, d) and _straddles(c, d, a, b):
+        return 0.0
+    return min(_point_segment(a, c, d), _point_segment(b, c, d),
+               _point_segment(c, a, b), _point_segment(d, a, b))
 
 
-def _sweep(centres: list[complex], halves: list[complex], others: list[complex],
-           other_halves: list[complex], gate: float) -> tuple[list[tuple[int, int]], int]:
-    """Candidate (track, detection) pairs whose bounding boxes come within ``gate`` (the
-    association gate plus the largest radius, for disk–segment pairs), and how
-    many pairs were examined: a numpy sort-and-sweep on x, so the work grows with the pairs
-    that are near in x, not with all pairs; then a test on y.
-    """
-    x = np.array(centres, dtype=complex).real
-    reach = np.abs(np.array(halves, dtype=complex).real)
-    order = np.argsort(x, kind='stable')
-    xs = x[order]
-    widest = float(reach.max()) if len(reach) else 0.0
-    ox = np.array(others, dtype=complex)
-    o_reach = np.abs(np.array(other_halves, dtype=complex).real)
-    margin = gate + widest + o_reach
-    low = np.searchsorted(xs, ox.real - margin, side='left')
-    high = np.searchsorted(xs, ox.real + margin, side='right')
-    counts = high - low
-    cols = np.repeat(np.arange(len(others)), counts)
-    offsets = np.arange(int(counts.sum())) - np.repeat(np.cumsum(counts) - counts, counts)
-    rows = order[np.repeat(low, counts) + offsets]
-    y = np.array(centres, dtype=complex).imag
-    y_reach = np.abs(np.array(halves, dtype=complex).imag)
-    o_y_reach = np.abs(np.array(other_halves, dtype=complex).imag)
-    near = (np.abs(y[rows] - ox.imag[cols]) <= gate + y_reach[rows] + o_y_reach[cols])
-    return list(zip(rows[near].tolist(), cols[near].tolist())), len(rows)
+@kernel
+def _straddles(a: complex, b: complex, c: complex, d: complex) -> bool:
+    """True when c and d lie on different sides of (or on) the line ab."""
+    u = b - a
+    return ((c - a) * u.conjugate()).imag * ((d - a) * u.conjugate()).imag <= 0.0
+
+
+@kernel
+def _point_segment(p: complex, a: complex, b: complex) -> float:
+    """Distance from p to the segment [a, b]."""
+    u = b - a
+    length2 = (u * u.conjugate()).real
+    t = 0.0 if length2 == 0.0 else min(1.0, max(0.0, ((p - a) * u.conjugate()).real / length2))
+    return abs(p - (a + t * u))

@@ -3,8 +3,10 @@
 * Splits and merges: only the tiles they make are fitted, the other tiles keep their fits
   (perception.scan._fit_circles); a tile's figures must equal those of the same tile fitted
   among all tiles.
-* Tracker: a cheap lower bound of the association cost skips the exact shape distance of far
-  pairs (perception.tracker._cost_floor); it must never exceed the exact cost.
+* Tracker: one compiled pass (perception.tracker._update_tracks) sweeps for candidate pairs
+  instead of costing all of them and keeps its tracks in arrays; its ids, shapes and
+  velocities must equal those of a straightforward tracker (every pair costed in Python,
+  sorted, matched greedily, filtered as the module docstring says) on recorded scans.
 """
 
 import math
@@ -12,26 +14,12 @@ import math
 import numpy as np
 import pytest
 
+from hybrid_nav_ros.control.geometry import Obstacles
 from hybrid_nav_ros.perception import scan as scan_module
-from hybrid_nav_ros.perception.scan import ScanParams
-from hybrid_nav_ros.perception.tracker import _cost_floor, _shape_distance
+from hybrid_nav_ros.perception.scan import ScanParams, extract_obstacles, segment_gap
+from hybrid_nav_ros.perception.tracker import VELOCITY_TIME_S, ObstacleTracker, _segment_gap
 
-
-@pytest.mark.parametrize('kinds', ['segment-segment', 'disk-segment', 'segment-disk'])
-def test_cost_floor_never_exceeds_the_association_cost(kinds):
-    rng = np.random.default_rng(len(kinds))
-    gate = 0.25
-    for _ in range(3000):
-        c1, c2 = complex(*rng.uniform(-3, 3, 2)), complex(*rng.uniform(-3, 3, 2))
-        h1, h2 = complex(*rng.uniform(-2, 2, 2)), complex(*rng.uniform(-2, 2, 2))
-        if kinds == 'disk-segment':
-            h1 = 0j
-        if kinds == 'segment-disk':
-            h2 = 0j
-        r1, r2 = rng.uniform(0.1, 1.0, 2)
-        floor = _cost_floor(c1, h1, abs(h1), r1, c2, h2, abs(h2), r2, abs(c1 - c2), gate)
-        cost = _shape_distance(c1, h1, r1, c2, h2, r2, gate)
-        assert floor <= cost + 1e-12
+from .lidar import RANGE_MAX, RANGE_MIN, box, cast, circle, increment, segment
 
 
 def test_fit_of_some_tiles_equals_their_fit_among_all():
@@ -64,3 +52,148 @@ def test_fit_of_some_tiles_equals_their_fit_among_all():
             alone = [scan_module._fit_circles(points, [pair], params, None) for pair in pairs]
             assert list(zip(*scan_module.FIT_COLUMNS(joined))) == [
                 next(zip(*scan_module.FIT_COLUMNS(fit))) for fit in alone]
+
+
+# -- tracker --------------------------------------------------------------------------------
+class ReferenceTracker:
+    """The tracker as the module docstring states it, in plain Python: every track ×
+    detection pair costed, the pairs within the gate sorted as (cost, row, column) and
+    matched greedily, then the alpha-beta filter."""
+
+    def __init__(self, params: ScanParams) -> None:
+        self.params = params
+        self.tracks: list[dict] = []
+        self.next_id = 0
+
+    def update(self, found: Obstacles, radius: float, t: float, origin) -> None:
+        gate = self.params.association_radius(radius)
+        shapes = [(complex(*c), complex(*h), r) for c, h, r in
+                  zip(found.centres, found.half_axes, found.radii)]
+        for track in self.tracks:
+            track['dt'] = max(0.0, t - track['t']) if track['t'] is not None else 0.0
+            track['predicted'] = track['centre'] + track['velocity'] * track['dt']
+        pairs = sorted((cost, row, col) for row, track in enumerate(self.tracks)
+                       for col, shape in enumerate(shapes)
+                       if (cost := self.cost(track, *shape, gate)) <= gate)
+        matched: dict[int, int] = {}
+        for _, row, col in pairs:
+            if row not in matched and col not in matched.values():
+                matched[row] = col
+        live = []
+        for row, track in enumerate(self.tracks):
+            if row in matched:
+                self.correct(track, *shapes[matched[row]], t, complex(*origin))
+            elif track['missed'] < self.params.max_missed_scans:
+                track['missed'] += 1
+            else:
+                continue
+            live.append(track)
+        for col, (c, h, r) in enumerate(shapes):
+            if col not in matched.values():
+                live.append({'id': self.next_id, 'centre': c, 'half': h, 'radius': r,
+                             'velocity': 0j, 't': t, 'missed': 0})
+                self.next_id += 1
+        self.tracks = live
+
+    @staticmethod
+    def cost(track: dict, c: complex, h: complex, r: float, gate: float) -> float:
+        p, g = track['predicted'], track['half']
+        if g == 0 and h == 0:
+            return abs(p - c)
+        gap = segment_gap(p - g, p + g, c - h, c + h)
+        if g != 0 and h != 0:
+            return gap + 2.0 * gate * abs((g.conjugate() * h).imag) / (abs(g) * abs(h))
+        return abs(gap - abs(track['radius'] - r))
+
+    def correct(self, track: dict, c: complex, h: complex, r: float, t: float,
+                viewpoint: complex) -> None:
+        dt, predicted = track['dt'], track['predicted']
+        alpha = self.params.track_gain
+        beta = min(self.params.velocity_gain, dt / VELOCITY_TIME_S) if dt > 0.0 else 0.0
+        innovation = c - predicted
+        if h == 0 and track['half'] == 0:
+            if dt > 0.0:
+                sight = c - viewpoint
+                shift = (r - track['radius']) * sight / abs(sight)
+                track['velocity'] += (beta / dt) * (innovation - shift)
+            track['centre'] = predicted + alpha * innovation
+            track['radius'] += alpha * (r - track['radius'])
+        else:
+            if (h * track['half'].conjugate()).real < 0.0:
+                h = -h
+            axis = h if h != 0 else track['half']
+            normal = 1j * axis / abs(axis)
+            speed = (track['velocity'] * normal.conjugate()).real
+            if dt > 0.0:
+                speed += (beta / dt) * (innovation * normal.conjugate()).real
+            track['centre'], track['half'], track['radius'] = c, h, r
+            track['velocity'] = speed * normal
+        track['missed'], track['t'] = 0, t
+
+
+def recorded_detections() -> list[tuple[Obstacles, float, tuple[float, float]]]:
+    """(detections, time, robot position) of 120 noisy scans at 10 Hz while the robot drives
+    past a box, a wall and a post and two people walk across, one along the wall."""
+    rng = np.random.default_rng(5)
+    fixed = [*box((2.5, 1.0), 0.8, 0.5, 0.3), segment((-1.0, -1.2), (5.0, -1.2)),
+             circle((1.5, 0.2), 0.1)]
+    out = []
+    for k in range(120):
+        t = 0.1 * k
+        pose = (0.03 * k, 0.0, 0.01 * k)
+        people = [circle((3.5 - 0.4 * t, -0.8), 0.2), circle((1.0, 2.0 - 0.3 * t), 0.25)]
+        ranges = cast(fixed + people, pose, sigma=0.01, dropout=0.05, rng=rng)
+        found = extract_obstacles(ranges, -math.pi, increment(), RANGE_MIN, RANGE_MAX, pose,
+                                  ScanParams(), inflation=0.23).obstacles
+        out.append((found, t, pose[:2]))
+    return out
+
+
+def crowd_detections() -> list[tuple[Obstacles, float, tuple[float, float]]]:
+    """(detections, time, robot position) of 40 updates of about 60 jittered capsules packed
+    into 4 m × 4 m (many pairs near in x, within the gate of several tracks), a fifth of them
+    missing each update, some flipping between disk and segment or reversing their axis."""
+    rng = np.random.default_rng(9)
+    centres = rng.uniform(0.0, 4.0, (60, 2))
+    halves = np.where(rng.random((60, 1)) < 0.5, rng.uniform(-0.4, 0.4, (60, 2)), 0.0)
+    radii = rng.uniform(0.2, 0.4, 60)
+    out = []
+    for k in range(40):
+        seen = rng.random(60) > 0.2
+        h = halves * np.where(rng.random((60, 1)) < 0.1, -1.0, 1.0)
+        h = np.where(rng.random((60, 1)) < 0.05, 0.0, h)
+        found = Obstacles(centres[seen] + rng.normal(0.0, 0.05, (int(seen.sum()), 2)),
+                          radii[seen] + rng.normal(0.0, 0.01, int(seen.sum())), (),
+                          h[seen])
+        out.append((found, 0.1 * k, (-1.0, 2.0)))
+    return out
+
+
+@pytest.mark.parametrize('sequence', [recorded_detections, crowd_detections])
+def test_tracker_equals_the_straightforward_reference(sequence):
+    params = ScanParams()
+    tracker, reference = ObstacleTracker(params), ReferenceTracker(params)
+    for found, t, origin in sequence():
+        out = tracker.update(found, 0.5, t, origin=origin)
+        reference.update(found, 0.5, t, origin)
+        tracks = reference.tracks
+        assert out.ids == tuple(track['id'] for track in tracks)
+        for got, key in [(out.centres, 'centre'), (out.half_axes, 'half'),
+                         (tracker.velocities(), 'velocity')]:
+            want = np.array([[track[key].real, track[key].imag] for track in tracks])
+            np.testing.assert_allclose(got, want.reshape(-1, 2), rtol=0.0, atol=1e-12)
+        np.testing.assert_allclose(out.radii, [track['radius'] for track in tracks],
+                                   rtol=0.0, atol=1e-12)
+    assert reference.next_id > len(reference.tracks)          # tracks came and went
+
+
+def test_compiled_segment_gap_equals_the_scan_one():
+    # the tracker's compiled segment distance against perception.scan.segment_gap: crossing,
+    # parallel, touching and degenerate (point) segments
+    rng = np.random.default_rng(3)
+    for _ in range(2000):
+        a, b, c, d = (complex(*rng.integers(-3, 4, 2) * rng.choice([1.0, 0.5]))
+                      for _ in range(4))
+        if rng.random() < 0.5:
+            b, d = a + rng.uniform(-2, 2) * (b - a), c + rng.uniform(-2, 2) * (d - c)
+        assert _segment_gap(a, b, c, d) == segment_gap(a, b, c, d)

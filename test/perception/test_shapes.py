@@ -13,7 +13,7 @@ import pytest
 from hybrid_nav_ros.control.geometry import Obstacles
 from hybrid_nav_ros.errors import ParameterError
 from hybrid_nav_ros.perception.scan import ScanError, ScanParams, extract_obstacles
-from hybrid_nav_ros.perception.tracker import PYTHON_PAIRS, ObstacleTracker
+from hybrid_nav_ros.perception.tracker import ObstacleTracker
 
 from .lidar import RANGE_MAX, RANGE_MIN, box, cast, circle, increment, segment
 
@@ -328,8 +328,11 @@ def test_tracker_work_is_bounded_with_thousands_of_detections():
     assert np.hypot(*out.centres.T).max() <= np.sort(np.hypot(*points.T))[127] + 0.1
 
 
-def test_small_updates_use_the_bounded_scalar_path():
+def test_small_updates_examine_only_the_pairs_near_in_x():
+    # ten disks 1 m apart in x: each detection's sweep window (gate 0.25 m + radius 0.5 m) holds
+    # its own track only, so 10 of the 100 pairs are examined, and every id is kept
     tracker = ObstacleTracker(ScanParams())
-    tracker.update(np.zeros((10, 2)) + np.arange(10)[:, None], 0.5, 0.0)
-    tracker.update(np.zeros((10, 2)) + np.arange(10)[:, None], 0.5, 0.1)
-    assert tracker.pairs_evaluated == 100 <= PYTHON_PAIRS
+    first = tracker.update(np.zeros((10, 2)) + np.arange(10)[:, None], 0.5, 0.0)
+    again = tracker.update(np.zeros((10, 2)) + np.arange(10)[:, None], 0.5, 0.1)
+    assert tracker.pairs_evaluated == 10
+    assert again.ids == first.ids
