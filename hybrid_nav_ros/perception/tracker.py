@@ -115,16 +115,19 @@ class ObstacleTracker:
             raise HybridNavError(f'tracker: radius must be finite and > 0, got {radius!r}')
         if t is not None and not math.isfinite(t):
             raise HybridNavError(f'tracker: time must be finite, got {t!r}')
-        found = _as_capsules(detections, radius)
+        found = (detections if isinstance(detections, Obstacles)
+                 else _as_capsules(detections, radius))
         if not found.is_finite():
             raise HybridNavError('tracker: detections must be finite')
-        found = self._capped(found, origin)
         params = self.params
-        vectors, reals, counters = _track_arrays(self._counters.shape[1] + len(found))
+        self.ignored_detections = max(0, len(found) - params.max_detections)
+        if self.ignored_detections:
+            found = _nearest(found, params.max_detections, origin)
+        vectors, reals, counters = _track_arrays(self._live + len(found))
         view_x, view_y = (math.nan, math.nan) if origin is None else (origin[0], origin[1])
         live, self._next_id, self.pairs_evaluated = _update_tracks(
-            self._vectors, self._reals, self._counters, found.centres, found.half_axes,
-            found.radii, math.nan if t is None else float(t), float(view_x), float(view_y),
+            *self._state, self._live, found.centres, found.half_axes, found.radii,
+            math.nan if t is None else float(t), float(view_x), float(view_y),
             float(params.association_radius(radius)), float(params.track_gain),
             float(params.velocity_gain), int(params.max_missed_scans), self._next_id,
             vectors, reals, counters)
@@ -138,37 +141,35 @@ class ObstacleTracker:
 
     def velocities(self) -> np.ndarray:
         """Filtered velocities (n, 2) [m/s, odom], aligned with :meth:`obstacles` (read-only)."""
-        return self._vectors[VELOCITY]
+        return self._velocities
 
     def _keep(self, vectors: np.ndarray, reals: np.ndarray, counters: np.ndarray,
               live: int) -> None:
-        """Make the first ``live`` tracks of new state arrays the tracker's state (read-only
-        from now on) and build their :class:`Obstacles`."""
-        vectors.flags.writeable = reals.flags.writeable = counters.flags.writeable = False
-        self._vectors, self._reals = vectors[:, :live], reals[:, :live]
-        self._counters = counters[:, :live]
-        self._obstacles = Obstacles.trusted(self._vectors[CENTRE], self._reals[RADIUS],
-                                            tuple(self._counters[ID].tolist()),
-                                            self._vectors[HALF_AXIS])
-
-    def _capped(self, found: Obstacles, origin: Sequence[float] | None) -> Obstacles:
-        """At most ``max_detections`` detections: the nearest to ``origin`` (or the first)."""
-        cap = self.params.max_detections
-        self.ignored_detections = max(0, len(found) - cap)
-        if not self.ignored_detections:
-            return found
-        if origin is None:
-            keep = np.arange(cap)
-        else:
-            gap = found.distances((float(origin[0]), float(origin[1])))
-            keep = np.sort(np.argpartition(gap, cap - 1)[:cap])
-        return Obstacles(found.centres[keep], found.radii[keep], (), found.half_axes[keep])
+        """Make the first ``live`` tracks of new state arrays the tracker's state (the
+        arrays the results show read-only from now on) and build their :class:`Obstacles`."""
+        vectors.setflags(write=False)
+        reals.setflags(write=False)
+        self._state, self._live = (vectors, reals, counters), live
+        self._velocities = vectors[VELOCITY, :live]
+        self._obstacles = Obstacles.trusted(vectors[CENTRE, :live], reals[RADIUS, :live],
+                                            tuple(counters[ID, :live].tolist()),
+                                            vectors[HALF_AXIS, :live])
 
 
 def _track_arrays(count: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Uninitialised state arrays for ``count`` tracks: vectors (3, count, 2) (rows CENTRE,
     HALF_AXIS, VELOCITY), reals (2, count) (RADIUS, TIME), counters (2, count) (ID, MISSED)."""
     return np.empty((3, count, 2)), np.empty((2, count)), np.empty((2, count), dtype=np.int64)
+
+
+def _nearest(found: Obstacles, cap: int, origin: Sequence[float] | None) -> Obstacles:
+    """The ``cap`` detections nearest to ``origin`` (without it, the first), in their order."""
+    if origin is None:
+        keep = np.arange(cap)
+    else:
+        gap = found.distances((float(origin[0]), float(origin[1])))
+        keep = np.sort(np.argpartition(gap, cap - 1)[:cap])
+    return Obstacles(found.centres[keep], found.radii[keep], (), found.half_axes[keep])
 
 
 def _as_capsules(detections: Obstacles | Sequence[Sequence[float]] | np.ndarray,
@@ -182,20 +183,20 @@ def _as_capsules(detections: Obstacles | Sequence[Sequence[float]] | np.ndarray,
 
 # -- the compiled update ---------------------------------------------------------------------
 @kernel
-def _update_tracks(vectors: np.ndarray, reals: np.ndarray, counters: np.ndarray,
+def _update_tracks(vectors: np.ndarray, reals: np.ndarray, counters: np.ndarray, n: int,
                    centres: np.ndarray, halves: np.ndarray, radii: np.ndarray, t: float,
                    view_x: float, view_y: float, gate: float, alpha: float,
                    velocity_gain: float, max_missed: int, next_id: int, out_vectors: np.ndarray,
                    out_reals: np.ndarray, out_counters: np.ndarray) -> tuple[int, int, int]:
-    """One update of the tracks (``vectors``, ``reals``, ``counters``: the state arrays of
-    :func:`_track_arrays`) by the detections (``centres``, ``halves`` (k, 2), ``radii``),
-    written to the ``out_`` arrays (n + k columns): the kept tracks in their order, then the
-    new ones in detection order, so ids stay sorted.
+    """One update of the first ``n`` tracks of the state arrays ``vectors``, ``reals``,
+    ``counters`` (:func:`_track_arrays`) by the detections (``centres``, ``halves`` (k, 2),
+    ``radii``), written to the ``out_`` arrays (n + k columns): the kept tracks in their order,
+    then the new ones in detection order, so ids stay sorted.
 
     ``t`` and the viewpoint are NaN when unknown. Returns (live tracks, next id, pairs
     examined).
     """
-    n, k = counters.shape[1], centres.shape[0]
+    k = centres.shape[0]
     predicted = np.empty(n, dtype=np.complex128)
     elapsed = np.empty(n)
     for row in range(n):
@@ -237,11 +238,12 @@ def _update_tracks(vectors: np.ndarray, reals: np.ndarray, counters: np.ndarray,
 @kernel
 def _associate(predicted: np.ndarray, vectors: np.ndarray, reals: np.ndarray,
                centres: np.ndarray, halves: np.ndarray, radii: np.ndarray,
-               gate: float) -> tuple[np.ndarray, np.ndarray, int]:
+               gate: float) -> tuple[np.ndarray, int]:
     """Track row → detection column (−1: none), closest pairs first, each side used at most
     once (ties: lower row, then lower column), and the number of pairs examined.
 
-    Tracks are compared at their ``predicted`` centres. Candidate pairs come from a sweep on
+    Tracks (the first n of the state arrays) are compared at their ``predicted`` centres
+    (n of them). Candidate pairs come from a sweep on
     x over the tracks sorted by x, then a test on y: their bounding boxes come within the
     gate plus the largest radius (a disk–segment cost subtracts |ρ_1 − ρ_2|), so every pair
     within the gate is a candidate.
@@ -250,10 +252,13 @@ def _associate(predicted: np.ndarray, vectors: np.ndarray, reals: np.ndarray,
     match = np.full(n, -1, dtype=np.int64)
     if n == 0 or k == 0:
         return match, 0
-    reach = gate + max(reals[RADIUS].max(), radii.max())
-    order = np.argsort(predicted.real)
+    largest, widest = radii.max(), 0.0
+    for row in range(n):
+        largest = max(largest, reals[RADIUS, row])
+        widest = max(widest, abs(vectors[HALF_AXIS, row, 0]))
+    reach = gate + largest
+    order = np.argsort(predicted.real, kind='mergesort')
     xs = predicted.real[order]
-    widest = np.abs(vectors[HALF_AXIS, :, 0]).max()
     costs = np.empty(n * k)
     keys = np.empty(n * k, dtype=np.int64)
     pairs = 0
@@ -276,7 +281,7 @@ def _associate(predicted: np.ndarray, vectors: np.ndarray, reals: np.ndarray,
             if cost <= gate:
                 costs[pairs], keys[pairs] = cost, row * k + col
                 pairs += 1
-    by_key = np.argsort(keys[:pairs])
+    by_key = np.argsort(keys[:pairs], kind='mergesort')
     by_cost = by_key[np.argsort(costs[:pairs][by_key], kind='mergesort')]
     taken = np.zeros(k, dtype=np.bool_)
     for p in by_cost:
