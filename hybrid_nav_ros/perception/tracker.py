@@ -120,18 +120,22 @@ class ObstacleTracker:
         if not found.is_finite():
             raise HybridNavError('tracker: detections must be finite')
         params = self.params
-        self.ignored_detections = max(0, len(found) - params.max_detections)
+        count = len(found)
+        self.ignored_detections = max(0, count - params.max_detections)
         if self.ignored_detections:
-            found = _nearest(found, params.max_detections, origin)
-        vectors, reals, counters = _track_arrays(self._live + len(found))
+            found, count = _nearest(found, params.max_detections, origin), params.max_detections
+        vectors, reals, counters = _track_arrays(self._live + count)
         view_x, view_y = (math.nan, math.nan) if origin is None else (origin[0], origin[1])
-        live, self._next_id, self.pairs_evaluated = _update_tracks(
+        live, next_id, self.pairs_evaluated = _update_tracks(
             *self._state, self._live, found.centres, found.half_axes, found.radii,
             math.nan if t is None else float(t), float(view_x), float(view_y),
             float(params.association_radius(radius)), float(params.track_gain),
             float(params.velocity_gain), int(params.max_missed_scans), self._next_id,
             vectors, reals, counters)
-        self._keep(vectors, reals, counters, live)
+        # no track dropped and none opened: the ids are those of the latest result
+        same_ids = live == self._live and next_id == self._next_id
+        self._next_id = next_id
+        self._keep(vectors, reals, counters, live, self._obstacles.ids if same_ids else None)
         return self._obstacles
 
     def obstacles(self, radius: float | None = None) -> Obstacles:
@@ -144,16 +148,18 @@ class ObstacleTracker:
         return self._velocities
 
     def _keep(self, vectors: np.ndarray, reals: np.ndarray, counters: np.ndarray,
-              live: int) -> None:
+              live: int, ids: tuple[int, ...] | None = None) -> None:
         """Make the first ``live`` tracks of new state arrays the tracker's state (the
-        arrays the results show read-only from now on) and build their :class:`Obstacles`."""
+        arrays the results show read-only from now on) and build their :class:`Obstacles`
+        (``ids``: their ids when known, else read from ``counters``)."""
         vectors.setflags(write=False)
         reals.setflags(write=False)
         self._state, self._live = (vectors, reals, counters), live
         self._velocities = vectors[VELOCITY, :live]
-        self._obstacles = Obstacles.trusted(vectors[CENTRE, :live], reals[RADIUS, :live],
-                                            tuple(counters[ID, :live].tolist()),
-                                            vectors[HALF_AXIS, :live])
+        self._obstacles = Obstacles.trusted(
+            vectors[CENTRE, :live], reals[RADIUS, :live],
+            tuple(counters[ID, :live].tolist()) if ids is None else ids,
+            vectors[HALF_AXIS, :live])
 
 
 def _track_arrays(count: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -281,10 +287,15 @@ def _associate(predicted: np.ndarray, vectors: np.ndarray, reals: np.ndarray,
             if cost <= gate:
                 costs[pairs], keys[pairs] = cost, row * k + col
                 pairs += 1
-    by_key = np.argsort(keys[:pairs], kind='mergesort')
-    by_cost = by_key[np.argsort(costs[:pairs][by_key], kind='mergesort')]
+    order = np.argsort(costs[:pairs], kind='mergesort')
+    for i in range(1, pairs):          # equal costs: lower row, then lower column first
+        j = i
+        while j > 0 and costs[order[j - 1]] == costs[order[j]] \
+                and keys[order[j - 1]] > keys[order[j]]:
+            order[j - 1], order[j] = order[j], order[j - 1]
+            j -= 1
     taken = np.zeros(k, dtype=np.bool_)
-    for p in by_cost:
+    for p in order:
         row, col = keys[p] // k, keys[p] % k
         if match[row] < 0 and not taken[col]:
             match[row], taken[col] = col, True

@@ -155,7 +155,7 @@ def crowd_detections() -> list[tuple[Obstacles, float, tuple[float, float]]]:
     missing each update, some flipping between disk and segment or reversing their axis."""
     rng = np.random.default_rng(9)
     centres = rng.uniform(0.0, 4.0, (60, 2))
-    halves = np.where(rng.random((60, 1)) < 0.5, rng.uniform(-0.4, 0.4, (60, 2)), 0.0)
+    halves = np.where(rng.random((60, 1)) < 0.5, rng.uniform(-1.0, 1.0, (60, 2)), 0.0)
     radii = rng.uniform(0.2, 0.4, 60)
     out = []
     for k in range(40):
@@ -169,9 +169,25 @@ def crowd_detections() -> list[tuple[Obstacles, float, tuple[float, float]]]:
     return out
 
 
-@pytest.mark.parametrize('sequence', [recorded_detections, crowd_detections])
-def test_tracker_equals_the_straightforward_reference(sequence):
-    params = ScanParams()
+def tied_detections() -> list[tuple[Obstacles, float, tuple[float, float]]]:
+    """(detections, time, robot position) of 30 updates of disks on a 0.25 m grid, each
+    shifted by 0 or ±0.125 m in x and y and a fifth of them missing: dyadic figures, so a
+    detection halfway between two tracks is at exactly equal costs from both (ties)."""
+    rng = np.random.default_rng(4)
+    grid = np.array([(0.25 * i, 0.25 * j) for i in range(6) for j in range(6)])
+    out = []
+    for k in range(30):
+        seen = rng.random(len(grid)) > 0.2
+        shift = rng.choice([-0.125, 0.0, 0.125], size=(int(seen.sum()), 2))
+        found = Obstacles(grid[seen] + shift, np.full(int(seen.sum()), 0.5))
+        out.append((found, 0.1 * k, (-1.0, 0.0)))
+    return out
+
+
+@pytest.mark.parametrize('sequence, params', [
+    (recorded_detections, ScanParams()), (crowd_detections, ScanParams()),
+    (tied_detections, ScanParams(velocity_gain=0.0))])    # no velocity: the ties stay exact
+def test_tracker_equals_the_straightforward_reference(sequence, params):
     tracker, reference = ObstacleTracker(params), ReferenceTracker(params)
     for found, t, origin in sequence():
         out = tracker.update(found, 0.5, t, origin=origin)
