@@ -14,11 +14,11 @@ many live tracks, and candidate pairs come from a sort-and-sweep on x (spatial g
 of all pairs.
 
 One compiled pass (:func:`_update_tracks`) does the whole update: the sweep, the shape
-distances, the greedy matching, the filter, the misses and the new tracks. The track state is
-kept in arrays that pass is given and writes (an update of a few shapes is otherwise dominated
-by the cost of Python objects and of numpy calls on arrays of three rows); the
-:class:`Obstacles` of an update and :meth:`ObstacleTracker.velocities` are read-only views of
-those arrays, never written again (the next update writes new ones).
+distances, the greedy matching, the filter, the misses and the new tracks. An update of a few
+shapes in Python was dominated by the fixed cost of per-track objects and of numpy calls on
+arrays of three rows, not by its arithmetic. The track state lives in three arrays
+(:func:`_track_arrays`); each update writes new ones, so the :class:`Obstacles` of an update
+and :meth:`ObstacleTracker.velocities` are read-only views that later updates never change.
 
 Velocity: an alpha-beta filter on each track's centre (α = ``track_gain``, β =
 ``velocity_gain``), given the update times. A segment's centre moves along its axis whenever
@@ -115,8 +115,7 @@ class ObstacleTracker:
             raise HybridNavError(f'tracker: radius must be finite and > 0, got {radius!r}')
         if t is not None and not math.isfinite(t):
             raise HybridNavError(f'tracker: time must be finite, got {t!r}')
-        found = (detections if isinstance(detections, Obstacles)
-                 else _as_capsules(detections, radius))
+        found = detections if isinstance(detections, Obstacles) else _disks(detections, radius)
         if not found.is_finite():
             raise HybridNavError('tracker: detections must be finite')
         params = self.params
@@ -178,11 +177,8 @@ def _nearest(found: Obstacles, cap: int, origin: Sequence[float] | None) -> Obst
     return Obstacles(found.centres[keep], found.radii[keep], (), found.half_axes[keep])
 
 
-def _as_capsules(detections: Obstacles | Sequence[Sequence[float]] | np.ndarray,
-                 radius: float) -> Obstacles:
-    """Obstacles as given, or (k, 2) centres as disks of ``radius``."""
-    if isinstance(detections, Obstacles):
-        return detections
+def _disks(detections: Sequence[Sequence[float]] | np.ndarray, radius: float) -> Obstacles:
+    """(k, 2) centres as disks of ``radius``."""
     centres = np.asarray(detections, dtype=float).reshape(-1, 2)
     return Obstacles(centres, np.full(len(centres), float(radius)))
 
@@ -248,11 +244,10 @@ def _associate(predicted: np.ndarray, vectors: np.ndarray, reals: np.ndarray,
     """Track row → detection column (−1: none), closest pairs first, each side used at most
     once (ties: lower row, then lower column), and the number of pairs examined.
 
-    Tracks (the first n of the state arrays) are compared at their ``predicted`` centres
-    (n of them). Candidate pairs come from a sweep on
-    x over the tracks sorted by x, then a test on y: their bounding boxes come within the
-    gate plus the largest radius (a disk–segment cost subtracts |ρ_1 − ρ_2|), so every pair
-    within the gate is a candidate.
+    The n tracks (the first n of the state arrays) are compared at their ``predicted``
+    centres. Candidate pairs come from a sweep on x over the tracks sorted by x, then a test
+    on y: their bounding boxes come within the gate plus the largest radius (a disk–segment
+    cost subtracts |ρ_1 − ρ_2|), so every pair within the gate is a candidate.
     """
     n, k = predicted.shape[0], centres.shape[0]
     match = np.full(n, -1, dtype=np.int64)
@@ -287,15 +282,15 @@ def _associate(predicted: np.ndarray, vectors: np.ndarray, reals: np.ndarray,
             if cost <= gate:
                 costs[pairs], keys[pairs] = cost, row * k + col
                 pairs += 1
-    order = np.argsort(costs[:pairs], kind='mergesort')
+    ranked = np.argsort(costs[:pairs], kind='mergesort')
     for i in range(1, pairs):          # equal costs: lower row, then lower column first
         j = i
-        while j > 0 and costs[order[j - 1]] == costs[order[j]] \
-                and keys[order[j - 1]] > keys[order[j]]:
-            order[j - 1], order[j] = order[j], order[j - 1]
+        while j > 0 and costs[ranked[j - 1]] == costs[ranked[j]] \
+                and keys[ranked[j - 1]] > keys[ranked[j]]:
+            ranked[j - 1], ranked[j] = ranked[j], ranked[j - 1]
             j -= 1
     taken = np.zeros(k, dtype=np.bool_)
-    for p in order:
+    for p in ranked:
         row, col = keys[p] // k, keys[p] % k
         if match[row] < 0 and not taken[col]:
             match[row], taken[col] = col, True
