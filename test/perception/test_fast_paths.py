@@ -6,7 +6,9 @@
 * Tracker: one compiled pass (perception.tracker._update_tracks) sweeps for candidate pairs
   instead of costing all of them and keeps its tracks in arrays; its ids, shapes and
   velocities must equal those of a straightforward tracker (every pair costed in Python,
-  sorted, matched greedily, filtered as the module docstring says) on recorded scans.
+  sorted, matched greedily, filtered as the module docstring says) on recorded scans, on a
+  crowd of capsules and on grid detections with tied costs; its compiled segment distance
+  must equal perception.scan.segment_gap.
 """
 
 import math
