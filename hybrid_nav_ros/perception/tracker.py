@@ -214,7 +214,9 @@ def _update_tracks(vectors: np.ndarray, reals: np.ndarray, counters: np.ndarray,
         col = match[row]
         if col < 0 and counters[MISSED, row] >= max_missed:
             continue                                       # missed too often: dropped
-        out_vectors[:, live] = vectors[:, row]
+        for m in range(3):
+            for axis in range(2):
+                out_vectors[m, live, axis] = vectors[m, row, axis]
         out_reals[RADIUS, live], out_reals[TIME, live] = reals[RADIUS, row], reals[TIME, row]
         out_counters[ID, live] = counters[ID, row]
         out_counters[MISSED, live] = counters[MISSED, row] + 1
@@ -227,9 +229,10 @@ def _update_tracks(vectors: np.ndarray, reals: np.ndarray, counters: np.ndarray,
         live += 1
     for col in range(k):
         if not taken[col]:
-            out_vectors[CENTRE, live] = centres[col]
-            out_vectors[HALF_AXIS, live] = halves[col]
-            out_vectors[VELOCITY, live] = 0.0
+            for axis in range(2):
+                out_vectors[CENTRE, live, axis] = centres[col, axis]
+                out_vectors[HALF_AXIS, live, axis] = halves[col, axis]
+                out_vectors[VELOCITY, live, axis] = 0.0
             out_reals[RADIUS, live], out_reals[TIME, live] = radii[col], t
             out_counters[ID, live], out_counters[MISSED, live] = next_id, 0
             next_id += 1
@@ -250,16 +253,23 @@ def _associate(predicted: np.ndarray, vectors: np.ndarray, reals: np.ndarray,
     cost subtracts |ρ_1 − ρ_2|), so every pair within the gate is a candidate.
     """
     n, k = predicted.shape[0], centres.shape[0]
-    match = np.full(n, -1, dtype=np.int64)
-    if n == 0 or k == 0:
-        return match, 0
-    largest, widest = radii.max(), 0.0
+    match = np.empty(n, dtype=np.int64)
+    rows = np.empty(n, dtype=np.int64)
+    x = np.empty(n)
+    largest, widest = 0.0, 0.0
     for row in range(n):
+        match[row], rows[row], x[row] = -1, row, predicted[row].real
         largest = max(largest, reals[RADIUS, row])
         widest = max(widest, abs(vectors[HALF_AXIS, row, 0]))
+    if n == 0 or k == 0:
+        return match, 0
+    for col in range(k):
+        largest = max(largest, radii[col])
     reach = gate + largest
-    order = np.argsort(predicted.real, kind='mergesort')
-    xs = predicted.real[order]
+    order = _ranked(x, rows, n)
+    xs = np.empty(n)
+    for i in range(n):
+        xs[i] = x[order[i]]
     costs = np.empty(n * k)
     keys = np.empty(n * k, dtype=np.int64)
     pairs = 0
@@ -268,8 +278,8 @@ def _associate(predicted: np.ndarray, vectors: np.ndarray, reals: np.ndarray,
         centre = complex(centres[col, 0], centres[col, 1])
         half = complex(halves[col, 0], halves[col, 1])
         margin = reach + widest + abs(half.real)
-        low = np.searchsorted(xs, centre.real - margin, side='left')
-        high = np.searchsorted(xs, centre.real + margin, side='right')
+        low = _count_below(xs, centre.real - margin, False)
+        high = _count_below(xs, centre.real + margin, True)
         examined += high - low
         for i in range(low, high):
             row = order[i]
@@ -282,19 +292,54 @@ def _associate(predicted: np.ndarray, vectors: np.ndarray, reals: np.ndarray,
             if cost <= gate:
                 costs[pairs], keys[pairs] = cost, row * k + col
                 pairs += 1
-    ranked = np.argsort(costs[:pairs], kind='mergesort')
-    for i in range(1, pairs):          # equal costs: lower row, then lower column first
-        j = i
-        while j > 0 and costs[ranked[j - 1]] == costs[ranked[j]] \
-                and keys[ranked[j - 1]] > keys[ranked[j]]:
-            ranked[j - 1], ranked[j] = ranked[j], ranked[j - 1]
-            j -= 1
     taken = np.zeros(k, dtype=np.bool_)
-    for p in ranked:
+    for p in _ranked(costs, keys, pairs):
         row, col = keys[p] // k, keys[p] % k
         if match[row] < 0 and not taken[col]:
             match[row], taken[col] = col, True
     return match, examined
+
+
+@kernel
+def _ranked(values: np.ndarray, keys: np.ndarray, count: int) -> np.ndarray:
+    """Indices of the first ``count`` entries sorted by (value, key): a bottom-up merge sort
+    (O(count log count) whatever the input)."""
+    order = np.empty(count, dtype=np.int64)
+    spare = np.empty(count, dtype=np.int64)
+    for i in range(count):
+        order[i] = i
+    width = 1
+    while width < count:
+        for start in range(0, count, 2 * width):
+            middle, stop = min(start + width, count), min(start + 2 * width, count)
+            i, j = start, middle
+            for out in range(start, stop):
+                if j >= stop or (i < middle and (
+                        values[order[i]] < values[order[j]]
+                        or (values[order[i]] == values[order[j]]
+                            and keys[order[i]] <= keys[order[j]]))):
+                    spare[out] = order[i]
+                    i += 1
+                else:
+                    spare[out] = order[j]
+                    j += 1
+        order, spare = spare, order
+        width *= 2
+    return order
+
+
+@kernel
+def _count_below(ascending: np.ndarray, value: float, inclusive: bool) -> int:
+    """How many entries of ``ascending`` are below ``value`` (or at most it, ``inclusive``):
+    a binary search."""
+    low, high = 0, ascending.shape[0]
+    while low < high:
+        middle = (low + high) // 2
+        if ascending[middle] < value or (inclusive and ascending[middle] == value):
+            low = middle + 1
+        else:
+            high = middle
+    return low
 
 
 @kernel
