@@ -1062,8 +1062,8 @@ def warm_up_kernels() -> float:
     (about 4 s for all), at its first call; a node calls this before it subscribes, so that
     its first scan is not held up by that. Runs a synthetic scan (two overlapping disks, which
     the perception splits and merges, a wall, a NaN and a −inf beam) through the perception
-    and commands through the gate for both models, with the nearest return beyond the
-    horizon, within it and inside the stop margin.
+    and the tracker, and commands through the gate for both models, with the nearest return
+    beyond the horizon, within it and inside the stop margin.
     """
     start = time.perf_counter()
     beams = 360
@@ -1075,6 +1075,9 @@ def warm_up_kernels() -> float:
     ranges[100], ranges[300:303] = math.nan, -math.inf      # −inf: a run too close behind
     result = extract_obstacles(ranges, -math.pi, 2.0 * math.pi / beams, 0.12, 3.5,
                                (0.0, 0.0, 0.0), ScanParams(), inflation=0.2)
+    tracker = ObstacleTracker()
+    for t in (0.0, 0.1):                        # the second update associates the shapes
+        tracker.update(result.obstacles, 0.5, t)
     nearest = float(np.hypot(*result.returns.T).min())
     for unicycle, wz in ((False, 0.0), (True, 0.5)):
         for ahead in (1.0, 0.4, 0.21):          # beyond the horizon, within it, inside

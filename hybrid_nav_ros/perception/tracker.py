@@ -39,7 +39,8 @@ from typing import Sequence
 
 import numpy as np
 
-from .scan import ScanParams, segment_gap
+from .scan import ScanParams
+from .lidar_fit import segment_gap
 from ..control.geometry import Obstacles
 from ..errors import HybridNavError
 

@@ -13,7 +13,7 @@ import numba
 from hybrid_nav_ros.control import gate
 from hybrid_nav_ros.control.pipeline import warm_up_kernels
 from hybrid_nav_ros.control.unicycle_mapping import UnicycleParams
-from hybrid_nav_ros.perception import returns, tiles
+from hybrid_nav_ros.perception import lidar_fit
 from hybrid_nav_ros.sim.scan_loop import ScanLoopSettings, run_scan_loop
 from hybrid_nav_ros.sim.worlds import load_world
 
@@ -21,7 +21,7 @@ from hybrid_nav_ros.sim.worlds import load_world
 def _signatures() -> dict[str, tuple]:
     """Compiled signatures of every kernel of the scan step, by name."""
     return {f'{module.__name__}.{name}': tuple(kernel.signatures)
-            for module in (gate, returns, tiles)
+            for module in (gate, lidar_fit)
             for name, kernel in vars(module).items()
             if isinstance(kernel, numba.core.registry.CPUDispatcher)}
 
@@ -29,9 +29,8 @@ def _signatures() -> dict[str, tuple]:
 #: The kernels the pipeline calls from Python (the others are called by these only).
 ENTRY_POINTS = {f'hybrid_nav_ros.{name}' for name in (
     'control.gate.line_contact_distance', 'control.gate.arc_contact_distance',
-    'control.gate.least_squared_norm', 'control.gate.recedes', 'perception.returns.scan_returns',
-    'perception.tiles.split_tiles', 'perception.tiles.fit_tiles',
-    'perception.tiles.refute_seen_through', 'perception.tiles.classify_tile')}
+    'control.gate.least_squared_norm', 'control.gate.recedes', 'perception.lidar_fit.perceive',
+    'perception.lidar_fit.segment_gap')}
 
 
 def test_real_scans_and_commands_compile_nothing_after_the_warm_up():

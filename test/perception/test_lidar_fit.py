@@ -1,4 +1,4 @@
-"""The compiled tile fits against the textbook linear algebra they stand for.
+"""The lidar fit's compiled tile fits against the textbook linear algebra they stand for.
 
 Each tile's line is the principal axis of its scatter matrix; its circle is Kåsa's linear
 least-squares solution followed by Gauss–Newton steps with the radius eliminated (Jacobian
@@ -9,8 +9,8 @@ import math
 
 import numpy as np
 
-from hybrid_nav_ros.perception import tiles as tile_fit
-from hybrid_nav_ros.perception.tiles import fit_tiles
+from hybrid_nav_ros.perception import lidar_fit as tile_fit
+from hybrid_nav_ros.perception.lidar_fit import fit_tiles
 
 
 def _reference(run: np.ndarray, r_max: float, iterations: int) -> dict:
@@ -83,3 +83,34 @@ def test_collinear_returns_have_a_line_and_no_algebraic_circle():
     assert shapes[0, tile_fit.CENTRE] == 2.0 * shapes[0, tile_fit.MEAN]    # start behind them
     assert abs(abs((run[-1] - run[0]) / abs(run[-1] - run[0]))
                - abs(shapes[0, tile_fit.DIRECTION])) < 1e-12
+
+
+def test_a_tiles_fit_depends_on_its_own_returns_only():
+    # the merges fit only the joined pairs (perception.tiles._merge_circles) and keep the
+    # other tiles' fits: a tile's figures must not depend on the tiles fitted beside it, for
+    # disjoint subsets and for overlapping pairs (merge candidates)
+    rng = np.random.default_rng(11)
+    tiles = _arcs(rng, 40)
+    points = np.concatenate(tiles)
+    sizes = np.array([len(t) for t in tiles])
+    starts = np.concatenate(([0], np.cumsum(sizes)[:-1]))
+
+    def fit(chosen_starts, chosen_sizes):
+        shapes, figures = fit_tiles(points, np.asarray(chosen_starts), np.asarray(chosen_sizes),
+                                    1.5, 1, 1e-9)
+        return [tuple(shapes[k]) + tuple(figures[k]) for k in range(len(chosen_starts))]
+
+    every = fit(starts, sizes)
+    for _ in range(20):
+        chosen = np.sort(rng.choice(len(sizes), int(rng.integers(1, 6)), replace=False))
+        assert fit(starts[chosen], sizes[chosen]) == [every[k] for k in chosen]
+        pairs = chosen[chosen + 1 < len(sizes)]
+        if len(pairs):
+            joined = fit(starts[pairs], sizes[pairs] + sizes[pairs + 1])
+            assert joined == [fit([starts[k]], [sizes[k] + sizes[k + 1]])[0] for k in pairs]
+
+
+def test_packed_settings_unpack_to_the_same_fields():
+    settings = tile_fit.FitSettings(0.02, 1.5, 0.05, 0.04, 0.3, 3, 0.1, 5, 1, 1e-9, 0.23, 0.15,
+                                    2)
+    assert tile_fit.unpacked_settings(tile_fit.packed_settings(settings)) == settings
