@@ -80,12 +80,14 @@ from .automaton import HybridController, JumpEvent, Mode, TickResult
 from .carrot import CarrotParams
 from ..errors import HybridNavError, ParameterError
 from .final_approach import APPROACH, ApproachCommand, FinalApproach
-from .gate import GateParams, GateResult, clear_pass, gate_command
+from .gate import (GateParams, GateResult, clear_pass, gate_command, least_distance,
+                   track_velocities)
 from .geometry import Obstacles, Vec
 from .merging import merge_overlapping, nearest_of_overlapping
 from .moving import MovingParams, inflate_moving, moving_disks
 from .params import ControllerParams, check_fields, param_field
 from ..perception.tracker import ObstacleTracker
+from ..perception.lidar_fit import beam_counts
 from ..perception.scan import ScanError, ScanParams, extract_obstacles
 from .progress import ProgressParams
 from .recovery import RecoveryParams, Status
@@ -608,9 +610,7 @@ class ControlPipeline:
         self.scan_velocities = self.tracker.velocities()
         self.gate_velocities, self._gate_moving = self._return_velocities(self.gate_points)
         self._gate_origin = self.pose.value[:2]
-        offsets = self.gate_points - self._gate_origin
-        self._gate_nearest = (math.sqrt(float(np.einsum('ij,ij->i', offsets, offsets).min()))
-                              if len(offsets) else math.inf)
+        self._gate_nearest = least_distance(self.gate_points, *self._gate_origin)
 
     def _return_velocities(self, points: np.ndarray) -> tuple[np.ndarray, bool]:
         """Velocity (odom) of the moving disk track each return lies on, zero elsewhere, and
@@ -622,17 +622,13 @@ class ControlPipeline:
         (:func:`~.moving.moving_disks`). Work: tracks (Python floats: a few
         per scan) + returns × moving tracks.
         """
-        out = np.zeros((len(points), 2))
         scan, v = self.scan.value, self.scan_velocities
         if not len(points) or len(v) != len(scan):
-            return out, False
+            return np.zeros((len(points), 2)), False
         moving = moving_disks(v, scan.half_axes, self.moving.min_speed_mps)
         if not moving:
-            return out, False
-        for k in moving:
-            d = points - scan.centres[k]
-            out[np.einsum('ij,ij->i', d, d) <= scan.radii[k] ** 2] = v[k]
-        return out, bool(out.any())
+            return np.zeros((len(points), 2)), False
+        return track_velocities(points, scan.centres, scan.radii, v, np.array(moving))
 
     def gate_points_in_base(self) -> np.ndarray:
         """The gate's points in the current base_link (pose required); none without scans."""
@@ -1073,11 +1069,15 @@ def warm_up_kernels() -> float:
     right = directions.imag < -0.2
     ranges[right] = np.minimum(ranges[right], -1.5 / directions.imag[right])   # wall y = −1.5
     ranges[100], ranges[300:303] = math.nan, -math.inf      # −inf: a run too close behind
-    result = extract_obstacles(ranges, -math.pi, 2.0 * math.pi / beams, 0.12, 3.5,
-                               (0.0, 0.0, 0.0), ScanParams(), inflation=0.2)
+    scan_problem(ranges, 0.12, 3.5, SafetyParams())
+    result = extract_obstacles(invalid_as_nan(ranges), -math.pi, 2.0 * math.pi / beams, 0.12,
+                               3.5, (0.0, 0.0, 0.0), ScanParams(), inflation=0.2)
     tracker = ObstacleTracker()
     for t in (0.0, 0.1):                        # the second update associates the shapes
-        tracker.update(result.obstacles, 0.5, t)
+        tracked = tracker.update(result.obstacles, 0.5, t)
+    track_velocities(result.returns, tracked.centres, tracked.radii, tracker.velocities(),
+                     np.array([0]))
+    least_distance(result.returns, 0.0, 0.0)
     nearest = float(np.hypot(*result.returns.T).min())
     for unicycle, wz in ((False, 0.0), (True, 0.5)):
         for ahead in (1.0, 0.4, 0.21):          # beyond the horizon, within it, inside
@@ -1114,15 +1114,7 @@ def scan_problem(ranges: np.ndarray, range_min: float, range_max: float,
     beams = len(ranges)
     if not beams or not (math.isfinite(range_min) and math.isfinite(range_max)):
         return ''
-    low = ranges.min()
-    if low > 0.0 and low >= range_min:      # the usual scan: no NaN, -inf or short beam
-        too_close = 0
-        valid = int(np.count_nonzero(ranges <= range_max) + np.count_nonzero(ranges == math.inf))
-    else:
-        too_close = int(np.count_nonzero(ranges == -math.inf))
-        valid = int(np.count_nonzero((ranges > 0.0) & (ranges >= range_min)
-                                     & (ranges <= range_max))
-                    + np.count_nonzero(ranges == math.inf)) + too_close
+    valid, too_close, _ = beam_counts(ranges, range_min, range_max)
     if valid < safety.min_valid_fraction * beams:
         return (f'sensor failure: {valid} of {beams} beams valid ({valid / beams:.0%} < '
                 f'min_valid_fraction = {safety.min_valid_fraction:g}; NaN, 0, negative and '
@@ -1137,10 +1129,9 @@ def scan_problem(ranges: np.ndarray, range_min: float, range_max: float,
 def invalid_as_nan(ranges: np.ndarray) -> np.ndarray:
     """``ranges`` with 0.0 and negative finite values (a driver's "no reading") as NaN, so the
     perception takes them for invalid beams even with range_min = 0 (a copy if any)."""
-    if not len(ranges) or ranges.min() > 0.0:     # the usual scan (NaN, -inf fail this)
+    if not len(ranges) or not beam_counts(ranges, 0.0, math.inf)[2]:     # the usual scan
         return ranges
-    bad = (ranges <= 0.0) & np.isfinite(ranges)
-    return np.where(bad, math.nan, ranges) if bad.any() else ranges
+    return np.where((ranges <= 0.0) & np.isfinite(ranges), math.nan, ranges)
 
 
 def ray_count_problem(rays: int, angle_min: float, angle_max: float,

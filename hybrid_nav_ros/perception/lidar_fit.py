@@ -176,6 +176,29 @@ def scan_returns(ranges: np.ndarray, directions: np.ndarray, range_min: float,
     return (points[:found], beam[:found], too_close[:found], breaks[:broken], counts)
 
 
+@kernel
+def beam_counts(ranges: np.ndarray, range_min: float, range_max: float) -> tuple[int, int, bool]:
+    """(valid beams, −inf beams, whether some range is finite and ≤ 0) of a scan, REP-117.
+
+    Valid: a return (finite, 0 < r, ``range_min <= r <= range_max``), no return (+inf) or too
+    close (−inf). Everything else is invalid: NaN, 0.0 and negative ranges (many drivers'
+    "no reading"), finite values outside the limits.
+    """
+    valid = too_close = 0
+    nonpositive = False
+    for r in ranges:
+        if r == math.inf:
+            valid += 1
+        elif r == -math.inf:
+            valid += 1
+            too_close += 1
+        elif r > 0.0:
+            valid += range_min <= r <= range_max
+        elif r <= 0.0:
+            nonpositive = True
+    return valid, too_close, nonpositive
+
+
 @functools.lru_cache(maxsize=8)
 def beam_directions(angle_min: float, angle_increment: float, beams: int) -> np.ndarray:
     """Unit vectors e^{iθ_i} of the beams, θ_i = angle_min + i·angle_increment (cached: a

@@ -29,8 +29,9 @@ def _signatures() -> dict[str, tuple]:
 #: The kernels the pipeline calls from Python (the others are called by these only).
 ENTRY_POINTS = {f'hybrid_nav_ros.{name}' for name in (
     'control.gate.line_contact_distance', 'control.gate.arc_contact_distance',
-    'control.gate.least_squared_norm', 'control.gate.recedes', 'perception.lidar_fit.perceive',
-    'perception.lidar_fit.segment_gap')}
+    'control.gate.least_squared_norm', 'control.gate.recedes', 'control.gate.least_distance',
+    'control.gate.track_velocities', 'perception.lidar_fit.perceive',
+    'perception.lidar_fit.segment_gap', 'perception.lidar_fit.beam_counts')}
 
 
 def test_real_scans_and_commands_compile_nothing_after_the_warm_up():
