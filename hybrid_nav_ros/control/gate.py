@@ -316,26 +316,39 @@ def swept_returns(points: np.ndarray, velocities: np.ndarray | None, horizon: fl
     static = np.zeros(len(points), dtype=bool)
     if velocities is None or step <= 0.0 or not len(points):
         return points, static
-    w = np.asarray(velocities, dtype=float).reshape(-1, 2)
-    travel = np.hypot(w[:, 0], w[:, 1]) * horizon
-    rows = np.nonzero(np.isfinite(travel) & (travel > 0.0))[0]
-    if not len(rows):
+    w = np.ascontiguousarray(velocities, dtype=float).reshape(-1, 2)
+    moving_rows, swept, moving = _sweep(points, w, horizon, step, reach, MAX_SWEEP_SAMPLES)
+    if not moving_rows:
         return points, static
-    counts = np.minimum(np.ceil(travel[rows] / step), MAX_SWEEP_SAMPLES).astype(int)
-    owner = np.repeat(rows, counts)                          # the return of each sample
-    k = np.arange(len(owner)) - np.repeat(np.cumsum(counts) - counts, counts) + 1
-    t = horizon * k / np.repeat(counts, counts)
-    samples = points[owner] + w[owner] * t[:, None]
-    inside = np.einsum('ij,ij->i', samples, samples) < reach * reach
-    if inside.any():
-        first = np.full(len(points), MAX_SWEEP_SAMPLES + 1)
-        np.minimum.at(first, owner[inside], k[inside])
-        keep = k <= first[owner]
-        samples = samples[keep]
-    moving = static.copy()
-    moving[rows] = True
-    return (np.concatenate((points, samples)),
-            np.concatenate((moving, np.ones(len(samples), dtype=bool))))
+    return swept, moving
+
+
+@kernel
+def _sweep(points: np.ndarray, w: np.ndarray, horizon: float, step: float, reach: float,
+           cap: int) -> tuple[int, np.ndarray, np.ndarray]:
+    """:func:`swept_returns` in one compiled pass: (the number of moving returns, the points
+    followed by every moving return's samples in order, the moving mask)."""
+    count = points.shape[0]
+    samples = np.empty((count * (cap + 1), 2))
+    moving = np.zeros(count * (cap + 1), dtype=np.bool_)
+    samples[:count] = points
+    rows, total, reach2 = 0, count, reach * reach
+    for i in range(count):
+        travel = math.sqrt(w[i, 0] * w[i, 0] + w[i, 1] * w[i, 1]) * horizon
+        if not (math.isfinite(travel) and travel > 0.0):
+            continue
+        rows += 1
+        moving[i] = True
+        steps = min(math.ceil(travel / step), cap)
+        for k in range(1, steps + 1):
+            t = horizon * k / steps
+            x, y = points[i, 0] + w[i, 0] * t, points[i, 1] + w[i, 1] * t
+            samples[total, 0], samples[total, 1] = x, y
+            moving[total] = True
+            total += 1
+            if x * x + y * y < reach2:          # the first sample within reach ends it
+                break
+    return rows, samples[:total], moving[:total]
 
 
 def _yield(points: np.ndarray, velocities: np.ndarray, horizon: float, unicycle: bool,

@@ -1081,8 +1081,10 @@ def warm_up_kernels() -> float:
     nearest = float(np.hypot(*result.returns.T).min())
     for unicycle, wz in ((False, 0.0), (True, 0.5)):
         for ahead in (1.0, 0.4, 0.21):          # beyond the horizon, within it, inside
-            gate_command(0.3, 0.0, wz, result.returns * (ahead / nearest), 0.2, GateParams(),
-                         unicycle)
+            points = result.returns * (ahead / nearest)
+            gate_command(0.3, 0.0, wz, points, 0.2, GateParams(), unicycle)
+            gate_command(0.3, 0.0, wz, points, 0.2, GateParams(), unicycle,
+                         velocities=np.full_like(points, -0.2))     # all walking closer
     return time.perf_counter() - start
 
 
