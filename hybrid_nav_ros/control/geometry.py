@@ -24,6 +24,7 @@ from typing import Callable, Iterable, Sequence, TypeVar
 
 import numpy as np
 
+from ..compiled import kernel
 from ..errors import HybridNavError
 
 INV_SQRT2 = 1.0 / math.sqrt(2.0)
@@ -239,24 +240,35 @@ def segment_segment_distances(p: np.ndarray, q: np.ndarray, a: np.ndarray,
     return np.where(meet, 0.0, ends)
 
 
-def segment_gap(p: Vec, q: Vec, a: Vec, b: Vec) -> float:
-    """:func:`segment_segment_distances` of one pair in Python floats (the same arithmetic,
-    so the same value to the bit; cheaper than numpy for a handful of pairs)."""
-    rx, ry, ex, ey = q[0] - p[0], q[1] - p[1], b[0] - a[0], b[1] - a[1]
-    o1 = rx * (a[1] - p[1]) - ry * (a[0] - p[0])
-    o2 = rx * (b[1] - p[1]) - ry * (b[0] - p[0])
-    o3 = ex * (p[1] - a[1]) - ey * (p[0] - a[0])
-    o4 = ex * (q[1] - a[1]) - ey * (q[0] - a[0])
+@kernel
+def segment_gap(px: float, py: float, qx: float, qy: float, ax: float, ay: float, bx: float,
+                by: float) -> float:
+    """:func:`segment_segment_distances` of one pair [p, q], [a, b] given as coordinates
+    (compiled: the same arithmetic, so the same value to the bit; called from the compiled
+    pair searches of :mod:`.merging`)."""
+    rx, ry, ex, ey = qx - px, qy - py, bx - ax, by - ay
+    o1 = rx * (ay - py) - ry * (ax - px)
+    o2 = rx * (by - py) - ry * (bx - px)
+    o3 = ex * (py - ay) - ey * (px - ax)
+    o4 = ex * (qy - ay) - ey * (qx - ax)
     if o1 * o2 <= 0.0 and o3 * o4 <= 0.0 and not (o1 == 0.0 and o2 == 0.0):
         return 0.0
-    return min(point_gap(p, a, b), point_gap(q, a, b), point_gap(a, p, q), point_gap(b, p, q))
+    return min(min(point_gap(px, py, ax, ay, bx, by), point_gap(qx, qy, ax, ay, bx, by)),
+               min(point_gap(ax, ay, px, py, qx, qy), point_gap(bx, by, px, py, qx, qy)))
 
 
-def point_gap(x: Vec, a: Vec, b: Vec) -> float:
-    """Distance from x to the segment [a, b] as :func:`segment_distances` computes it
-    (abs of a complex is the C library's hypot, as np.hypot; math.hypot rounds otherwise)."""
-    near = nearest_on_segment(x, a, b)
-    return abs(complex(x[0] - near[0], x[1] - near[1]))
+@kernel
+def point_gap(x: float, y: float, ax: float, ay: float, bx: float, by: float) -> float:
+    """Distance from (x, y) to the segment [a, b] as :func:`segment_distances` computes it
+    (compiled math.hypot is the C library's hypot, as np.hypot; Python's math.hypot rounds
+    otherwise)."""
+    abx, aby = bx - ax, by - ay
+    length2 = abx * abx + aby * aby
+    nx, ny = ax, ay
+    if length2 > 0.0:
+        t = min(1.0, max(0.0, ((x - ax) * abx + (y - ay) * aby) / length2))
+        nx, ny = ax + t * abx, ay + t * aby
+    return math.hypot(x - nx, y - ny)
 
 
 @dataclass(frozen=True)

@@ -28,11 +28,12 @@ object when nothing overlaps: disk worlds that satisfy the paper's separation ar
 
 from __future__ import annotations
 
-import functools
+import math
 
 import numpy as np
 
-from .geometry import Obstacles, point_gap, segment_gap, segment_segment_distances
+from ..compiled import kernel
+from .geometry import Obstacles, point_gap, segment_gap
 
 #: Two capsules are merged only if they overlap by more than this [m]: disjoint obstacles with
 #: a narrow gap (the paper's reduction scenario: 1 cm) seen through a noisy fit touch now and
@@ -47,13 +48,6 @@ TIGHT_RADIUS_RATIO = 1.25
 #: 0.08 m wider, tilted along the L's diagonal: at the box's far end it reached 0.16 m past
 #: the side into the 0.9 m gap between two boxes, closed it, and the robot stopped BLOCKED.
 TIGHT_RADIUS_SLACK_M = 0.05
-#: The index pairs i < j of up to this many obstacles are kept per count (:func:`_upper_pairs`).
-KEPT_PAIR_COUNT = 128
-_X_AXIS = np.array([1.0, 0.0])              # the axis of a cover of coincident end points
-_QUARTER_TURN = np.array([-1.0, 1.0])       # (x, y) → (−x, y): with a swap, a +90° turn
-#: Up to this many obstacles the overlap candidates are found in Python floats (at most 120
-#: pairs): below it numpy's per-call cost exceeds the arithmetic.
-SCALAR_PAIR_COUNT = 16
 
 
 def merge_overlapping(obstacles: Obstacles) -> Obstacles:
@@ -64,38 +58,37 @@ def merge_overlapping(obstacles: Obstacles) -> Obstacles:
     pairs = _overlapping_pairs(obstacles)
     if not len(pairs):
         return obstacles
-    rho = obstacles.radii
-    pair_covers = _covers(*_member_ends(obstacles, pairs))
-    is_tight = _tight(pair_covers[1], np.maximum(rho[pairs[:, 0]], rho[pairs[:, 1]]))
-    tight = pairs[is_tight]
-    if not len(tight):
-        return obstacles
+    centres, half_axes, rho = obstacles.centres, obstacles.half_axes, obstacles.radii
+    radii = rho.tolist()
     # a group of two members is one tight pair: its cover is that pair's
-    kept = {(i, j): (pair_covers[0][k], float(pair_covers[1][k]), pair_covers[2][k])
-            for k, (i, j) in zip(np.flatnonzero(is_tight).tolist(), tight.tolist())}
+    kept = {(i, j): cover
+            for (i, j), *cover in zip(pairs.tolist(), *(
+                part.tolist() for part in _covers(centres, half_axes, rho, pairs)))
+            if _tight(cover[1], max(radii[i], radii[j]))}
+    if not kept:
+        return obstacles
     rows, covers = [], []               # output rows: an input row, or n + a cover's index
-    for members in _groups(n, tight.tolist()):
+    for members in _groups(n, list(kept)):
         cover = (kept[tuple(members)] if len(members) == 2
                  else _cover(obstacles, members) if len(members) > 1 else None)
-        if cover is None or not _tight(cover[1], float(rho[members].max())):
+        if cover is None or not _tight(cover[1], max(radii[k] for k in members)):
             rows.extend(members)
             continue
         rows.append(n + len(covers))
         covers.append((*cover, min(obstacles.ids[k] for k in members)))
-    centres, radii, half_axes = obstacles.centres, rho, obstacles.half_axes
     ids = obstacles.ids + tuple(cover[3] for cover in covers)
     if covers:
         centres = np.vstack((centres, [cover[0] for cover in covers]))
-        radii = np.concatenate((radii, [cover[1] for cover in covers]))
+        rho = np.concatenate((rho, [cover[1] for cover in covers]))
         half_axes = np.vstack((half_axes, [cover[2] for cover in covers]))
-    return _derived(obstacles, centres[rows], radii[rows], tuple(ids[k] for k in rows),
+    return _derived(obstacles, centres[rows], rho[rows], tuple(ids[k] for k in rows),
                     half_axes[rows])
 
 
-def _tight(radius: float | np.ndarray, largest: float | np.ndarray) -> bool | np.ndarray:
+def _tight(radius: float, largest: float) -> bool:
     """True when a cover's radius is within TIGHT_RADIUS_RATIO and TIGHT_RADIUS_SLACK_M of
-    its largest member's radius ``largest`` (element-wise for arrays)."""
-    return (radius <= TIGHT_RADIUS_RATIO * largest) & (radius <= largest + TIGHT_RADIUS_SLACK_M)
+    its largest member's radius ``largest``."""
+    return radius <= TIGHT_RADIUS_RATIO * largest and radius <= largest + TIGHT_RADIUS_SLACK_M
 
 
 def _overlapping_pairs(obstacles: Obstacles, depth: float = MERGE_DEPTH_M) -> np.ndarray:
@@ -105,64 +98,58 @@ def _overlapping_pairs(obstacles: Obstacles, depth: float = MERGE_DEPTH_M) -> np
     The bounding disks pick the candidates among the n(n − 1)/2 pairs i < j and their segment
     distances are computed once per obstacles object (:func:`_candidate_gaps`), so the merge
     (depth MERGE_DEPTH_M) and the nearest rule (depth 0) share them."""
-    i, j, gap = obstacles.memo('candidate_gaps', _candidate_gaps)
-    if isinstance(gap, list):
-        radii = obstacles.radii.tolist()
-        pairs = [(a, b) for a, b, g in zip(i, j, gap) if g < radii[a] + radii[b] - depth]
-        return np.array(pairs, dtype=int).reshape(-1, 2)
-    r = obstacles.radii
-    overlap = gap < r[i] + r[j] - depth
-    return np.stack((i[overlap], j[overlap]), axis=1)
+    rows, cols, gaps = obstacles.memo('candidate_gaps', _candidate_gaps)
+    if not len(gaps):
+        return gaps.reshape(0, 2).astype(np.int64)
+    return _deeper_than(rows, cols, gaps, obstacles.radii, depth)
 
 
-def _candidate_gaps(obstacles: Obstacles) -> tuple:
+def _candidate_gaps(obstacles: Obstacles) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The pairs i < j whose bounding disks (radius |h| + ρ) overlap, as rows i, columns j,
-    and their segment distances dist(S_i, S_j): lists in Python floats up to
-    SCALAR_PAIR_COUNT obstacles (numpy's per-call cost exceeds the arithmetic there; the same
-    arithmetic, so the same values), numpy arrays beyond."""
-    if len(obstacles) <= SCALAR_PAIR_COUNT:
-        return _scalar_candidate_gaps(obstacles)
-    c, h, r = obstacles.centres, obstacles.half_axes, obstacles.radii
-    i, j = _upper_pairs(len(r))
-    reach = np.hypot(h[:, 0], h[:, 1]) + r
-    d = np.hypot(c[i, 0] - c[j, 0], c[i, 1] - c[j, 1])
-    candidate = d < reach[i] + reach[j]                                  # bounding disks
-    i, j = i[candidate], j[candidate]
-    if not len(i):
-        return i, j, np.zeros(0)
-    a, b = obstacles.segment_starts, obstacles.segment_ends
-    return i, j, segment_segment_distances(a[i], b[i], a[j], b[j])
+    and their segment distances dist(S_i, S_j) (:func:`_pair_gaps`)."""
+    return _pair_gaps(obstacles.centres, obstacles.half_axes, obstacles.radii)
 
 
-def _scalar_candidate_gaps(obstacles: Obstacles) -> tuple[list[int], list[int], list[float]]:
-    """:func:`_candidate_gaps` in Python floats (abs of a complex is np.hypot's C hypot)."""
-    centres, radii = obstacles.centres.tolist(), obstacles.radii.tolist()
-    starts, ends = obstacles.segment_starts.tolist(), obstacles.segment_ends.tolist()
-    halves = obstacles.half_axes.tolist()
-    reach = [abs(complex(hx, hy)) + r for (hx, hy), r in zip(halves, radii)]
-    rows, cols, gaps = [], [], []
-    for i, (ci, ri) in enumerate(zip(centres, reach)):
-        for j in range(i + 1, len(radii)):
-            if abs(complex(ci[0] - centres[j][0], ci[1] - centres[j][1])) < ri + reach[j]:
-                rows.append(i)
-                cols.append(j)
-                gaps.append(segment_gap(starts[i], ends[i], starts[j], ends[j]))
-    return rows, cols, gaps
+@kernel
+def _pair_gaps(centres: np.ndarray, half_axes: np.ndarray,
+               radii: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_candidate_gaps` in one compiled pass over the pairs i < j, row-major (the
+    bounding-disk test in np.hypot's arithmetic; the distance by :func:`.segment_gap` between
+    S_i = [o_i − h_i, o_i + h_i] and S_j, the end points as Obstacles.segment_starts and
+    segment_ends compute them)."""
+    n = len(radii)
+    rows = np.empty(n * (n - 1) // 2, dtype=np.int64)
+    cols = np.empty(n * (n - 1) // 2, dtype=np.int64)
+    gaps = np.empty(n * (n - 1) // 2)
+    reach = np.empty(n)
+    for i in range(n):
+        reach[i] = math.hypot(half_axes[i, 0], half_axes[i, 1]) + radii[i]
+    k = 0
+    for i in range(n):
+        for j in range(i + 1, n):
+            d = math.hypot(centres[i, 0] - centres[j, 0], centres[i, 1] - centres[j, 1])
+            if d < reach[i] + reach[j]:                                  # bounding disks
+                rows[k], cols[k] = i, j
+                ox, oy, hx, hy = centres[i, 0], centres[i, 1], half_axes[i, 0], half_axes[i, 1]
+                cx, cy, gx, gy = centres[j, 0], centres[j, 1], half_axes[j, 0], half_axes[j, 1]
+                gaps[k] = segment_gap(ox - hx, oy - hy, ox + hx, oy + hy,
+                                      cx - gx, cy - gy, cx + gx, cy + gy)
+                k += 1
+    return rows[:k], cols[:k], gaps[:k]
 
 
-def _upper_pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Row and column indices of the pairs i < j of n items, row-major (np.triu_indices);
-    kept per n up to :data:`KEPT_PAIR_COUNT` items (counts repeat from scan to scan)."""
-    return _kept_upper_pairs(n) if n <= KEPT_PAIR_COUNT else np.triu_indices(n, k=1)
-
-
-@functools.lru_cache(maxsize=KEPT_PAIR_COUNT)
-def _kept_upper_pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`_upper_pairs`, read-only and memoised (at most KEPT_PAIR_COUNT entries of at
-    most KEPT_PAIR_COUNT² / 2 pairs each)."""
-    i, j = np.triu_indices(n, k=1)
-    i.flags.writeable = j.flags.writeable = False
-    return i, j
+@kernel
+def _deeper_than(rows: np.ndarray, cols: np.ndarray, gaps: np.ndarray, radii: np.ndarray,
+                 depth: float) -> np.ndarray:
+    """The candidate pairs (rows, cols) with gap < ρ_i + ρ_j − depth, as (k, 2) rows."""
+    pairs = np.empty((len(gaps), 2), dtype=np.int64)
+    k = 0
+    for m in range(len(gaps)):
+        i, j = rows[m], cols[m]
+        if gaps[m] < radii[i] + radii[j] - depth:
+            pairs[k, 0], pairs[k, 1] = i, j
+            k += 1
+    return pairs[:k]
 
 
 def _groups(n: int, pairs: list[tuple[int, int]]) -> list[list[int]]:
@@ -183,41 +170,58 @@ def _groups(n: int, pairs: list[tuple[int, int]]) -> list[list[int]]:
     return list(groups.values())
 
 
-def _cover(obstacles: Obstacles, members: list[int]) -> tuple[np.ndarray, float, np.ndarray]:
+def _cover(obstacles: Obstacles, members: list[int]) -> list:
     """Centre, radius and half axis of the capsule covering ``members`` (module docstring)."""
-    ends, radii = _member_ends(obstacles, np.array([members]))
-    centres, cover_radii, half_axes = _covers(ends, radii)
-    return centres[0], float(cover_radii[0]), half_axes[0]
+    centres, radii, half_axes = _covers(obstacles.centres, obstacles.half_axes,
+                                        obstacles.radii, np.array([members], dtype=np.int64))
+    return [centres[0].tolist(), float(radii[0]), half_axes[0].tolist()]
 
 
-def _member_ends(obstacles: Obstacles, groups: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """For each row of member indices (k, m): the end points of its members, all start points
-    first (k, 2m, 2), and the radius of the capsule each end point belongs to (k, 2m)."""
-    ends = np.concatenate([obstacles.segment_starts[groups], obstacles.segment_ends[groups]],
-                          axis=1)
-    radii = np.concatenate([obstacles.radii[groups], obstacles.radii[groups]], axis=1)
-    return ends, radii
+@kernel
+def _covers(centres: np.ndarray, half_axes: np.ndarray, radii: np.ndarray,
+            groups: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Centres (k, 2), radii (k,) and half axes (k, 2) of the capsules covering k groups of
+    m members each (rows of ``groups``), one compiled pass per group (module docstring).
 
-
-def _covers(ends: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Centres (k, 2), radii (k,) and half axes (k, 2) of the covering capsules of k groups
-    given as their end points (k, n, 2) and those points' capsule radii (k, n)."""
-    gaps = ends[:, :, None, :] - ends[:, None, :, :]
-    far = np.einsum('gijk,gijk->gij', gaps, gaps).reshape(len(ends), -1)
-    i, j = np.unravel_index(far.argmax(axis=1), gaps.shape[1:3])   # two farthest end points
-    rows = np.arange(len(ends))
-    axis = ends[rows, i] - ends[rows, j]
-    norm = np.hypot(axis[:, 0], axis[:, 1])[:, None]
-    positive = norm > 0.0
-    u = np.where(positive, axis / np.where(positive, norm, 1.0), _X_AXIS)
-    origin = np.add.reduce(ends, axis=1) / ends.shape[1]          # the mean, as ndarray.mean
-    rel = ends - origin[:, None, :]
-    along = np.matmul(rel, u[:, :, None])[:, :, 0]
-    normal = u[:, ::-1] * _QUARTER_TURN                          # (−u_y, u_x)
-    across = np.abs(np.matmul(rel, normal[:, :, None])[:, :, 0])
-    lo, hi = along.min(axis=1), along.max(axis=1)
-    centres = origin + (0.5 * (lo + hi))[:, None] * u
-    return centres, (across + radii).max(axis=1), (0.5 * (hi - lo))[:, None] * u
+    A group's end points are all its members' start points o − h, then their end points
+    o + h; the axis
+    runs between the first pair of them (row-major) at the largest distance, +x if they all
+    coincide; the segment spans their projections on it about their mean, and the radius is
+    the largest distance from the axis plus the radius of the capsule the point belongs to.
+    """
+    k, m = groups.shape
+    count = 2 * m
+    out_centres, out_radii, out_half_axes = np.empty((k, 2)), np.empty(k), np.empty((k, 2))
+    px, py, pr = np.empty(count), np.empty(count), np.empty(count)
+    for g in range(k):
+        for p in range(m):
+            s = groups[g, p]
+            ox, oy, hx, hy = centres[s, 0], centres[s, 1], half_axes[s, 0], half_axes[s, 1]
+            px[p], py[p], px[p + m], py[p + m] = ox - hx, oy - hy, ox + hx, oy + hy
+            pr[p] = pr[p + m] = radii[s]
+        far, fi, fj = -1.0, 0, 0                        # the two farthest end points
+        for i in range(count):
+            for j in range(count):
+                dx, dy = px[i] - px[j], py[i] - py[j]
+                if dx * dx + dy * dy > far:
+                    far, fi, fj = dx * dx + dy * dy, i, j
+        ax, ay = px[fi] - px[fj], py[fi] - py[fj]
+        norm = math.hypot(ax, ay)
+        ux, uy = (ax / norm, ay / norm) if norm > 0.0 else (1.0, 0.0)
+        ox, oy = 0.0, 0.0
+        for p in range(count):
+            ox, oy = ox + px[p], oy + py[p]
+        ox, oy = ox / count, oy / count                 # the mean
+        lo, hi, radius = math.inf, -math.inf, -math.inf
+        for p in range(count):
+            rx, ry = px[p] - ox, py[p] - oy
+            along, across = rx * ux + ry * uy, abs(rx * -uy + ry * ux)
+            lo, hi, radius = min(lo, along), max(hi, along), max(radius, across + pr[p])
+        mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        out_centres[g, 0], out_centres[g, 1] = ox + mid * ux, oy + mid * uy
+        out_radii[g] = radius
+        out_half_axes[g, 0], out_half_axes[g, 1] = half * ux, half * uy
+    return out_centres, out_radii, out_half_axes
 
 
 def nearest_of_overlapping(obstacles: Obstacles, x: tuple[float, float],
@@ -269,15 +273,22 @@ def _touching_pairs(obstacles: Obstacles) -> list[tuple[int, int]]:
 
 
 def _clearances(obstacles: Obstacles, x: tuple[float, float]) -> list[float]:
-    """dist(x, Ō_k) = dist(x, S_k) − ρ_k of every obstacle, in Python floats for a few."""
-    if len(obstacles) > SCALAR_PAIR_COUNT:
-        return (obstacles.surface_distances(x) - obstacles.radii).tolist()
-    radii = obstacles.radii.tolist()
-    if not obstacles.has_segments():           # disks: np.hypot is the C hypot, as abs()
-        return [abs(complex(x[0] - cx, x[1] - cy)) - r
-                for (cx, cy), r in zip(obstacles.centres.tolist(), radii)]
-    starts, ends = obstacles.segment_starts.tolist(), obstacles.segment_ends.tolist()
-    return [point_gap(x, a, b) - r for a, b, r in zip(starts, ends, radii)]
+    """dist(x, Ō_k) = dist(x, S_k) − ρ_k of every obstacle (:func:`_surface_clearances`)."""
+    return _surface_clearances(float(x[0]), float(x[1]), obstacles.centres,
+                               obstacles.half_axes, obstacles.radii).tolist()
+
+
+@kernel
+def _surface_clearances(x: float, y: float, centres: np.ndarray, half_axes: np.ndarray,
+                        radii: np.ndarray) -> np.ndarray:
+    """dist((x, y), S_k) − ρ_k for every k, as :meth:`.geometry.Obstacles.surface_distances`
+    computes the distance (:func:`.geometry.point_gap` to [o_k − h_k, o_k + h_k]), in one
+    compiled pass."""
+    out = np.empty(len(radii))
+    for k in range(len(radii)):
+        ox, oy, hx, hy = centres[k, 0], centres[k, 1], half_axes[k, 0], half_axes[k, 1]
+        out[k] = point_gap(x, y, ox - hx, oy - hy, ox + hx, oy + hy) - radii[k]
+    return out
 
 
 def _linked(pairs: list[tuple[int, int]]) -> list[list[int]]:

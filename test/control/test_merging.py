@@ -1,15 +1,14 @@
 """Overlapping inflated obstacles become one capsule (control/merging.py)."""
 
-from unittest.mock import patch
-
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hybrid_nav_ros.control.geometry import Obstacles, segment_gap, segment_segment_distances
-from hybrid_nav_ros.control.merging import (MERGE_DEPTH_M, SCALAR_PAIR_COUNT, _overlapping_pairs,
-                                            merge_overlapping, nearest_of_overlapping)
+from hybrid_nav_ros.control.merging import (MERGE_DEPTH_M, _clearances, _covers,
+                                            _overlapping_pairs, merge_overlapping,
+                                            nearest_of_overlapping)
 
 
 def test_separated_obstacles_are_returned_unchanged():
@@ -85,35 +84,80 @@ def _random_capsules(rng: np.random.Generator, n: int) -> Obstacles:
                      tuple(range(n)), rng.uniform(-0.6, 0.6, (n, 2)) * segment)
 
 
-def test_the_python_pair_search_finds_the_numpy_pairs_exactly():
-    """A few obstacles are paired in Python floats, many with numpy: the same tests in the same
-    arithmetic, so the same pairs (the scene records must not depend on the count). Each
-    search gets its own copy: the candidates are kept with the object."""
+def _numpy_pairs(obstacles: Obstacles, depth: float) -> list[list[int]]:
+    """The overlapping pairs by the definition, in numpy over all n(n − 1)/2 pairs."""
+    c, h, r = obstacles.centres, obstacles.half_axes, obstacles.radii
+    i, j = np.triu_indices(len(r), k=1)
+    reach = np.hypot(h[:, 0], h[:, 1]) + r
+    candidate = np.hypot(c[i, 0] - c[j, 0], c[i, 1] - c[j, 1]) < reach[i] + reach[j]
+    i, j = i[candidate], j[candidate]
+    a, b = obstacles.segment_starts, obstacles.segment_ends
+    gap = segment_segment_distances(a[i], b[i], a[j], b[j])
+    overlap = gap < r[i] + r[j] - depth
+    return np.stack((i[overlap], j[overlap]), axis=1).tolist()
+
+
+def test_the_compiled_pair_search_finds_the_numpy_pairs_exactly():
+    """The compiled search runs the same tests in the same arithmetic as numpy over every
+    pair, so it finds the same pairs (the scene records must not depend on the code path)."""
     rng = np.random.default_rng(11)
     found = 0
     for _ in range(300):
-        obstacles = _random_capsules(rng, int(rng.integers(2, SCALAR_PAIR_COUNT + 1)))
-
-        def fresh() -> Obstacles:
-            return Obstacles(obstacles.centres, obstacles.radii, obstacles.ids,
-                             obstacles.half_axes)
-
+        obstacles = _random_capsules(rng, int(rng.integers(2, 25)))
         for depth in (0.0, MERGE_DEPTH_M):
-            scalar = _overlapping_pairs(fresh(), depth)
-            with patch('hybrid_nav_ros.control.merging.SCALAR_PAIR_COUNT', 0):
-                vector = _overlapping_pairs(fresh(), depth)
-            assert scalar.tolist() == vector.tolist()
-            found += len(scalar)
+            pairs = _overlapping_pairs(obstacles, depth).tolist()
+            assert pairs == _numpy_pairs(obstacles, depth)
+            found += len(pairs)
     assert found > 300                                   # the crowd does overlap
 
 
-def test_the_python_segment_gap_is_the_numpy_distance_to_the_bit():
+def _numpy_covers(ends: np.ndarray, radii: np.ndarray) -> tuple:
+    """The covering capsules of the module docstring in numpy: groups' end points (k, n, 2)
+    and their capsule radii (k, n)."""
+    gaps = ends[:, :, None, :] - ends[:, None, :, :]
+    far = np.einsum('gijk,gijk->gij', gaps, gaps).reshape(len(ends), -1)
+    i, j = np.unravel_index(far.argmax(axis=1), gaps.shape[1:3])
+    rows = np.arange(len(ends))
+    axis = ends[rows, i] - ends[rows, j]
+    norm = np.hypot(axis[:, 0], axis[:, 1])[:, None]
+    u = np.where(norm > 0.0, axis / np.where(norm > 0.0, norm, 1.0), [1.0, 0.0])
+    rel = ends - ends.mean(axis=1)[:, None, :]
+    along = np.einsum('gnk,gk->gn', rel, u)
+    across = np.abs(np.einsum('gnk,gk->gn', rel, np.stack((-u[:, 1], u[:, 0]), axis=1)))
+    lo, hi = along.min(axis=1), along.max(axis=1)
+    centres = ends.mean(axis=1) + (0.5 * (lo + hi))[:, None] * u
+    return centres, (across + radii).max(axis=1), (0.5 * (hi - lo))[:, None] * u
+
+
+def test_the_compiled_covers_equal_the_numpy_covers():
+    rng = np.random.default_rng(13)
+    for members in range(1, 7):
+        obstacles = _random_capsules(rng, 12)
+        groups = np.array([rng.choice(12, members, replace=False) for _ in range(20)])
+        a, b, r = obstacles.segment_starts, obstacles.segment_ends, obstacles.radii
+        got = _covers(obstacles.centres, obstacles.half_axes, r, groups)
+        expected = _numpy_covers(np.concatenate((a[groups], b[groups]), axis=1),
+                                 np.concatenate((r[groups], r[groups]), axis=1))
+        for value, reference in zip(got, expected):
+            np.testing.assert_allclose(value, reference, rtol=0.0, atol=1e-12)
+
+
+def test_the_compiled_segment_gap_is_the_numpy_distance_to_the_bit():
     rng = np.random.default_rng(12)
     p, a = rng.uniform(-1, 1, (2000, 2)), rng.uniform(-1, 1, (2000, 2))
     q = p + rng.uniform(-1, 1, (2000, 2)) * (rng.random((2000, 1)) < 0.7)   # some points
     b = a + rng.uniform(-1, 1, (2000, 2)) * (rng.random((2000, 1)) < 0.7)
     b[:100] = a[:100] + 2.0 * (q[:100] - p[:100])                            # some parallel
     expected = segment_segment_distances(p, q, a, b)
-    got = [segment_gap(*pair) for pair in zip(p.tolist(), q.tolist(), a.tolist(), b.tolist())]
+    got = [segment_gap(*pair) for pair in np.hstack((p, q, a, b)).tolist()]
     assert got == expected.tolist()
     assert 0.0 in got
+
+
+def test_the_compiled_clearances_are_the_numpy_distances_to_the_bit():
+    rng = np.random.default_rng(14)
+    for n in (3, 40):
+        obstacles = _random_capsules(rng, n)
+        x = tuple(rng.uniform(-1.5, 1.5, 2).tolist())
+        expected = obstacles.surface_distances(x) - obstacles.radii
+        assert _clearances(obstacles, x) == expected.tolist()
