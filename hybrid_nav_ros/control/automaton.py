@@ -31,7 +31,7 @@ from typing import Sequence
 from ..errors import HybridNavError
 from .geometry import (CapsuleWedge, Obstacles, Vec, capsule_extra_margin,
                        capsule_extra_margin_toward, nearest_on_segment,
-                       nearest_on_segments, segment_distances, wedge_distance)
+                       nearest_on_segments, surface_gaps, wedge_distance)
 from .params import ControllerParams
 from .potentials import attraction, attraction_gradient, barrier_slope, barrier_term
 
@@ -491,8 +491,7 @@ class _Scene:
         if extras is None:
             self._dist = [math.hypot(x0 - a, x1 - b) for a, b in seen.centres]
         else:                                              # dist(x, S_i)
-            self._dist = segment_distances(x, obstacles.segment_starts,
-                                           obstacles.segment_ends).tolist()
+            self._dist = surface_gaps(x0, x1, obstacles.centres, obstacles.half_axes).tolist()
 
     def obstacle(self, obstacle_id: int) -> tuple[Vec, float, Vec]:
         """Centre, radius and half axis of an obstacle by id (a handful of ids: a search)."""

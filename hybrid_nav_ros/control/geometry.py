@@ -258,6 +258,19 @@ def segment_gap(px: float, py: float, qx: float, qy: float, ax: float, ay: float
 
 
 @kernel
+def surface_gaps(x: float, y: float, centres: np.ndarray, half_axes: np.ndarray) -> np.ndarray:
+    """dist((x, y), S_i) of every capsule, S_i = [o_i − h_i, o_i + h_i], as
+    :func:`segment_distances` computes it from Obstacles.segment_starts and segment_ends
+    (:func:`point_gap`), in one compiled pass (per tick: a handful of obstacles, where
+    numpy's per-call cost would exceed the arithmetic)."""
+    out = np.empty(centres.shape[0])
+    for i in range(centres.shape[0]):
+        ox, oy, hx, hy = centres[i, 0], centres[i, 1], half_axes[i, 0], half_axes[i, 1]
+        out[i] = point_gap(x, y, ox - hx, oy - hy, ox + hx, oy + hy)
+    return out
+
+
+@kernel
 def point_gap(x: float, y: float, ax: float, ay: float, bx: float, by: float) -> float:
     """Distance from (x, y) to the segment [a, b] as :func:`segment_distances` computes it
     (compiled math.hypot is the C library's hypot, as np.hypot; Python's math.hypot rounds

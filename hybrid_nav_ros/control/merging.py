@@ -33,7 +33,7 @@ import math
 import numpy as np
 
 from ..compiled import kernel
-from .geometry import Obstacles, point_gap, segment_gap
+from .geometry import Obstacles, segment_gap, surface_gaps
 
 #: Two capsules are merged only if they overlap by more than this [m]: disjoint obstacles with
 #: a narrow gap (the paper's reduction scenario: 1 cm) seen through a noisy fit touch now and
@@ -273,22 +273,9 @@ def _touching_pairs(obstacles: Obstacles) -> list[tuple[int, int]]:
 
 
 def _clearances(obstacles: Obstacles, x: tuple[float, float]) -> list[float]:
-    """dist(x, Ō_k) = dist(x, S_k) − ρ_k of every obstacle (:func:`_surface_clearances`)."""
-    return _surface_clearances(float(x[0]), float(x[1]), obstacles.centres,
-                               obstacles.half_axes, obstacles.radii).tolist()
-
-
-@kernel
-def _surface_clearances(x: float, y: float, centres: np.ndarray, half_axes: np.ndarray,
-                        radii: np.ndarray) -> np.ndarray:
-    """dist((x, y), S_k) − ρ_k for every k, as :meth:`.geometry.Obstacles.surface_distances`
-    computes the distance (:func:`.geometry.point_gap` to [o_k − h_k, o_k + h_k]), in one
-    compiled pass."""
-    out = np.empty(len(radii))
-    for k in range(len(radii)):
-        ox, oy, hx, hy = centres[k, 0], centres[k, 1], half_axes[k, 0], half_axes[k, 1]
-        out[k] = point_gap(x, y, ox - hx, oy - hy, ox + hx, oy + hy) - radii[k]
-    return out
+    """dist(x, Ō_k) = dist(x, S_k) − ρ_k of every obstacle (compiled :func:`.surface_gaps`)."""
+    gaps = surface_gaps(float(x[0]), float(x[1]), obstacles.centres, obstacles.half_axes)
+    return (gaps - obstacles.radii).tolist()
 
 
 def _linked(pairs: list[tuple[int, int]]) -> list[list[int]]:

@@ -78,6 +78,7 @@ import numpy as np
 
 from .automaton import HybridController, JumpEvent, Mode, TickResult
 from .carrot import CarrotParams
+from ..compiled import kernel
 from ..errors import HybridNavError, ParameterError
 from .final_approach import APPROACH, ApproachCommand, FinalApproach
 from .gate import (GateParams, GateResult, clear_pass, gate_command, least_distance,
@@ -635,14 +636,14 @@ class ControlPipeline:
         if not self.safety.uses_scan or not len(self.gate_points):
             return np.zeros((0, 2))
         x, y, yaw = self.pose.value
-        return _to_base(self.gate_points[:, 0] - x, self.gate_points[:, 1] - y, yaw)
+        return _to_base(self.gate_points, x, y, math.cos(yaw), math.sin(yaw))
 
     def gate_velocities_in_base(self) -> np.ndarray:
         """The gate points' track velocities in the current base_link axes (pose required)."""
         if not self.safety.uses_scan or not len(self.gate_velocities):
             return np.zeros((0, 2))
-        return _to_base(self.gate_velocities[:, 0], self.gate_velocities[:, 1],
-                        self.pose.value[2])
+        yaw = self.pose.value[2]
+        return _to_base(self.gate_velocities, 0.0, 0.0, math.cos(yaw), math.sin(yaw))
 
     def _gated(self, command: Command) -> Command:
         """The collision gate as the last stage: scale or stop the translation so the body
@@ -1172,10 +1173,14 @@ def merge_obstacles(known: Obstacles, scanned: Obstacles, same_within: float) ->
                      np.vstack((known.half_axes, scanned.half_axes[keep])))
 
 
-def _to_base(dx: np.ndarray, dy: np.ndarray, yaw: float) -> np.ndarray:
-    """Odom-axis vectors (dx, dy) in the axes of a base_link at heading ``yaw``: R(−yaw)."""
-    c, s = math.cos(yaw), math.sin(yaw)
-    out = np.empty((len(dx), 2))
-    out[:, 0] = c * dx + s * dy
-    out[:, 1] = -s * dx + c * dy
+@kernel
+def _to_base(points: np.ndarray, x: float, y: float, c: float, s: float) -> np.ndarray:
+    """Odom points (n, 2) less (x, y), in the axes of a base_link at the heading of
+    cos ``c``, sin ``s``: R(−yaw)·(p − (x, y)), one compiled pass (per tick: the gate's
+    few hundred returns)."""
+    out = np.empty((points.shape[0], 2))
+    for i in range(points.shape[0]):
+        dx, dy = points[i, 0] - x, points[i, 1] - y
+        out[i, 0] = c * dx + s * dy
+        out[i, 1] = -s * dx + c * dy
     return out
