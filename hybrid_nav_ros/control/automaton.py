@@ -30,7 +30,7 @@ from typing import Sequence
 
 from ..errors import HybridNavError
 from .geometry import (CapsuleWedge, Obstacles, Vec, capsule_extra_margin,
-                       capsule_extra_margin_toward, nearest_on_segment,
+                       capsule_extra_margins, nearest_on_segment,
                        nearest_on_segments, surface_gaps, wedge_distance)
 from .params import ControllerParams
 from .potentials import attraction, attraction_gradient, barrier_slope, barrier_term
@@ -116,7 +116,6 @@ class HybridController:
         self.state = HybridState(c=params.c0)
         self._flow_obstacle: _Stored | None = None
         self._stored: _Stored | None = None           # ℓ's wedge, kept while ℓ and x_t stay
-        self._extra_margins: dict[tuple, float] = {}  # c0_i − c0 of the capsules seen
         self._seen: _Seen | None = None               # the last obstacles, as lists
         self._max_jumps = params.max_jumps_per_tick
 
@@ -126,7 +125,6 @@ class HybridController:
         self.state = HybridState(c=self.params.c0)
         self._flow_obstacle = None
         self._stored = None
-        self._extra_margins = {}
         self._seen = None
 
     def set_target(self, target: Sequence[float]) -> None:
@@ -139,7 +137,6 @@ class HybridController:
         self.params = params
         self._max_jumps = params.max_jumps_per_tick
         self._stored = None
-        self._extra_margins = {}
         self._seen = None
         c = min(max(self.state.c, params.c_min), params.c0)
         self.state = dataclasses.replace(self.state, c=c)
@@ -327,24 +324,9 @@ class HybridController:
         return scene.attraction + barrier_term(d, *stored.scale(self.state.c, self.params))
 
     def _capsule_extras(self, obstacles: Obstacles) -> list[float]:
-        """c0_i − c0 for every obstacle (R2), memoised per capsule and target."""
-        cache = self._extra_margins
-        if len(cache) > 512:
-            cache.clear()
-        extras = []
-        radii = obstacles.radii.tolist()
-        for centre, h, rho in zip(obstacles.centres.tolist(), obstacles.half_axes.tolist(),
-                                  radii):
-            if h[0] == 0.0 and h[1] == 0.0:
-                extras.append(0.0)
-                continue
-            key = (centre[0], centre[1], h[0], h[1], rho)
-            extra = cache.get(key)
-            if extra is None:
-                extra = cache[key] = capsule_extra_margin_toward(
-                    centre, h, self.params.safety_radius(rho), self.target)
-            extras.append(extra)
-        return extras
+        """c0_i − c0 for every obstacle (R2) toward the target, r_s = ρ_i + δ (compiled)."""
+        return capsule_extra_margins(obstacles.centres, obstacles.half_axes,
+                                     obstacles.radii + self.params.delta, *self.target).tolist()
 
     @property
     def stored_wedge(self) -> CapsuleWedge | None:

@@ -538,25 +538,37 @@ def capsule_frame(centre: Sequence[float], half_axis: Sequence[float], r_s: floa
         dist = math.hypot(target[0] - centre[0], target[1] - centre[1])
         return frame, (2.0 * math.asin(r_s / dist) if dist > r_s else math.pi)
     cx, cy = float(centre[0]), float(centre[1])
-    hx, hy = float(half_axis[0]), float(half_axis[1])
-    tx, ty = float(target[0]), float(target[1])
-    nearest = nearest_on_segment(target, (cx - hx, cy - hy), (cx + hx, cy + hy))
-    if math.hypot(tx - nearest[0], ty - nearest[1]) <= r_s:
-        frame = ObstacleFrame.toward(nearest, target)
-        return ObstacleFrame((cx, cy), frame.e1), math.pi
+    e1x, e1y, width = capsule_axis(cx, cy, float(half_axis[0]), float(half_axis[1]), r_s,
+                                   float(target[0]), float(target[1]))
+    return ObstacleFrame((cx, cy), (e1x, e1y)), width
+
+
+@kernel
+def capsule_axis(cx: float, cy: float, hx: float, hy: float, r_s: float, tx: float,
+                 ty: float) -> tuple[float, float, float]:
+    """e1 and the width of :func:`capsule_frame` for a capsule of positive length (compiled:
+    the automaton takes the extra margin of every capsule of a scan from it)."""
+    ax, ay, bx, by = cx - hx, cy - hy, cx + hx, cy + hy
+    abx, aby = bx - ax, by - ay
+    length2 = abx * abx + aby * aby                     # as nearest_on_segment
+    t = (min(1.0, max(0.0, ((tx - ax) * abx + (ty - ay) * aby) / length2)) if length2 > 0.0
+         else 0.0)
+    dx, dy = tx - (ax + t * abx), ty - (ay + t * aby)        # from the nearest point of S
+    dn = math.hypot(dx, dy)
+    if dn <= r_s:
+        return (dx / dn, dy / dn, math.pi) if dn > 0.0 else (1.0, 0.0, math.pi)
     dcx, dcy = cx - tx, cy - ty
     dcn = math.hypot(dcx, dcy)
     ux, uy = dcx / dcn, dcy / dcn
     lo, hi = math.inf, -math.inf
-    for px, py in ((cx - hx, cy - hy), (cx + hx, cy + hy)):
+    for px, py in ((ax, ay), (bx, by)):
         vx, vy = px - tx, py - ty
         phi = math.atan2(ux * vy - uy * vx, ux * vx + uy * vy)
         alpha = math.asin(min(1.0, r_s / math.hypot(vx, vy)))
         lo, hi = min(lo, phi - alpha), max(hi, phi + alpha)
     mid = 0.5 * (lo + hi)
     cm, sm = math.cos(mid), math.sin(mid)
-    e1 = (-(cm * ux - sm * uy), -(sm * ux + cm * uy))
-    return ObstacleFrame((cx, cy), e1), hi - lo
+    return -(cm * ux - sm * uy), -(sm * ux + cm * uy), hi - lo
 
 
 def nearest_on_segment(x: Sequence[float], a: Sequence[float], b: Sequence[float]) -> Vec:
@@ -569,6 +581,7 @@ def nearest_on_segment(x: Sequence[float], a: Sequence[float], b: Sequence[float
     return (a[0] + t * abx, a[1] + t * aby)
 
 
+@kernel
 def capsule_extra_margin(half_axis: Vec) -> float:
     """c0_i − c0 = L_i·max(0, cos 2φ_i) of R2 [m], h the half axis in the obstacle frame.
 
@@ -591,6 +604,21 @@ def capsule_extra_margin_toward(centre: Sequence[float], half_axis: Sequence[flo
     c, s = frame.e1
     h1, h2 = float(half_axis[0]), float(half_axis[1])
     return capsule_extra_margin((c * h1 + s * h2, -s * h1 + c * h2))
+
+
+@kernel
+def capsule_extra_margins(centres: np.ndarray, half_axes: np.ndarray, safety_radii: np.ndarray,
+                          tx: float, ty: float) -> np.ndarray:
+    """:func:`capsule_extra_margin_toward` of every capsule (r_s = ``safety_radii``) toward
+    the target (tx, ty), in one compiled pass: 0 for the disks."""
+    out = np.zeros(centres.shape[0])
+    for i in range(centres.shape[0]):
+        hx, hy = half_axes[i, 0], half_axes[i, 1]
+        if hx == 0.0 and hy == 0.0:
+            continue
+        c, s, _ = capsule_axis(centres[i, 0], centres[i, 1], hx, hy, safety_radii[i], tx, ty)
+        out[i] = capsule_extra_margin((c * hx + s * hy, -s * hx + c * hy))
+    return out
 
 
 def capsule_outline(centre: Sequence[float], half_axis: Sequence[float], radius: float,

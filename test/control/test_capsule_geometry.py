@@ -10,8 +10,10 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from hybrid_nav_ros.control.geometry import (CapsuleWedge, ObstacleFrame, capsule_extra_margin,
+                                             capsule_extra_margin_toward, capsule_extra_margins,
                                              capsule_frame, capsule_wedge_distance_local,
-                                             cone_side, wedge_distance_local)
+                                             cone_side, nearest_on_segment,
+                                             wedge_distance_local)
 
 R_S = 0.28
 ARM = 60.0                     # truncation of the cone arms in the brute force (far away)
@@ -261,3 +263,40 @@ def test_the_barrier_is_zero_at_every_entry_point_with_the_capsule_margin(half_l
             if abs(np.hypot(*(x - ends[0] - s * (ends[1] - ends[0]))) - radius) < 1e-9:
                 worst = min(worst, max(wedge.distance(x, q)[0] for q in (1, 2)))
     assert worst >= base - 1e-9
+
+
+def _reference_frame(centre, h, r_s, target):
+    """e1 and width of capsule_frame by its definition: the hull of the two end disks'
+    angular intervals seen from the target, e1 opposite the bisector (numpy, angles)."""
+    c, h, t = (np.asarray(v, dtype=float) for v in (centre, h, target))
+    u = (c - t) / np.linalg.norm(c - t)
+    lo, hi = math.inf, -math.inf
+    for p in (c - h, c + h):
+        v = p - t
+        phi = math.atan2(u[0] * v[1] - u[1] * v[0], u @ v)
+        alpha = math.asin(min(1.0, r_s / np.linalg.norm(v)))
+        lo, hi = min(lo, phi - alpha), max(hi, phi + alpha)
+    mid = 0.5 * (lo + hi)
+    bisector = np.array([math.cos(mid) * u[0] - math.sin(mid) * u[1],
+                         math.sin(mid) * u[0] + math.cos(mid) * u[1]])
+    return -bisector, hi - lo
+
+
+def test_the_compiled_capsule_frame_and_extra_margins_follow_the_definition():
+    rng = np.random.default_rng(5)
+    centres, halves = rng.uniform(-3, 3, (200, 2)), rng.uniform(-1, 1, (200, 2))
+    halves[:20] = 0.0                                            # some disks
+    radii, target = rng.uniform(0.1, 0.4, 200), (0.5, -0.2)
+    extras = capsule_extra_margins(centres, halves, radii, *target)
+    checked = 0
+    for c, h, r, extra in zip(centres, halves, radii, extras):
+        assert extra == capsule_extra_margin_toward(c, h, r, target)
+        frame, width = capsule_frame(c, h, r, target)
+        nearest = nearest_on_segment(target, c - h, c + h)
+        if not h.any() or math.dist(nearest, target) <= r:
+            continue
+        e1, expected = _reference_frame(c, h, r, target)
+        np.testing.assert_allclose(frame.e1, e1, atol=1e-12)
+        assert width == pytest.approx(expected, abs=1e-12)
+        checked += 1
+    assert checked > 100
