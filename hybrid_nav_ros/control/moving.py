@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..compiled import kernel
 from .geometry import Obstacles
 from .params import check_fields, param_field
 
@@ -62,14 +63,27 @@ def inflate_moving(obstacles: Obstacles, velocities: np.ndarray,
     if not len(obstacles) or params.inflation_s == 0.0 or params.max_inflation_m == 0.0:
         return obstacles
     v = np.asarray(velocities, dtype=float).reshape(-1, 2)
-    moving = moving_disks(v, obstacles.half_axes, params.min_speed_mps)
-    if not moving:
+    radii, grew = _grown_radii(v, obstacles.half_axes, obstacles.radii, params.inflation_s,
+                               params.max_inflation_m, params.min_speed_mps)
+    if not grew:
         return obstacles                    # the usual case: nothing moves
-    speed = np.sqrt(np.einsum('ij,ij->i', v[moving], v[moving]))
-    grow = np.zeros(len(obstacles))
-    grow[moving] = np.minimum(params.inflation_s * speed, params.max_inflation_m)
-    return Obstacles.trusted(obstacles.centres, obstacles.radii + grow, obstacles.ids,
-                             obstacles.half_axes)
+    return Obstacles.trusted(obstacles.centres, radii, obstacles.ids, obstacles.half_axes)
+
+
+@kernel
+def _grown_radii(velocities: np.ndarray, half_axes: np.ndarray, radii: np.ndarray, tau: float,
+                 cap: float, min_speed: float) -> tuple[np.ndarray, bool]:
+    """ρ_i + min(τ·|v_i|, Δρ_max) for the tracks that move (the rule of :func:`moving_disks`),
+    ρ_i for the others, and whether any moves: one compiled pass over the tracks."""
+    out = radii.copy()
+    grew = False
+    for k in range(len(radii)):
+        vx, vy = velocities[k, 0], velocities[k, 1]
+        speed = math.sqrt(vx * vx + vy * vy)
+        if speed >= min_speed and half_axes[k, 0] == 0.0 and half_axes[k, 1] == 0.0:
+            out[k] = radii[k] + min(tau * speed, cap)
+            grew = True
+    return out, grew
 
 
 def moving_disks(velocities: np.ndarray, half_axes: np.ndarray, min_speed: float) -> list[int]:

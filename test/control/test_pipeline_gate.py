@@ -150,6 +150,27 @@ def test_only_disks_at_or_above_the_speed_floor_move_and_a_moving_wall_grows_not
                           MovingParams()) is wall_only
 
 
+def test_the_tracks_grown_are_the_moving_disks():
+    """inflate_moving grows exactly the tracks moving_disks names (the gate's moving returns
+    follow the same rule), each by min(tau*|v|, cap)."""
+    rng = np.random.default_rng(3)
+    params = MovingParams()
+    for _ in range(200):
+        n = int(rng.integers(1, 8))
+        half_axes = rng.uniform(-1, 1, (n, 2)) * (rng.random((n, 1)) < 0.3)
+        velocities = rng.normal(0.0, 0.15, (n, 2))
+        obstacles = Obstacles(rng.uniform(-3, 3, (n, 2)), rng.uniform(0.2, 0.5, n),
+                              tuple(range(n)), half_axes)
+        moving = moving_disks(velocities, half_axes, params.min_speed_mps)
+        speed = np.hypot(velocities[:, 0], velocities[:, 1])
+        expected = obstacles.radii.copy()
+        expected[moving] += np.minimum(params.inflation_s * speed[moving],
+                                       params.max_inflation_m)
+        grown = inflate_moving(obstacles, velocities, params)
+        np.testing.assert_allclose(grown.radii, expected, rtol=0.0, atol=1e-15)
+        assert (grown is obstacles) == (not moving)
+
+
 def test_moving_parameters_are_range_checked():
     with pytest.raises(ParameterError, match='inflation_s'):
         MovingParams(inflation_s=-1.0)
