@@ -58,33 +58,70 @@ def merge_overlapping(obstacles: Obstacles) -> Obstacles:
     pairs = _overlapping_pairs(obstacles)
     if not len(pairs):
         return obstacles
-    centres, half_axes, rho = obstacles.centres, obstacles.half_axes, obstacles.radii
-    radii = rho.tolist()
-    # a group of two members is one tight pair: its cover is that pair's
-    kept = {(i, j): cover
-            for (i, j), *cover in zip(pairs.tolist(), *(
-                part.tolist() for part in _covers(centres, half_axes, rho, pairs)))
-            if _tight(cover[1], max(radii[i], radii[j]))}
-    if not kept:
+    centres, radii, half_axes, ids, tight = _merged(
+        obstacles.centres, obstacles.half_axes, obstacles.radii,
+        np.array(obstacles.ids, dtype=np.int64), pairs)
+    if not tight:
         return obstacles
-    rows, covers = [], []               # output rows: an input row, or n + a cover's index
-    for members in _groups(n, list(kept)):
-        cover = (kept[tuple(members)] if len(members) == 2
-                 else _cover(obstacles, members) if len(members) > 1 else None)
-        if cover is None or not _tight(cover[1], max(radii[k] for k in members)):
-            rows.extend(members)
+    return _derived(obstacles, centres, radii, tuple(ids.tolist()), half_axes)
+
+
+@kernel
+def _merged(centres: np.ndarray, half_axes: np.ndarray, radii: np.ndarray, ids: np.ndarray,
+            pairs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool]:
+    """The rows of :func:`merge_overlapping` given the overlapping ``pairs`` (k, 2): centres,
+    radii, half axes and ids, and whether any pair is tight (else the rows are the input's).
+
+    The tight pairs (their two-member cover is tight) are the edges of the groups (union–find);
+    the groups come in order of first member, each as the cover of its members (sorted) when
+    that is tight, with the smallest member id, else as its members' rows.
+    """
+    n = len(radii)
+    pair_radii = _covers(centres, half_axes, radii, pairs)[1]
+    parent = np.arange(n)
+    tight = False
+    for p in range(len(pairs)):
+        i, j = pairs[p, 0], pairs[p, 1]
+        if _tight(pair_radii[p], max(radii[i], radii[j])):
+            tight = True
+            parent[_root(parent, i)] = _root(parent, j)
+    roots = np.empty(n, dtype=np.int64)
+    for k in range(n):
+        roots[k] = _root(parent, k)
+    out_centres, out_radii, out_half_axes = np.empty((n, 2)), np.empty(n), np.empty((n, 2))
+    out_ids, placed = np.empty(n, dtype=np.int64), np.zeros(n, dtype=np.bool_)
+    rows = 0
+    for first in range(n):
+        if placed[first]:
             continue
-        rows.append(n + len(covers))
-        covers.append((*cover, min(obstacles.ids[k] for k in members)))
-    ids = obstacles.ids + tuple(cover[3] for cover in covers)
-    if covers:
-        centres = np.vstack((centres, [cover[0] for cover in covers]))
-        rho = np.concatenate((rho, [cover[1] for cover in covers]))
-        half_axes = np.vstack((half_axes, [cover[2] for cover in covers]))
-    return _derived(obstacles, centres[rows], rho[rows], tuple(ids[k] for k in rows),
-                    half_axes[rows])
+        members = np.flatnonzero(roots == roots[first])           # sorted, from ``first``
+        placed[members] = True
+        if len(members) > 1:
+            centre, radius, half_axis = _covers(centres, half_axes, radii,
+                                                members.reshape(1, -1))
+            largest = radii[members].max()
+            if _tight(radius[0], largest):
+                out_centres[rows], out_radii[rows] = centre[0], radius[0]
+                out_half_axes[rows], out_ids[rows] = half_axis[0], ids[members].min()
+                rows += 1
+                continue
+        for k in members:
+            out_centres[rows], out_radii[rows] = centres[k], radii[k]
+            out_half_axes[rows], out_ids[rows] = half_axes[k], ids[k]
+            rows += 1
+    return out_centres[:rows], out_radii[:rows], out_half_axes[:rows], out_ids[:rows], tight
 
 
+@kernel
+def _root(parent: np.ndarray, k: int) -> int:
+    """The root of k in the union–find forest ``parent`` (path halving)."""
+    while parent[k] != k:
+        parent[k] = parent[parent[k]]
+        k = parent[k]
+    return k
+
+
+@kernel
 def _tight(radius: float, largest: float) -> bool:
     """True when a cover's radius is within TIGHT_RADIUS_RATIO and TIGHT_RADIUS_SLACK_M of
     its largest member's radius ``largest``."""
@@ -168,13 +205,6 @@ def _groups(n: int, pairs: list[tuple[int, int]]) -> list[list[int]]:
     for k in range(n):
         groups.setdefault(root(k), []).append(k)
     return list(groups.values())
-
-
-def _cover(obstacles: Obstacles, members: list[int]) -> list:
-    """Centre, radius and half axis of the capsule covering ``members`` (module docstring)."""
-    centres, radii, half_axes = _covers(obstacles.centres, obstacles.half_axes,
-                                        obstacles.radii, np.array([members], dtype=np.int64))
-    return [centres[0].tolist(), float(radii[0]), half_axes[0].tolist()]
 
 
 @kernel

@@ -26,6 +26,18 @@ def test_two_overlapping_legs_become_one_capsule_across_them():
     assert abs(merged.half_axes[0][1]) == pytest.approx(0.4)
 
 
+def test_a_row_of_three_legs_becomes_one_capsule_in_place_with_the_smallest_id():
+    """A group's cover takes the place of its first member, the other rows keep their order."""
+    scene = Obstacles([[5.0, 5.0], [1.6, 0.45], [1.6, -0.35], [1.6, -1.15], [-5.0, 0.0]],
+                      [0.3, 0.48, 0.48, 0.48, 0.3], ids=(1, 8, 4, 6, 2))
+    merged = merge_overlapping(scene)
+    assert merged.ids == (1, 4, 2)
+    np.testing.assert_array_equal(merged.centres[[0, 2]], scene.centres[[0, 4]])
+    np.testing.assert_allclose(merged.centres[1], [1.6, -0.35], atol=1e-12)
+    np.testing.assert_allclose(np.abs(merged.half_axes[1]), [0.0, 0.8], atol=1e-12)
+    assert merged.radii[1] == pytest.approx(0.48)
+
+
 def test_a_loose_group_is_left_alone():
     """Two parallel walls joined through a box between them: one cover would swallow the
     corridor, so nothing merges."""
