@@ -189,24 +189,6 @@ def _deeper_than(rows: np.ndarray, cols: np.ndarray, gaps: np.ndarray, radii: np
     return pairs[:k]
 
 
-def _groups(n: int, pairs: list[tuple[int, int]]) -> list[list[int]]:
-    """Connected components of the overlap graph (union–find), in order of first member."""
-    parent = list(range(n))
-
-    def root(k: int) -> int:
-        while parent[k] != k:
-            parent[k] = parent[parent[k]]
-            k = parent[k]
-        return k
-
-    for i, j in pairs:
-        parent[root(i)] = root(j)
-    groups: dict[int, list[int]] = {}
-    for k in range(n):
-        groups.setdefault(root(k), []).append(k)
-    return list(groups.values())
-
-
 @kernel
 def _covers(centres: np.ndarray, half_axes: np.ndarray, radii: np.ndarray,
             groups: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -275,46 +257,52 @@ def nearest_of_overlapping(obstacles: Obstacles, x: tuple[float, float],
 
     Work per tick: the pairs that touch at all (depth 0) are found once per ``obstacles``
     object and kept with it (:meth:`~.geometry.Obstacles.memo`: the pipeline hands every tick
-    between two scans the same object); a tick then computes one clearance per obstacle and
-    filters those pairs, and returns at once when there are none.
+    between two scans the same object), so a tick returns at once when there are none; else
+    one compiled pass computes one clearance per obstacle, filters those pairs and picks
+    each group's nearest (:func:`_nearest_members`).
     """
     if len(obstacles) < 2:
         return obstacles
     pairs = obstacles.memo('touching_pairs', _touching_pairs)
-    if not pairs:
+    if not len(pairs):
         return obstacles
-    clearance = _clearances(obstacles, x)
-    pairs = [(i, j) for i, j in pairs if clearance[i] <= reach and clearance[j] <= reach]
-    if not pairs:
+    keep = _nearest_members(float(x[0]), float(x[1]), obstacles.centres, obstacles.half_axes,
+                            obstacles.radii, pairs, reach)
+    if len(keep) == len(obstacles):
         return obstacles
-    drop = set()
-    for members in _linked(pairs):
-        best = min(members, key=lambda k: clearance[k])
-        drop.update(k for k in members if k != best)
-    keep = [k for k in range(len(obstacles)) if k not in drop]
     return _derived(obstacles, obstacles.centres[keep], obstacles.radii[keep],
-                    tuple(obstacles.ids[k] for k in keep), obstacles.half_axes[keep])
+                    tuple(obstacles.ids[k] for k in keep.tolist()), obstacles.half_axes[keep])
 
 
-def _touching_pairs(obstacles: Obstacles) -> list[tuple[int, int]]:
+def _touching_pairs(obstacles: Obstacles) -> np.ndarray:
     """The overlapping pairs of :func:`nearest_of_overlapping` (depth 0): computed once per
     obstacles object, so once per scan however many ticks use it."""
-    return [(i, j) for i, j in _overlapping_pairs(obstacles, 0.0).tolist()]
+    return _overlapping_pairs(obstacles, 0.0)
 
 
-def _clearances(obstacles: Obstacles, x: tuple[float, float]) -> list[float]:
-    """dist(x, Ō_k) = dist(x, S_k) − ρ_k of every obstacle (compiled :func:`.surface_gaps`)."""
-    gaps = surface_gaps(float(x[0]), float(x[1]), obstacles.centres, obstacles.half_axes)
-    return (gaps - obstacles.radii).tolist()
-
-
-def _linked(pairs: list[tuple[int, int]]) -> list[list[int]]:
-    """The connected groups (two or more members, each sorted) of the graph with edges
-    ``pairs``, in order of first member: :func:`_groups` over the nodes the edges touch."""
-    nodes = sorted({k for pair in pairs for k in pair})
-    index = {k: n for n, k in enumerate(nodes)}
-    groups = _groups(len(nodes), [(index[i], index[j]) for i, j in pairs])
-    return [[nodes[n] for n in members] for members in groups if len(members) > 1]
+@kernel
+def _nearest_members(x: float, y: float, centres: np.ndarray, half_axes: np.ndarray,
+                     radii: np.ndarray, pairs: np.ndarray, reach: float) -> np.ndarray:
+    """The rows :func:`nearest_of_overlapping` keeps, ascending: the touching ``pairs`` whose
+    members both have dist(x, Ō_k) = dist(x, S_k) − ρ_k ≤ ``reach`` link groups (union–find),
+    and of each group only the member of least clearance stays (the first by row among
+    equals); one compiled pass (the distances as :func:`.surface_gaps` computes them)."""
+    clearance = surface_gaps(x, y, centres, half_axes) - radii
+    n = len(radii)
+    parent = np.arange(n)
+    for p in range(len(pairs)):
+        i, j = pairs[p, 0], pairs[p, 1]
+        if clearance[i] <= reach and clearance[j] <= reach:
+            parent[_root(parent, i)] = _root(parent, j)
+    best = np.full(n, -1, dtype=np.int64)           # per root: its member of least clearance
+    for k in range(n):
+        r = _root(parent, k)
+        if best[r] < 0 or clearance[k] < clearance[best[r]]:
+            best[r] = k
+    kept = np.zeros(n, dtype=np.bool_)
+    for k in range(n):
+        kept[k] = best[_root(parent, k)] == k
+    return np.flatnonzero(kept)
 
 
 def _derived(source: Obstacles, centres: np.ndarray, radii: np.ndarray, ids: tuple[int, ...],

@@ -5,8 +5,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hybrid_nav_ros.control.geometry import Obstacles, segment_gap, segment_segment_distances
-from hybrid_nav_ros.control.merging import (MERGE_DEPTH_M, _clearances, _covers,
+from hybrid_nav_ros.control.geometry import (Obstacles, segment_distances, segment_gap,
+                                             segment_segment_distances, surface_gaps)
+from hybrid_nav_ros.control.merging import (MERGE_DEPTH_M, _covers,
                                             _overlapping_pairs, merge_overlapping,
                                             nearest_of_overlapping)
 
@@ -166,10 +167,32 @@ def test_the_compiled_segment_gap_is_the_numpy_distance_to_the_bit():
     assert 0.0 in got
 
 
-def test_the_compiled_clearances_are_the_numpy_distances_to_the_bit():
+def test_the_compiled_surface_gaps_are_the_numpy_distances_to_the_bit():
     rng = np.random.default_rng(14)
     for n in (3, 40):
         obstacles = _random_capsules(rng, n)
         x = tuple(rng.uniform(-1.5, 1.5, 2).tolist())
-        expected = obstacles.surface_distances(x) - obstacles.radii
-        assert _clearances(obstacles, x) == expected.tolist()
+        expected = segment_distances(x, obstacles.segment_starts, obstacles.segment_ends)
+        got = surface_gaps(*x, obstacles.centres, obstacles.half_axes)
+        assert got.tolist() == expected.tolist()
+
+
+def test_the_nearest_rule_keeps_the_nearest_member_of_each_linked_group():
+    """Brute force: the groups of touching pairs within reach, each down to its nearest."""
+    rng = np.random.default_rng(15)
+    dropped = 0
+    for _ in range(200):
+        obstacles = _random_capsules(rng, int(rng.integers(2, 12)))
+        x, reach = tuple(rng.uniform(-1.5, 1.5, 2).tolist()), 0.6
+        clearance = obstacles.distances(x)
+        group = list(range(len(obstacles)))
+        for i, j in _numpy_pairs(obstacles, 0.0):
+            if clearance[i] <= reach and clearance[j] <= reach:
+                old, new = group[i], group[j]
+                group = [new if g == old else g for g in group]
+        kept = [k for k in range(len(obstacles))
+                if k == min((m for m in range(len(obstacles)) if group[m] == group[k]),
+                            key=lambda m: clearance[m])]
+        assert nearest_of_overlapping(obstacles, x, reach).ids == tuple(kept)
+        dropped += len(obstacles) - len(kept)
+    assert dropped > 50
