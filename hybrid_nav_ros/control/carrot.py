@@ -47,8 +47,8 @@ from typing import Sequence
 import numpy as np
 
 from ..errors import ParameterError
-from .geometry import (Obstacles, Vec, capsule_extra_margin_toward, segment_distances,
-                       segment_segment_distances)
+from .geometry import (Obstacles, Vec, capsule_extra_margin_toward, segment_clear,
+                       segment_distances)
 from .params import check_fields, param_field
 
 HALF_PI = 0.5 * math.pi
@@ -164,12 +164,10 @@ def _subset(obstacles: Obstacles, mask: np.ndarray) -> Obstacles:
 
 def in_sight(x: Sequence[float], target: Sequence[float], obstacles: Obstacles,
              margin: float = 0.0) -> bool:
-    """True if the segment from x to the target keeps ``margin`` from every obstacle Ō_i."""
-    if not len(obstacles):
-        return True
-    a, b = obstacles.segment_starts, obstacles.segment_ends
-    gap = segment_segment_distances(np.asarray(x, float), np.asarray(target, float), a, b)
-    return bool(np.all(gap >= obstacles.radii + margin))
+    """True if the segment from x to the target keeps ``margin`` from every obstacle Ō_i
+    (compiled: the carrot search tests some 70 candidates a tick)."""
+    return segment_clear(float(x[0]), float(x[1]), float(target[0]), float(target[1]),
+                         obstacles.centres, obstacles.half_axes, obstacles.radii, margin)
 
 
 class CarrotTracker:

@@ -258,6 +258,20 @@ def segment_gap(px: float, py: float, qx: float, qy: float, ax: float, ay: float
 
 
 @kernel
+def segment_clear(px: float, py: float, qx: float, qy: float, centres: np.ndarray,
+                  half_axes: np.ndarray, radii: np.ndarray, margin: float) -> bool:
+    """True if the segment [p, q] keeps ρ_i + ``margin`` from every S_i = [o_i − h_i,
+    o_i + h_i], i.e. ``margin`` from every capsule: :func:`segment_gap` per capsule, in one
+    compiled pass that stops at the first capsule too near."""
+    for i in range(centres.shape[0]):
+        ox, oy, hx, hy = centres[i, 0], centres[i, 1], half_axes[i, 0], half_axes[i, 1]
+        if not segment_gap(px, py, qx, qy, ox - hx, oy - hy, ox + hx, oy + hy) \
+                >= radii[i] + margin:
+            return False
+    return True
+
+
+@kernel
 def surface_gaps(x: float, y: float, centres: np.ndarray, half_axes: np.ndarray) -> np.ndarray:
     """dist((x, y), S_i) of every capsule, S_i = [o_i − h_i, o_i + h_i], as
     :func:`segment_distances` computes it from Obstacles.segment_starts and segment_ends

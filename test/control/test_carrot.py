@@ -7,7 +7,7 @@ import pytest
 
 from hybrid_nav_ros.control.carrot import (CarrotParams, CarrotTracker, feasible, in_sight,
                                            subtended_angle)
-from hybrid_nav_ros.control.geometry import Obstacles
+from hybrid_nav_ros.control.geometry import Obstacles, segment_segment_distances
 from hybrid_nav_ros.errors import HybridNavError
 
 DELTA = 0.05
@@ -237,3 +237,22 @@ def test_a_kept_carrot_moves_only_when_clearly_infeasible(width_deg, moves):
     disk = Obstacles(np.array([[4.0, d]]), np.array([0.3]))
     t.update((0.05, 0.0), disk, DELTA)
     assert t.changed is moves
+
+
+def test_in_sight_is_the_segment_distance_test_of_every_obstacle():
+    rng = np.random.default_rng(21)
+    hidden = 0
+    for _ in range(300):
+        n = int(rng.integers(1, 10))
+        obstacles = Obstacles(rng.uniform(-3, 3, (n, 2)), rng.uniform(0.1, 0.4, n),
+                              tuple(range(n)),
+                              rng.uniform(-1, 1, (n, 2)) * (rng.random((n, 1)) < 0.5))
+        x, target = rng.uniform(-3, 3, 2), rng.uniform(-3, 3, 2)
+        margin = float(rng.uniform(-0.1, 0.1))
+        gap = segment_segment_distances(np.tile(x, (n, 1)), np.tile(target, (n, 1)),
+                                        obstacles.segment_starts, obstacles.segment_ends)
+        expected = bool(np.all(gap >= obstacles.radii + margin))
+        assert in_sight(x, target, obstacles, margin) == expected
+        hidden += not expected
+    assert 50 < hidden < 250
+    assert in_sight((0.0, 0.0), (1.0, 0.0), Obstacles())
