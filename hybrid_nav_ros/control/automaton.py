@@ -442,15 +442,17 @@ class _Stored:
 
 class _Seen:
     """An :class:`Obstacles` as the per-tick code reads it, kept while the same object comes
-    in (a static world; one scan over several ticks): centres and radii as lists, and the
-    extra margins c0_i − c0 (None when all are disks: the disk code of controller.md §3–5)."""
+    in (a static world; one scan over several ticks): centres, radii and (with capsules)
+    half axes as lists, and the extra margins c0_i − c0 (None when all are disks: the disk
+    code of controller.md §3–5)."""
 
-    __slots__ = ('obstacles', 'centres', 'radii', 'extras')
+    __slots__ = ('obstacles', 'centres', 'radii', 'half_axes', 'extras')
 
     def __init__(self, obstacles: Obstacles, extras: list[float] | None) -> None:
         self.obstacles = obstacles
         self.centres = obstacles.centres.tolist()
         self.radii = obstacles.radii.tolist()
+        self.half_axes = None if extras is None else obstacles.half_axes.tolist()
         self.extras = extras
 
 
@@ -465,6 +467,7 @@ class _Scene:
         self.attraction = attraction_value                 # V_o(x), eq. (6)
         self._detections: dict[tuple, tuple[int, ...]] = {}
         self._wedges: dict[tuple, tuple[float, Vec]] = {}
+        self._seen = seen
         obstacles = self._obstacles = seen.obstacles
         self._ids = obstacles.ids
         self._radii = seen.radii
@@ -478,11 +481,11 @@ class _Scene:
     def obstacle(self, obstacle_id: int) -> tuple[Vec, float, Vec]:
         """Centre, radius and half axis of an obstacle by id (a handful of ids: a search)."""
         k = self._ids.index(obstacle_id)
-        c = self._obstacles.centres[k]
-        if self._extras is None:
-            return (float(c[0]), float(c[1])), self._radii[k], (0.0, 0.0)
-        h = self._obstacles.half_axes[k]
-        return (float(c[0]), float(c[1])), self._radii[k], (float(h[0]), float(h[1]))
+        seen = self._seen
+        centre = tuple(seen.centres[k])
+        if seen.half_axes is None:
+            return centre, self._radii[k], (0.0, 0.0)
+        return centre, self._radii[k], tuple(seen.half_axes[k])
 
     def detect(self, st: HybridState, cc: float) -> tuple[int, ...]:
         """P(x, cc) (eq. 5) plus the hold rule for the stored ℓ (controller.md §3.1)."""

@@ -140,7 +140,7 @@ class Obstacles:
         """
         segments = self.__dict__.get('_segments')
         if segments is None:
-            segments = bool(len(self) and self.half_axes.any())
+            segments = bool(len(self) and np.count_nonzero(self.half_axes))
             object.__setattr__(self, '_segments', segments)
         return segments
 
