@@ -130,34 +130,19 @@ def _tight(radius: float, largest: float) -> bool:
 
 def _overlapping_pairs(obstacles: Obstacles, depth: float = MERGE_DEPTH_M) -> np.ndarray:
     """(i, j) rows, i < j (row-major), whose capsules overlap by more than ``depth``:
-    dist(S_i, S_j) < ρ_i + ρ_j − depth.
-
-    The bounding disks pick the candidates among the n(n − 1)/2 pairs i < j and their segment
-    distances are computed once per obstacles object (:func:`_candidate_gaps`), so the merge
-    (depth MERGE_DEPTH_M) and the nearest rule (depth 0) share them."""
-    rows, cols, gaps = obstacles.memo('candidate_gaps', _candidate_gaps)
-    if not len(gaps):
-        return gaps.reshape(0, 2).astype(np.int64)
-    return _deeper_than(rows, cols, gaps, obstacles.radii, depth)
-
-
-def _candidate_gaps(obstacles: Obstacles) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The pairs i < j whose bounding disks (radius |h| + ρ) overlap, as rows i, columns j,
-    and their segment distances dist(S_i, S_j) (:func:`_pair_gaps`)."""
-    return _pair_gaps(obstacles.centres, obstacles.half_axes, obstacles.radii)
+    dist(S_i, S_j) < ρ_i + ρ_j − depth (:func:`_pairs_deeper_than`)."""
+    return _pairs_deeper_than(obstacles.centres, obstacles.half_axes, obstacles.radii, depth)
 
 
 @kernel
-def _pair_gaps(centres: np.ndarray, half_axes: np.ndarray,
-               radii: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`_candidate_gaps` in one compiled pass over the pairs i < j, row-major (the
-    bounding-disk test in np.hypot's arithmetic; the distance by :func:`.segment_gap` between
-    S_i = [o_i − h_i, o_i + h_i] and S_j, the end points as Obstacles.segment_starts and
-    segment_ends compute them)."""
+def _pairs_deeper_than(centres: np.ndarray, half_axes: np.ndarray, radii: np.ndarray,
+                       depth: float) -> np.ndarray:
+    """:func:`_overlapping_pairs` in one compiled pass over the pairs i < j, row-major: the
+    bounding disks (radius |h| + ρ, in np.hypot's arithmetic) pick the candidates, and the
+    distance of those is :func:`.segment_gap` between S_i = [o_i − h_i, o_i + h_i] and S_j
+    (the end points as Obstacles.segment_starts and segment_ends compute them)."""
     n = len(radii)
-    rows = np.empty(n * (n - 1) // 2, dtype=np.int64)
-    cols = np.empty(n * (n - 1) // 2, dtype=np.int64)
-    gaps = np.empty(n * (n - 1) // 2)
+    pairs = np.empty((n * (n - 1) // 2, 2), dtype=np.int64)
     reach = np.empty(n)
     for i in range(n):
         reach[i] = math.hypot(half_axes[i, 0], half_axes[i, 1]) + radii[i]
@@ -165,27 +150,15 @@ def _pair_gaps(centres: np.ndarray, half_axes: np.ndarray,
     for i in range(n):
         for j in range(i + 1, n):
             d = math.hypot(centres[i, 0] - centres[j, 0], centres[i, 1] - centres[j, 1])
-            if d < reach[i] + reach[j]:                                  # bounding disks
-                rows[k], cols[k] = i, j
-                ox, oy, hx, hy = centres[i, 0], centres[i, 1], half_axes[i, 0], half_axes[i, 1]
-                cx, cy, gx, gy = centres[j, 0], centres[j, 1], half_axes[j, 0], half_axes[j, 1]
-                gaps[k] = segment_gap(ox - hx, oy - hy, ox + hx, oy + hy,
-                                      cx - gx, cy - gy, cx + gx, cy + gy)
+            if not d < reach[i] + reach[j]:                              # bounding disks
+                continue
+            ox, oy, hx, hy = centres[i, 0], centres[i, 1], half_axes[i, 0], half_axes[i, 1]
+            cx, cy, gx, gy = centres[j, 0], centres[j, 1], half_axes[j, 0], half_axes[j, 1]
+            gap = segment_gap(ox - hx, oy - hy, ox + hx, oy + hy,
+                              cx - gx, cy - gy, cx + gx, cy + gy)
+            if gap < radii[i] + radii[j] - depth:
+                pairs[k, 0], pairs[k, 1] = i, j
                 k += 1
-    return rows[:k], cols[:k], gaps[:k]
-
-
-@kernel
-def _deeper_than(rows: np.ndarray, cols: np.ndarray, gaps: np.ndarray, radii: np.ndarray,
-                 depth: float) -> np.ndarray:
-    """The candidate pairs (rows, cols) with gap < ρ_i + ρ_j − depth, as (k, 2) rows."""
-    pairs = np.empty((len(gaps), 2), dtype=np.int64)
-    k = 0
-    for m in range(len(gaps)):
-        i, j = rows[m], cols[m]
-        if gaps[m] < radii[i] + radii[j] - depth:
-            pairs[k, 0], pairs[k, 1] = i, j
-            k += 1
     return pairs[:k]
 
 
