@@ -13,7 +13,10 @@ angle the capsule subtends at the target); :class:`CapsuleWedge` bundles them fo
 For S = {ℓ} they are the disk functions above (docs/design.md, "Capsule obstacles").
 
 Scalar code on Python floats: the controller evaluates a handful of points per tick, where
-numpy's per-call overhead would dominate.
+numpy's per-call overhead would dominate. The passes over every obstacle of a tick (the
+distances dist(x, S_i), a segment's line of sight, the capsules' extra margins, and the pair
+gaps of :mod:`.merging`) are compiled kernels (:mod:`hybrid_nav_ros.compiled`) with the
+arithmetic of the numpy expressions they stand for.
 """
 
 from __future__ import annotations
