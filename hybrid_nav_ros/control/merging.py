@@ -98,7 +98,7 @@ def _merged(centres: np.ndarray, half_axes: np.ndarray, radii: np.ndarray, ids: 
         placed[members] = True
         if len(members) > 1:
             centre, radius, half_axis = _covers(centres, half_axes, radii,
-                                                members.reshape(1, -1))
+                                                members.reshape((1, len(members))))
             largest = radii[members].max()
             if _tight(radius[0], largest):
                 out_centres[rows], out_radii[rows] = centre[0], radius[0]
