@@ -94,20 +94,31 @@ def _merged(centres: np.ndarray, half_axes: np.ndarray, radii: np.ndarray, ids: 
     for first in range(n):
         if placed[first]:
             continue
-        members = np.flatnonzero(roots == roots[first])           # sorted, from ``first``
-        placed[members] = True
-        if len(members) > 1:
-            centre, radius, half_axis = _covers(centres, half_axes, radii,
-                                                members.reshape((1, len(members))))
-            largest = radii[members].max()
+        size = 0
+        for k in range(first, n):
+            if roots[k] == roots[first]:
+                size += 1
+        members = np.empty((1, size), dtype=np.int64)         # sorted, from ``first``
+        m, largest, smallest_id = 0, radii[first], ids[first]
+        for k in range(first, n):
+            if roots[k] == roots[first]:
+                members[0, m] = k
+                placed[k] = True
+                m += 1
+                largest, smallest_id = max(largest, radii[k]), min(smallest_id, ids[k])
+        if size > 1:
+            centre, radius, half_axis = _covers(centres, half_axes, radii, members)
             if _tight(radius[0], largest):
-                out_centres[rows], out_radii[rows] = centre[0], radius[0]
-                out_half_axes[rows], out_ids[rows] = half_axis[0], ids[members].min()
+                out_centres[rows, 0], out_centres[rows, 1] = centre[0, 0], centre[0, 1]
+                out_half_axes[rows, 0], out_half_axes[rows, 1] = half_axis[0, 0], half_axis[0, 1]
+                out_radii[rows], out_ids[rows] = radius[0], smallest_id
                 rows += 1
                 continue
-        for k in members:
-            out_centres[rows], out_radii[rows] = centres[k], radii[k]
-            out_half_axes[rows], out_ids[rows] = half_axes[k], ids[k]
+        for m in range(size):
+            k = members[0, m]
+            out_centres[rows, 0], out_centres[rows, 1] = centres[k, 0], centres[k, 1]
+            out_half_axes[rows, 0], out_half_axes[rows, 1] = half_axes[k, 0], half_axes[k, 1]
+            out_radii[rows], out_ids[rows] = radii[k], ids[k]
             rows += 1
     return out_centres[:rows], out_radii[:rows], out_half_axes[:rows], out_ids[:rows], tight
 
@@ -260,22 +271,29 @@ def _nearest_members(x: float, y: float, centres: np.ndarray, half_axes: np.ndar
     members both have dist(x, Ō_k) = dist(x, S_k) − ρ_k ≤ ``reach`` link groups (union–find),
     and of each group only the member of least clearance stays (the first by row among
     equals); one compiled pass (the distances as :func:`.surface_gaps` computes them)."""
-    clearance = surface_gaps(x, y, centres, half_axes) - radii
+    clearance = surface_gaps(x, y, centres, half_axes)
     n = len(radii)
+    for k in range(n):
+        clearance[k] -= radii[k]
     parent = np.arange(n)
     for p in range(len(pairs)):
         i, j = pairs[p, 0], pairs[p, 1]
         if clearance[i] <= reach and clearance[j] <= reach:
             parent[_root(parent, i)] = _root(parent, j)
-    best = np.full(n, -1, dtype=np.int64)           # per root: its member of least clearance
+    best = np.empty(n, dtype=np.int64)              # per root: its member of least clearance
+    for k in range(n):
+        best[k] = -1
     for k in range(n):
         r = _root(parent, k)
         if best[r] < 0 or clearance[k] < clearance[best[r]]:
             best[r] = k
-    kept = np.zeros(n, dtype=np.bool_)
+    kept = np.empty(n, dtype=np.int64)
+    count = 0
     for k in range(n):
-        kept[k] = best[_root(parent, k)] == k
-    return np.flatnonzero(kept)
+        if best[_root(parent, k)] == k:
+            kept[count] = k
+            count += 1
+    return kept[:count]
 
 
 def _derived(source: Obstacles, centres: np.ndarray, radii: np.ndarray, ids: tuple[int, ...],
