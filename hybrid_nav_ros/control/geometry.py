@@ -13,10 +13,11 @@ angle the capsule subtends at the target); :class:`CapsuleWedge` bundles them fo
 For S = {ℓ} they are the disk functions above (docs/design.md, "Capsule obstacles").
 
 Scalar code on Python floats: the controller evaluates a handful of points per tick, where
-numpy's per-call overhead would dominate. The passes over every obstacle of a tick (the
-distances dist(x, S_i), a segment's line of sight, the capsules' extra margins, and the pair
-gaps of :mod:`.merging`) are compiled kernels (:mod:`hybrid_nav_ros.compiled`) with the
-arithmetic of the numpy expressions they stand for.
+numpy's per-call overhead would dominate. The passes over every obstacle or pair of a tick
+(the distances dist(x, S_i), a segment's line of sight, the capsules' extra margins, the
+overlapping pairs) are compiled kernels (:mod:`hybrid_nav_ros.compiled`) with the arithmetic
+of the numpy expressions they stand for; the kernels that call one another live here
+together (numba's cache checks a kernel's own file only).
 """
 
 from __future__ import annotations
@@ -258,6 +259,35 @@ def segment_gap(px: float, py: float, qx: float, qy: float, ax: float, ay: float
         return 0.0
     return min(min(point_gap(px, py, ax, ay, bx, by), point_gap(qx, qy, ax, ay, bx, by)),
                min(point_gap(ax, ay, px, py, qx, qy), point_gap(bx, by, px, py, qx, qy)))
+
+
+@kernel
+def overlapping_pairs(centres: np.ndarray, half_axes: np.ndarray, radii: np.ndarray,
+                      depth: float) -> np.ndarray:
+    """(i, j) rows, i < j (row-major), of the capsules that overlap by more than ``depth``,
+    dist(S_i, S_j) < ρ_i + ρ_j − depth, in one compiled pass over the pairs: the
+    bounding disks (radius |h| + ρ, in np.hypot's arithmetic) pick the candidates, and the
+    distance of those is :func:`segment_gap` between S_i = [o_i − h_i, o_i + h_i] and S_j
+    (the end points as Obstacles.segment_starts and segment_ends compute them)."""
+    n = len(radii)
+    pairs = np.empty((n * (n - 1) // 2, 2), dtype=np.int64)
+    reach = np.empty(n)
+    for i in range(n):
+        reach[i] = math.hypot(half_axes[i, 0], half_axes[i, 1]) + radii[i]
+    k = 0
+    for i in range(n):
+        for j in range(i + 1, n):
+            d = math.hypot(centres[i, 0] - centres[j, 0], centres[i, 1] - centres[j, 1])
+            if not d < reach[i] + reach[j]:                              # bounding disks
+                continue
+            ox, oy, hx, hy = centres[i, 0], centres[i, 1], half_axes[i, 0], half_axes[i, 1]
+            cx, cy, gx, gy = centres[j, 0], centres[j, 1], half_axes[j, 0], half_axes[j, 1]
+            gap = segment_gap(ox - hx, oy - hy, ox + hx, oy + hy,
+                              cx - gx, cy - gy, cx + gx, cy + gy)
+            if gap < radii[i] + radii[j] - depth:
+                pairs[k, 0], pairs[k, 1] = i, j
+                k += 1
+    return pairs[:k]
 
 
 @kernel

@@ -33,7 +33,7 @@ import math
 import numpy as np
 
 from ..compiled import kernel
-from .geometry import Obstacles, segment_gap, surface_gaps
+from .geometry import Obstacles, overlapping_pairs, surface_gaps
 
 #: Two capsules are merged only if they overlap by more than this [m]: disjoint obstacles with
 #: a narrow gap (the paper's reduction scenario: 1 cm) seen through a noisy fit touch now and
@@ -141,36 +141,8 @@ def _tight(radius: float, largest: float) -> bool:
 
 def _overlapping_pairs(obstacles: Obstacles, depth: float = MERGE_DEPTH_M) -> np.ndarray:
     """(i, j) rows, i < j (row-major), whose capsules overlap by more than ``depth``:
-    dist(S_i, S_j) < ρ_i + ρ_j − depth (:func:`_pairs_deeper_than`)."""
-    return _pairs_deeper_than(obstacles.centres, obstacles.half_axes, obstacles.radii, depth)
-
-
-@kernel
-def _pairs_deeper_than(centres: np.ndarray, half_axes: np.ndarray, radii: np.ndarray,
-                       depth: float) -> np.ndarray:
-    """:func:`_overlapping_pairs` in one compiled pass over the pairs i < j, row-major: the
-    bounding disks (radius |h| + ρ, in np.hypot's arithmetic) pick the candidates, and the
-    distance of those is :func:`.segment_gap` between S_i = [o_i − h_i, o_i + h_i] and S_j
-    (the end points as Obstacles.segment_starts and segment_ends compute them)."""
-    n = len(radii)
-    pairs = np.empty((n * (n - 1) // 2, 2), dtype=np.int64)
-    reach = np.empty(n)
-    for i in range(n):
-        reach[i] = math.hypot(half_axes[i, 0], half_axes[i, 1]) + radii[i]
-    k = 0
-    for i in range(n):
-        for j in range(i + 1, n):
-            d = math.hypot(centres[i, 0] - centres[j, 0], centres[i, 1] - centres[j, 1])
-            if not d < reach[i] + reach[j]:                              # bounding disks
-                continue
-            ox, oy, hx, hy = centres[i, 0], centres[i, 1], half_axes[i, 0], half_axes[i, 1]
-            cx, cy, gx, gy = centres[j, 0], centres[j, 1], half_axes[j, 0], half_axes[j, 1]
-            gap = segment_gap(ox - hx, oy - hy, ox + hx, oy + hy,
-                              cx - gx, cy - gy, cx + gx, cy + gy)
-            if gap < radii[i] + radii[j] - depth:
-                pairs[k, 0], pairs[k, 1] = i, j
-                k += 1
-    return pairs[:k]
+    dist(S_i, S_j) < ρ_i + ρ_j − depth (:func:`.geometry.overlapping_pairs`)."""
+    return overlapping_pairs(obstacles.centres, obstacles.half_axes, obstacles.radii, depth)
 
 
 @kernel
@@ -242,16 +214,17 @@ def nearest_of_overlapping(obstacles: Obstacles, x: tuple[float, float],
     Work per tick: the pairs that touch at all (depth 0) are found once per ``obstacles``
     object and kept with it (:meth:`~.geometry.Obstacles.memo`: the pipeline hands every tick
     between two scans the same object), so a tick returns at once when there are none; else
-    one compiled pass computes one clearance per obstacle, filters those pairs and picks
-    each group's nearest (:func:`_nearest_members`).
+    one compiled pass computes one clearance per obstacle (:func:`.geometry.surface_gaps`)
+    and another filters those pairs and picks each group's nearest (:func:`_nearest_members`).
     """
     if len(obstacles) < 2:
         return obstacles
     pairs = obstacles.memo('touching_pairs', _touching_pairs)
     if not len(pairs):
         return obstacles
-    keep = _nearest_members(float(x[0]), float(x[1]), obstacles.centres, obstacles.half_axes,
-                            obstacles.radii, pairs, reach)
+    clearance = surface_gaps(float(x[0]), float(x[1]), obstacles.centres,
+                             obstacles.half_axes) - obstacles.radii
+    keep = _nearest_members(clearance, pairs, reach)
     if len(keep) == len(obstacles):
         return obstacles
     return _derived(obstacles, obstacles.centres[keep], obstacles.radii[keep],
@@ -265,16 +238,12 @@ def _touching_pairs(obstacles: Obstacles) -> np.ndarray:
 
 
 @kernel
-def _nearest_members(x: float, y: float, centres: np.ndarray, half_axes: np.ndarray,
-                     radii: np.ndarray, pairs: np.ndarray, reach: float) -> np.ndarray:
+def _nearest_members(clearance: np.ndarray, pairs: np.ndarray, reach: float) -> np.ndarray:
     """The rows :func:`nearest_of_overlapping` keeps, ascending: the touching ``pairs`` whose
-    members both have dist(x, Ō_k) = dist(x, S_k) − ρ_k ≤ ``reach`` link groups (union–find),
-    and of each group only the member of least clearance stays (the first by row among
-    equals); one compiled pass (the distances as :func:`.surface_gaps` computes them)."""
-    clearance = surface_gaps(x, y, centres, half_axes)
-    n = len(radii)
-    for k in range(n):
-        clearance[k] -= radii[k]
+    members both have ``clearance`` dist(x, Ō_k) ≤ ``reach`` link groups (union–find), and of
+    each group only the member of least clearance stays (the first by row among equals);
+    one compiled pass."""
+    n = len(clearance)
     parent = np.arange(n)
     for p in range(len(pairs)):
         i, j = pairs[p, 0], pairs[p, 1]
