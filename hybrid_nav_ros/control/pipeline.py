@@ -77,13 +77,13 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from .automaton import HybridController, JumpEvent, Mode, TickResult
-from .carrot import CarrotParams
+from .carrot import CarrotParams, in_sight
 from ..compiled import kernel
 from ..errors import HybridNavError, ParameterError
 from .final_approach import APPROACH, ApproachCommand, FinalApproach
 from .gate import (GateParams, GateResult, clear_pass, gate_command, least_distance,
                    track_velocities)
-from .geometry import Obstacles, Vec
+from .geometry import CapsuleWedge, Obstacles, Vec, capsule_extra_margin
 from .merging import merge_overlapping, nearest_of_overlapping
 from .moving import MovingParams, inflate_moving, moving_disks
 from .params import ControllerParams, check_fields, param_field
@@ -1056,11 +1056,13 @@ def warm_up_kernels() -> float:
     the wall time it took [s].
 
     numba loads a kernel from its cache, or compiles it on the first run after installation
-    (about 4 s for all), at its first call; a node calls this before it subscribes, so that
-    its first scan is not held up by that. Runs a synthetic scan (two overlapping disks, which
-    the perception splits and merges, a wall, a NaN and a −inf beam) through the perception
-    and the tracker, and commands through the gate for both models, with the nearest return
-    beyond the horizon, within it and inside the stop margin.
+    (some 35 s for all on a loaded 2-core machine, 0.4 s from the cache), at its first call;
+    a node calls this before it subscribes, so that its first scan is not held up by that.
+    Runs a synthetic scan (two overlapping disks, which the perception splits and merges, a
+    wall, a NaN and a −inf beam) through the perception and the tracker, commands through
+    the gate for both models, with the nearest return beyond the horizon, within it and
+    inside the stop margin, and the kernels of the step's obstacles and automaton
+    (:func:`_warm_up_step`).
     """
     start = time.perf_counter()
     beams = 360
@@ -1086,7 +1088,29 @@ def warm_up_kernels() -> float:
             gate_command(0.3, 0.0, wz, points, 0.2, GateParams(), unicycle)
             gate_command(0.3, 0.0, wz, points, 0.2, GateParams(), unicycle,
                          velocities=np.full_like(points, -0.2))     # all walking closer
+    _warm_up_step(result.returns)
     return time.perf_counter() - start
+
+
+def _warm_up_step(returns: np.ndarray) -> None:
+    """The kernels of :meth:`ControlPipeline.step` on a row of three overlapping legs beside
+    a wall, one of them moving: its growth, the merge, the nearest rule, the automaton's
+    distances and extra margins, a stored capsule's frame and margin, the line of sight, and
+    the gate points and velocities in base_link."""
+    scene = Obstacles(np.array([[1.0, 0.3], [1.0, -0.3], [1.0, -0.9], [2.0, 0.0]]),
+                      np.full(4, 0.35), (1, 2, 3, 4),
+                      np.array([[0.0, 0.0], [0.0, 0.0], [0.0, 0.0], [0.0, 1.0]]))
+    inflate_moving(scene, np.array([[0.5, 0.0], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]]),
+                   MovingParams())
+    merge_overlapping(scene)
+    nearest_of_overlapping(scene, (0.2, 0.0), 1.0)
+    params = ControllerParams()
+    HybridController(params, (4.0, 0.0)).tick((0.2, 0.0), scene)
+    wedge = CapsuleWedge.build((2.0, 0.0), (0.0, 1.0), params.safety_radius(0.35), (4.0, 0.0))
+    capsule_extra_margin(wedge.half_axis)
+    in_sight((0.0, 0.0), (4.0, 0.0), scene)
+    _to_base(returns, 0.0, 0.0, 1.0, 0.0)
+    _to_base(np.zeros((len(returns), 2)), 0.0, 0.0, 1.0, 0.0)
 
 
 def _disk_ranges(directions: np.ndarray, centre: complex, radius: float) -> np.ndarray:

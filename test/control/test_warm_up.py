@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numba
 
-from hybrid_nav_ros.control import gate
+from hybrid_nav_ros.control import gate, geometry, merging, moving, pipeline
 from hybrid_nav_ros.control.pipeline import warm_up_kernels
 from hybrid_nav_ros.control.unicycle_mapping import UnicycleParams
 from hybrid_nav_ros.perception import lidar_fit
@@ -21,7 +21,7 @@ from hybrid_nav_ros.sim.worlds import load_world
 def _signatures() -> dict[str, tuple]:
     """Compiled signatures of every kernel of the scan step, by name."""
     return {f'{module.__name__}.{name}': tuple(kernel.signatures)
-            for module in (gate, lidar_fit)
+            for module in (gate, lidar_fit, geometry, merging, moving, pipeline)
             for name, kernel in vars(module).items()
             if isinstance(kernel, numba.core.registry.CPUDispatcher)}
 
@@ -31,7 +31,12 @@ ENTRY_POINTS = {f'hybrid_nav_ros.{name}' for name in (
     'control.gate.line_contact_distance', 'control.gate.arc_contact_distance',
     'control.gate.least_squared_norm', 'control.gate.recedes', 'control.gate.least_distance',
     'control.gate.track_velocities', 'control.gate._sweep', 'perception.lidar_fit.perceive',
-    'perception.lidar_fit.segment_gap', 'perception.lidar_fit.beam_counts')}
+    'perception.lidar_fit.segment_gap', 'perception.lidar_fit.beam_counts',
+    'control.geometry.overlapping_pairs', 'control.geometry.surface_gaps',
+    'control.geometry.segment_clear', 'control.geometry.capsule_extra_margins',
+    'control.geometry.capsule_axis', 'control.geometry.capsule_extra_margin',
+    'control.merging._merged', 'control.merging._nearest_members',
+    'control.moving._grown_radii', 'control.pipeline._to_base')}
 
 
 def test_real_scans_and_commands_compile_nothing_after_the_warm_up():
