@@ -628,14 +628,20 @@ def nearest_on_segment(x: Sequence[float], a: Sequence[float], b: Sequence[float
     return (a[0] + t * abx, a[1] + t * aby)
 
 
-@kernel
 def capsule_extra_margin(half_axis: Vec) -> float:
     """c0_i − c0 = L_i·max(0, cos 2φ_i) of R2 [m], h the half axis in the obstacle frame.
 
     L_i = |h| and φ_i is the angle between S_i and e2, so L_i·cos 2φ_i = (h2² − h1²)/|h|:
-    L for a wall across the line to the target, 0 for |φ_i| ≥ 45° and for disks.
+    L for a wall across the line to the target, 0 for |φ_i| ≥ 45° and for disks
+    (:func:`extra_margin`, which the compiled :func:`capsule_extra_margins` shares).
     """
-    h1, h2 = half_axis
+    return extra_margin(float(half_axis[0]), float(half_axis[1]))
+
+
+@kernel
+def extra_margin(h1: float, h2: float) -> float:
+    """:func:`capsule_extra_margin` of the half axis (h1, h2) (compiled: two floats, not a
+    tuple, so a call from Python is not typed field by field)."""
     length = math.hypot(h1, h2)
     return max(0.0, (h2 * h2 - h1 * h1) / length) if length > 0.0 else 0.0
 
@@ -664,7 +670,7 @@ def capsule_extra_margins(centres: np.ndarray, half_axes: np.ndarray, safety_rad
         if hx == 0.0 and hy == 0.0:
             continue
         c, s, _ = capsule_axis(centres[i, 0], centres[i, 1], hx, hy, safety_radii[i], tx, ty)
-        out[i] = capsule_extra_margin((c * hx + s * hy, -s * hx + c * hy))
+        out[i] = extra_margin(c * hx + s * hy, -s * hx + c * hy)
     return out
 
 

@@ -34,7 +34,7 @@ ENTRY_POINTS = {f'hybrid_nav_ros.{name}' for name in (
     'perception.lidar_fit.segment_gap', 'perception.lidar_fit.beam_counts',
     'control.geometry.overlapping_pairs', 'control.geometry.surface_gaps',
     'control.geometry.segment_clear', 'control.geometry.capsule_extra_margins',
-    'control.geometry.capsule_axis', 'control.geometry.capsule_extra_margin',
+    'control.geometry.capsule_axis', 'control.geometry.extra_margin',
     'control.merging._merged', 'control.merging._nearest_members',
     'control.moving._grown_radii', 'control.pipeline._to_base')}
 
