@@ -30,8 +30,8 @@ from typing import Sequence
 
 from ..errors import HybridNavError
 from .geometry import (CapsuleWedge, Obstacles, Vec, capsule_extra_margin,
-                       capsule_extra_margin_toward, nearest_on_segment,
-                       nearest_on_segments, segment_distances, wedge_distance)
+                       capsule_extra_margins, nearest_on_segment,
+                       nearest_on_segments, surface_gaps, wedge_distance)
 from .params import ControllerParams
 from .potentials import attraction, attraction_gradient, barrier_slope, barrier_term
 
@@ -116,7 +116,6 @@ class HybridController:
         self.state = HybridState(c=params.c0)
         self._flow_obstacle: _Stored | None = None
         self._stored: _Stored | None = None           # ℓ's wedge, kept while ℓ and x_t stay
-        self._extra_margins: dict[tuple, float] = {}  # c0_i − c0 of the capsules seen
         self._seen: _Seen | None = None               # the last obstacles, as lists
         self._max_jumps = params.max_jumps_per_tick
 
@@ -126,7 +125,6 @@ class HybridController:
         self.state = HybridState(c=self.params.c0)
         self._flow_obstacle = None
         self._stored = None
-        self._extra_margins = {}
         self._seen = None
 
     def set_target(self, target: Sequence[float]) -> None:
@@ -139,7 +137,6 @@ class HybridController:
         self.params = params
         self._max_jumps = params.max_jumps_per_tick
         self._stored = None
-        self._extra_margins = {}
         self._seen = None
         c = min(max(self.state.c, params.c_min), params.c0)
         self.state = dataclasses.replace(self.state, c=c)
@@ -327,24 +324,9 @@ class HybridController:
         return scene.attraction + barrier_term(d, *stored.scale(self.state.c, self.params))
 
     def _capsule_extras(self, obstacles: Obstacles) -> list[float]:
-        """c0_i − c0 for every obstacle (R2), memoised per capsule and target."""
-        cache = self._extra_margins
-        if len(cache) > 512:
-            cache.clear()
-        extras = []
-        radii = obstacles.radii.tolist()
-        for centre, h, rho in zip(obstacles.centres.tolist(), obstacles.half_axes.tolist(),
-                                  radii):
-            if h[0] == 0.0 and h[1] == 0.0:
-                extras.append(0.0)
-                continue
-            key = (centre[0], centre[1], h[0], h[1], rho)
-            extra = cache.get(key)
-            if extra is None:
-                extra = cache[key] = capsule_extra_margin_toward(
-                    centre, h, self.params.safety_radius(rho), self.target)
-            extras.append(extra)
-        return extras
+        """c0_i − c0 for every obstacle (R2) toward the target, r_s = ρ_i + δ (compiled)."""
+        return capsule_extra_margins(obstacles.centres, obstacles.half_axes,
+                                     obstacles.radii + self.params.delta, *self.target).tolist()
 
     @property
     def stored_wedge(self) -> CapsuleWedge | None:
@@ -460,15 +442,17 @@ class _Stored:
 
 class _Seen:
     """An :class:`Obstacles` as the per-tick code reads it, kept while the same object comes
-    in (a static world; one scan over several ticks): centres and radii as lists, and the
-    extra margins c0_i − c0 (None when all are disks: the disk code of controller.md §3–5)."""
+    in (a static world; one scan over several ticks): centres, radii and (with capsules)
+    half axes as lists, and the extra margins c0_i − c0 (None when all are disks: the disk
+    code of controller.md §3–5)."""
 
-    __slots__ = ('obstacles', 'centres', 'radii', 'extras')
+    __slots__ = ('obstacles', 'centres', 'radii', 'half_axes', 'extras')
 
     def __init__(self, obstacles: Obstacles, extras: list[float] | None) -> None:
         self.obstacles = obstacles
         self.centres = obstacles.centres.tolist()
         self.radii = obstacles.radii.tolist()
+        self.half_axes = None if extras is None else obstacles.half_axes.tolist()
         self.extras = extras
 
 
@@ -483,6 +467,7 @@ class _Scene:
         self.attraction = attraction_value                 # V_o(x), eq. (6)
         self._detections: dict[tuple, tuple[int, ...]] = {}
         self._wedges: dict[tuple, tuple[float, Vec]] = {}
+        self._seen = seen
         obstacles = self._obstacles = seen.obstacles
         self._ids = obstacles.ids
         self._radii = seen.radii
@@ -491,17 +476,16 @@ class _Scene:
         if extras is None:
             self._dist = [math.hypot(x0 - a, x1 - b) for a, b in seen.centres]
         else:                                              # dist(x, S_i)
-            self._dist = segment_distances(x, obstacles.segment_starts,
-                                           obstacles.segment_ends).tolist()
+            self._dist = surface_gaps(x0, x1, obstacles.centres, obstacles.half_axes).tolist()
 
     def obstacle(self, obstacle_id: int) -> tuple[Vec, float, Vec]:
         """Centre, radius and half axis of an obstacle by id (a handful of ids: a search)."""
         k = self._ids.index(obstacle_id)
-        c = self._obstacles.centres[k]
-        if self._extras is None:
-            return (float(c[0]), float(c[1])), self._radii[k], (0.0, 0.0)
-        h = self._obstacles.half_axes[k]
-        return (float(c[0]), float(c[1])), self._radii[k], (float(h[0]), float(h[1]))
+        seen = self._seen
+        centre = tuple(seen.centres[k])
+        if seen.half_axes is None:
+            return centre, self._radii[k], (0.0, 0.0)
+        return centre, self._radii[k], tuple(seen.half_axes[k])
 
     def detect(self, st: HybridState, cc: float) -> tuple[int, ...]:
         """P(x, cc) (eq. 5) plus the hold rule for the stored ℓ (controller.md §3.1)."""

@@ -13,7 +13,11 @@ angle the capsule subtends at the target); :class:`CapsuleWedge` bundles them fo
 For S = {ℓ} they are the disk functions above (docs/design.md, "Capsule obstacles").
 
 Scalar code on Python floats: the controller evaluates a handful of points per tick, where
-numpy's per-call overhead would dominate.
+numpy's per-call overhead would dominate. The passes over every obstacle or pair of a tick
+(the distances dist(x, S_i), a segment's line of sight, the capsules' extra margins, the
+overlapping pairs) are compiled kernels (:mod:`hybrid_nav_ros.compiled`) with the arithmetic
+of the numpy expressions they stand for; the kernels that call one another live here
+together (numba's cache checks a kernel's own file only).
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ from typing import Callable, Iterable, Sequence, TypeVar
 
 import numpy as np
 
+from ..compiled import kernel
 from ..errors import HybridNavError
 
 INV_SQRT2 = 1.0 / math.sqrt(2.0)
@@ -139,7 +144,7 @@ class Obstacles:
         """
         segments = self.__dict__.get('_segments')
         if segments is None:
-            segments = bool(len(self) and self.half_axes.any())
+            segments = bool(len(self) and np.count_nonzero(self.half_axes))
             object.__setattr__(self, '_segments', segments)
         return segments
 
@@ -239,24 +244,91 @@ def segment_segment_distances(p: np.ndarray, q: np.ndarray, a: np.ndarray,
     return np.where(meet, 0.0, ends)
 
 
-def segment_gap(p: Vec, q: Vec, a: Vec, b: Vec) -> float:
-    """:func:`segment_segment_distances` of one pair in Python floats (the same arithmetic,
-    so the same value to the bit; cheaper than numpy for a handful of pairs)."""
-    rx, ry, ex, ey = q[0] - p[0], q[1] - p[1], b[0] - a[0], b[1] - a[1]
-    o1 = rx * (a[1] - p[1]) - ry * (a[0] - p[0])
-    o2 = rx * (b[1] - p[1]) - ry * (b[0] - p[0])
-    o3 = ex * (p[1] - a[1]) - ey * (p[0] - a[0])
-    o4 = ex * (q[1] - a[1]) - ey * (q[0] - a[0])
+@kernel
+def segment_gap(px: float, py: float, qx: float, qy: float, ax: float, ay: float, bx: float,
+                by: float) -> float:
+    """:func:`segment_segment_distances` of one pair [p, q], [a, b] given as coordinates
+    (compiled: the same arithmetic, so the same value to the bit; called from the compiled
+    pair searches of :mod:`.merging`)."""
+    rx, ry, ex, ey = qx - px, qy - py, bx - ax, by - ay
+    o1 = rx * (ay - py) - ry * (ax - px)
+    o2 = rx * (by - py) - ry * (bx - px)
+    o3 = ex * (py - ay) - ey * (px - ax)
+    o4 = ex * (qy - ay) - ey * (qx - ax)
     if o1 * o2 <= 0.0 and o3 * o4 <= 0.0 and not (o1 == 0.0 and o2 == 0.0):
         return 0.0
-    return min(point_gap(p, a, b), point_gap(q, a, b), point_gap(a, p, q), point_gap(b, p, q))
+    return min(min(point_gap(px, py, ax, ay, bx, by), point_gap(qx, qy, ax, ay, bx, by)),
+               min(point_gap(ax, ay, px, py, qx, qy), point_gap(bx, by, px, py, qx, qy)))
 
 
-def point_gap(x: Vec, a: Vec, b: Vec) -> float:
-    """Distance from x to the segment [a, b] as :func:`segment_distances` computes it
-    (abs of a complex is the C library's hypot, as np.hypot; math.hypot rounds otherwise)."""
-    near = nearest_on_segment(x, a, b)
-    return abs(complex(x[0] - near[0], x[1] - near[1]))
+@kernel
+def overlapping_pairs(centres: np.ndarray, half_axes: np.ndarray, radii: np.ndarray,
+                      depth: float) -> np.ndarray:
+    """(i, j) rows, i < j (row-major), of the capsules that overlap by more than ``depth``,
+    dist(S_i, S_j) < ρ_i + ρ_j − depth, in one compiled pass over the pairs: the
+    bounding disks (radius |h| + ρ, in np.hypot's arithmetic) pick the candidates, and the
+    distance of those is :func:`segment_gap` between S_i = [o_i − h_i, o_i + h_i] and S_j
+    (the end points as Obstacles.segment_starts and segment_ends compute them)."""
+    n = len(radii)
+    pairs = np.empty((n * (n - 1) // 2, 2), dtype=np.int64)
+    reach = np.empty(n)
+    for i in range(n):
+        reach[i] = math.hypot(half_axes[i, 0], half_axes[i, 1]) + radii[i]
+    k = 0
+    for i in range(n):
+        for j in range(i + 1, n):
+            d = math.hypot(centres[i, 0] - centres[j, 0], centres[i, 1] - centres[j, 1])
+            if not d < reach[i] + reach[j]:                              # bounding disks
+                continue
+            ox, oy, hx, hy = centres[i, 0], centres[i, 1], half_axes[i, 0], half_axes[i, 1]
+            cx, cy, gx, gy = centres[j, 0], centres[j, 1], half_axes[j, 0], half_axes[j, 1]
+            gap = segment_gap(ox - hx, oy - hy, ox + hx, oy + hy,
+                              cx - gx, cy - gy, cx + gx, cy + gy)
+            if gap < radii[i] + radii[j] - depth:
+                pairs[k, 0], pairs[k, 1] = i, j
+                k += 1
+    return pairs[:k]
+
+
+@kernel
+def segment_clear(px: float, py: float, qx: float, qy: float, centres: np.ndarray,
+                  half_axes: np.ndarray, radii: np.ndarray, margin: float) -> bool:
+    """True if the segment [p, q] keeps ρ_i + ``margin`` from every S_i = [o_i − h_i,
+    o_i + h_i], i.e. ``margin`` from every capsule: :func:`segment_gap` per capsule, in one
+    compiled pass that stops at the first capsule too near."""
+    for i in range(centres.shape[0]):
+        ox, oy, hx, hy = centres[i, 0], centres[i, 1], half_axes[i, 0], half_axes[i, 1]
+        if not segment_gap(px, py, qx, qy, ox - hx, oy - hy, ox + hx, oy + hy) \
+                >= radii[i] + margin:
+            return False
+    return True
+
+
+@kernel
+def surface_gaps(x: float, y: float, centres: np.ndarray, half_axes: np.ndarray) -> np.ndarray:
+    """dist((x, y), S_i) of every capsule, S_i = [o_i − h_i, o_i + h_i], as
+    :func:`segment_distances` computes it from Obstacles.segment_starts and segment_ends
+    (:func:`point_gap`), in one compiled pass (per tick: a handful of obstacles, where
+    numpy's per-call cost would exceed the arithmetic)."""
+    out = np.empty(centres.shape[0])
+    for i in range(centres.shape[0]):
+        ox, oy, hx, hy = centres[i, 0], centres[i, 1], half_axes[i, 0], half_axes[i, 1]
+        out[i] = point_gap(x, y, ox - hx, oy - hy, ox + hx, oy + hy)
+    return out
+
+
+@kernel
+def point_gap(x: float, y: float, ax: float, ay: float, bx: float, by: float) -> float:
+    """Distance from (x, y) to the segment [a, b] as :func:`segment_distances` computes it
+    (compiled math.hypot is the C library's hypot, as np.hypot; Python's math.hypot rounds
+    otherwise)."""
+    abx, aby = bx - ax, by - ay
+    length2 = abx * abx + aby * aby
+    nx, ny = ax, ay
+    if length2 > 0.0:
+        t = min(1.0, max(0.0, ((x - ax) * abx + (y - ay) * aby) / length2))
+        nx, ny = ax + t * abx, ay + t * aby
+    return math.hypot(x - nx, y - ny)
 
 
 @dataclass(frozen=True)
@@ -513,25 +585,37 @@ def capsule_frame(centre: Sequence[float], half_axis: Sequence[float], r_s: floa
         dist = math.hypot(target[0] - centre[0], target[1] - centre[1])
         return frame, (2.0 * math.asin(r_s / dist) if dist > r_s else math.pi)
     cx, cy = float(centre[0]), float(centre[1])
-    hx, hy = float(half_axis[0]), float(half_axis[1])
-    tx, ty = float(target[0]), float(target[1])
-    nearest = nearest_on_segment(target, (cx - hx, cy - hy), (cx + hx, cy + hy))
-    if math.hypot(tx - nearest[0], ty - nearest[1]) <= r_s:
-        frame = ObstacleFrame.toward(nearest, target)
-        return ObstacleFrame((cx, cy), frame.e1), math.pi
+    e1x, e1y, width = capsule_axis(cx, cy, float(half_axis[0]), float(half_axis[1]), r_s,
+                                   float(target[0]), float(target[1]))
+    return ObstacleFrame((cx, cy), (e1x, e1y)), width
+
+
+@kernel
+def capsule_axis(cx: float, cy: float, hx: float, hy: float, r_s: float, tx: float,
+                 ty: float) -> tuple[float, float, float]:
+    """e1 and the width of :func:`capsule_frame` for a capsule of positive length (compiled:
+    the automaton takes the extra margin of every capsule of a scan from it)."""
+    ax, ay, bx, by = cx - hx, cy - hy, cx + hx, cy + hy
+    abx, aby = bx - ax, by - ay
+    length2 = abx * abx + aby * aby                     # as nearest_on_segment
+    t = (min(1.0, max(0.0, ((tx - ax) * abx + (ty - ay) * aby) / length2)) if length2 > 0.0
+         else 0.0)
+    dx, dy = tx - (ax + t * abx), ty - (ay + t * aby)        # from the nearest point of S
+    dn = math.hypot(dx, dy)
+    if dn <= r_s:
+        return (dx / dn, dy / dn, math.pi) if dn > 0.0 else (1.0, 0.0, math.pi)
     dcx, dcy = cx - tx, cy - ty
     dcn = math.hypot(dcx, dcy)
     ux, uy = dcx / dcn, dcy / dcn
     lo, hi = math.inf, -math.inf
-    for px, py in ((cx - hx, cy - hy), (cx + hx, cy + hy)):
+    for px, py in ((ax, ay), (bx, by)):
         vx, vy = px - tx, py - ty
         phi = math.atan2(ux * vy - uy * vx, ux * vx + uy * vy)
         alpha = math.asin(min(1.0, r_s / math.hypot(vx, vy)))
         lo, hi = min(lo, phi - alpha), max(hi, phi + alpha)
     mid = 0.5 * (lo + hi)
     cm, sm = math.cos(mid), math.sin(mid)
-    e1 = (-(cm * ux - sm * uy), -(sm * ux + cm * uy))
-    return ObstacleFrame((cx, cy), e1), hi - lo
+    return -(cm * ux - sm * uy), -(sm * ux + cm * uy), hi - lo
 
 
 def nearest_on_segment(x: Sequence[float], a: Sequence[float], b: Sequence[float]) -> Vec:
@@ -548,9 +632,16 @@ def capsule_extra_margin(half_axis: Vec) -> float:
     """c0_i − c0 = L_i·max(0, cos 2φ_i) of R2 [m], h the half axis in the obstacle frame.
 
     L_i = |h| and φ_i is the angle between S_i and e2, so L_i·cos 2φ_i = (h2² − h1²)/|h|:
-    L for a wall across the line to the target, 0 for |φ_i| ≥ 45° and for disks.
+    L for a wall across the line to the target, 0 for |φ_i| ≥ 45° and for disks
+    (:func:`extra_margin`, which the compiled :func:`capsule_extra_margins` shares).
     """
-    h1, h2 = half_axis
+    return extra_margin(float(half_axis[0]), float(half_axis[1]))
+
+
+@kernel
+def extra_margin(h1: float, h2: float) -> float:
+    """:func:`capsule_extra_margin` of the half axis (h1, h2) (compiled: two floats, not a
+    tuple, so a call from Python is not typed field by field)."""
     length = math.hypot(h1, h2)
     return max(0.0, (h2 * h2 - h1 * h1) / length) if length > 0.0 else 0.0
 
@@ -566,6 +657,21 @@ def capsule_extra_margin_toward(centre: Sequence[float], half_axis: Sequence[flo
     c, s = frame.e1
     h1, h2 = float(half_axis[0]), float(half_axis[1])
     return capsule_extra_margin((c * h1 + s * h2, -s * h1 + c * h2))
+
+
+@kernel
+def capsule_extra_margins(centres: np.ndarray, half_axes: np.ndarray, safety_radii: np.ndarray,
+                          tx: float, ty: float) -> np.ndarray:
+    """:func:`capsule_extra_margin_toward` of every capsule (r_s = ``safety_radii``) toward
+    the target (tx, ty), in one compiled pass: 0 for the disks."""
+    out = np.zeros(centres.shape[0])
+    for i in range(centres.shape[0]):
+        hx, hy = half_axes[i, 0], half_axes[i, 1]
+        if hx == 0.0 and hy == 0.0:
+            continue
+        c, s, _ = capsule_axis(centres[i, 0], centres[i, 1], hx, hy, safety_radii[i], tx, ty)
+        out[i] = extra_margin(c * hx + s * hy, -s * hx + c * hy)
+    return out
 
 
 def capsule_outline(centre: Sequence[float], half_axis: Sequence[float], radius: float,

@@ -28,11 +28,12 @@ object when nothing overlaps: disk worlds that satisfy the paper's separation ar
 
 from __future__ import annotations
 
-import functools
+import math
 
 import numpy as np
 
-from .geometry import Obstacles, point_gap, segment_gap, segment_segment_distances
+from ..compiled import kernel
+from .geometry import Obstacles, overlapping_pairs, surface_gaps
 
 #: Two capsules are merged only if they overlap by more than this [m]: disjoint obstacles with
 #: a narrow gap (the paper's reduction scenario: 1 cm) seen through a noisy fit touch now and
@@ -47,13 +48,6 @@ TIGHT_RADIUS_RATIO = 1.25
 #: 0.08 m wider, tilted along the L's diagonal: at the box's far end it reached 0.16 m past
 #: the side into the 0.9 m gap between two boxes, closed it, and the robot stopped BLOCKED.
 TIGHT_RADIUS_SLACK_M = 0.05
-#: The index pairs i < j of up to this many obstacles are kept per count (:func:`_upper_pairs`).
-KEPT_PAIR_COUNT = 128
-_X_AXIS = np.array([1.0, 0.0])              # the axis of a cover of coincident end points
-_QUARTER_TURN = np.array([-1.0, 1.0])       # (x, y) → (−x, y): with a swap, a +90° turn
-#: Up to this many obstacles the overlap candidates are found in Python floats (at most 120
-#: pairs): below it numpy's per-call cost exceeds the arithmetic.
-SCALAR_PAIR_COUNT = 16
 
 
 def merge_overlapping(obstacles: Obstacles) -> Obstacles:
@@ -64,160 +58,138 @@ def merge_overlapping(obstacles: Obstacles) -> Obstacles:
     pairs = _overlapping_pairs(obstacles)
     if not len(pairs):
         return obstacles
-    rho = obstacles.radii
-    pair_covers = _covers(*_member_ends(obstacles, pairs))
-    is_tight = _tight(pair_covers[1], np.maximum(rho[pairs[:, 0]], rho[pairs[:, 1]]))
-    tight = pairs[is_tight]
-    if not len(tight):
+    centres, radii, half_axes, ids, tight = _merged(
+        obstacles.centres, obstacles.half_axes, obstacles.radii,
+        np.array(obstacles.ids, dtype=np.int64), pairs)
+    if not tight:
         return obstacles
-    # a group of two members is one tight pair: its cover is that pair's
-    kept = {(i, j): (pair_covers[0][k], float(pair_covers[1][k]), pair_covers[2][k])
-            for k, (i, j) in zip(np.flatnonzero(is_tight).tolist(), tight.tolist())}
-    rows, covers = [], []               # output rows: an input row, or n + a cover's index
-    for members in _groups(n, tight.tolist()):
-        cover = (kept[tuple(members)] if len(members) == 2
-                 else _cover(obstacles, members) if len(members) > 1 else None)
-        if cover is None or not _tight(cover[1], float(rho[members].max())):
-            rows.extend(members)
+    return _derived(obstacles, centres, radii, tuple(ids.tolist()), half_axes)
+
+
+@kernel
+def _merged(centres: np.ndarray, half_axes: np.ndarray, radii: np.ndarray, ids: np.ndarray,
+            pairs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool]:
+    """The rows of :func:`merge_overlapping` given the overlapping ``pairs`` (k, 2): centres,
+    radii, half axes and ids, and whether any pair is tight (else the rows are the input's).
+
+    The tight pairs (their two-member cover is tight) are the edges of the groups (union–find);
+    the groups come in order of first member, each as the cover of its members (sorted) when
+    that is tight, with the smallest member id, else as its members' rows.
+    """
+    n = len(radii)
+    pair_radii = _covers(centres, half_axes, radii, pairs)[1]
+    parent = np.arange(n)
+    tight = False
+    for p in range(len(pairs)):
+        i, j = pairs[p, 0], pairs[p, 1]
+        if _tight(pair_radii[p], max(radii[i], radii[j])):
+            tight = True
+            parent[_root(parent, i)] = _root(parent, j)
+    roots = np.empty(n, dtype=np.int64)
+    for k in range(n):
+        roots[k] = _root(parent, k)
+    out_centres, out_radii, out_half_axes = np.empty((n, 2)), np.empty(n), np.empty((n, 2))
+    out_ids, placed = np.empty(n, dtype=np.int64), np.zeros(n, dtype=np.bool_)
+    rows = 0
+    for first in range(n):
+        if placed[first]:
             continue
-        rows.append(n + len(covers))
-        covers.append((*cover, min(obstacles.ids[k] for k in members)))
-    centres, radii, half_axes = obstacles.centres, rho, obstacles.half_axes
-    ids = obstacles.ids + tuple(cover[3] for cover in covers)
-    if covers:
-        centres = np.vstack((centres, [cover[0] for cover in covers]))
-        radii = np.concatenate((radii, [cover[1] for cover in covers]))
-        half_axes = np.vstack((half_axes, [cover[2] for cover in covers]))
-    return _derived(obstacles, centres[rows], radii[rows], tuple(ids[k] for k in rows),
-                    half_axes[rows])
+        size = 0
+        for k in range(first, n):
+            if roots[k] == roots[first]:
+                size += 1
+        members = np.empty((1, size), dtype=np.int64)         # sorted, from ``first``
+        m, largest, smallest_id = 0, radii[first], ids[first]
+        for k in range(first, n):
+            if roots[k] == roots[first]:
+                members[0, m] = k
+                placed[k] = True
+                m += 1
+                largest, smallest_id = max(largest, radii[k]), min(smallest_id, ids[k])
+        if size > 1:
+            centre, radius, half_axis = _covers(centres, half_axes, radii, members)
+            if _tight(radius[0], largest):
+                out_centres[rows, 0], out_centres[rows, 1] = centre[0, 0], centre[0, 1]
+                out_half_axes[rows, 0], out_half_axes[rows, 1] = half_axis[0, 0], half_axis[0, 1]
+                out_radii[rows], out_ids[rows] = radius[0], smallest_id
+                rows += 1
+                continue
+        for m in range(size):
+            k = members[0, m]
+            out_centres[rows, 0], out_centres[rows, 1] = centres[k, 0], centres[k, 1]
+            out_half_axes[rows, 0], out_half_axes[rows, 1] = half_axes[k, 0], half_axes[k, 1]
+            out_radii[rows], out_ids[rows] = radii[k], ids[k]
+            rows += 1
+    return out_centres[:rows], out_radii[:rows], out_half_axes[:rows], out_ids[:rows], tight
 
 
-def _tight(radius: float | np.ndarray, largest: float | np.ndarray) -> bool | np.ndarray:
+@kernel
+def _root(parent: np.ndarray, k: int) -> int:
+    """The root of k in the union–find forest ``parent`` (path halving)."""
+    while parent[k] != k:
+        parent[k] = parent[parent[k]]
+        k = parent[k]
+    return k
+
+
+@kernel
+def _tight(radius: float, largest: float) -> bool:
     """True when a cover's radius is within TIGHT_RADIUS_RATIO and TIGHT_RADIUS_SLACK_M of
-    its largest member's radius ``largest`` (element-wise for arrays)."""
-    return (radius <= TIGHT_RADIUS_RATIO * largest) & (radius <= largest + TIGHT_RADIUS_SLACK_M)
+    its largest member's radius ``largest``."""
+    return radius <= TIGHT_RADIUS_RATIO * largest and radius <= largest + TIGHT_RADIUS_SLACK_M
 
 
 def _overlapping_pairs(obstacles: Obstacles, depth: float = MERGE_DEPTH_M) -> np.ndarray:
     """(i, j) rows, i < j (row-major), whose capsules overlap by more than ``depth``:
-    dist(S_i, S_j) < ρ_i + ρ_j − depth.
-
-    The bounding disks pick the candidates among the n(n − 1)/2 pairs i < j and their segment
-    distances are computed once per obstacles object (:func:`_candidate_gaps`), so the merge
-    (depth MERGE_DEPTH_M) and the nearest rule (depth 0) share them."""
-    i, j, gap = obstacles.memo('candidate_gaps', _candidate_gaps)
-    if isinstance(gap, list):
-        radii = obstacles.radii.tolist()
-        pairs = [(a, b) for a, b, g in zip(i, j, gap) if g < radii[a] + radii[b] - depth]
-        return np.array(pairs, dtype=int).reshape(-1, 2)
-    r = obstacles.radii
-    overlap = gap < r[i] + r[j] - depth
-    return np.stack((i[overlap], j[overlap]), axis=1)
+    dist(S_i, S_j) < ρ_i + ρ_j − depth (:func:`.geometry.overlapping_pairs`)."""
+    return overlapping_pairs(obstacles.centres, obstacles.half_axes, obstacles.radii, depth)
 
 
-def _candidate_gaps(obstacles: Obstacles) -> tuple:
-    """The pairs i < j whose bounding disks (radius |h| + ρ) overlap, as rows i, columns j,
-    and their segment distances dist(S_i, S_j): lists in Python floats up to
-    SCALAR_PAIR_COUNT obstacles (numpy's per-call cost exceeds the arithmetic there; the same
-    arithmetic, so the same values), numpy arrays beyond."""
-    if len(obstacles) <= SCALAR_PAIR_COUNT:
-        return _scalar_candidate_gaps(obstacles)
-    c, h, r = obstacles.centres, obstacles.half_axes, obstacles.radii
-    i, j = _upper_pairs(len(r))
-    reach = np.hypot(h[:, 0], h[:, 1]) + r
-    d = np.hypot(c[i, 0] - c[j, 0], c[i, 1] - c[j, 1])
-    candidate = d < reach[i] + reach[j]                                  # bounding disks
-    i, j = i[candidate], j[candidate]
-    if not len(i):
-        return i, j, np.zeros(0)
-    a, b = obstacles.segment_starts, obstacles.segment_ends
-    return i, j, segment_segment_distances(a[i], b[i], a[j], b[j])
+@kernel
+def _covers(centres: np.ndarray, half_axes: np.ndarray, radii: np.ndarray,
+            groups: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Centres (k, 2), radii (k,) and half axes (k, 2) of the capsules covering k groups of
+    m members each (rows of ``groups``), one compiled pass per group (module docstring).
 
-
-def _scalar_candidate_gaps(obstacles: Obstacles) -> tuple[list[int], list[int], list[float]]:
-    """:func:`_candidate_gaps` in Python floats (abs of a complex is np.hypot's C hypot)."""
-    centres, radii = obstacles.centres.tolist(), obstacles.radii.tolist()
-    starts, ends = obstacles.segment_starts.tolist(), obstacles.segment_ends.tolist()
-    halves = obstacles.half_axes.tolist()
-    reach = [abs(complex(hx, hy)) + r for (hx, hy), r in zip(halves, radii)]
-    rows, cols, gaps = [], [], []
-    for i, (ci, ri) in enumerate(zip(centres, reach)):
-        for j in range(i + 1, len(radii)):
-            if abs(complex(ci[0] - centres[j][0], ci[1] - centres[j][1])) < ri + reach[j]:
-                rows.append(i)
-                cols.append(j)
-                gaps.append(segment_gap(starts[i], ends[i], starts[j], ends[j]))
-    return rows, cols, gaps
-
-
-def _upper_pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Row and column indices of the pairs i < j of n items, row-major (np.triu_indices);
-    kept per n up to :data:`KEPT_PAIR_COUNT` items (counts repeat from scan to scan)."""
-    return _kept_upper_pairs(n) if n <= KEPT_PAIR_COUNT else np.triu_indices(n, k=1)
-
-
-@functools.lru_cache(maxsize=KEPT_PAIR_COUNT)
-def _kept_upper_pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`_upper_pairs`, read-only and memoised (at most KEPT_PAIR_COUNT entries of at
-    most KEPT_PAIR_COUNT² / 2 pairs each)."""
-    i, j = np.triu_indices(n, k=1)
-    i.flags.writeable = j.flags.writeable = False
-    return i, j
-
-
-def _groups(n: int, pairs: list[tuple[int, int]]) -> list[list[int]]:
-    """Connected components of the overlap graph (union–find), in order of first member."""
-    parent = list(range(n))
-
-    def root(k: int) -> int:
-        while parent[k] != k:
-            parent[k] = parent[parent[k]]
-            k = parent[k]
-        return k
-
-    for i, j in pairs:
-        parent[root(i)] = root(j)
-    groups: dict[int, list[int]] = {}
-    for k in range(n):
-        groups.setdefault(root(k), []).append(k)
-    return list(groups.values())
-
-
-def _cover(obstacles: Obstacles, members: list[int]) -> tuple[np.ndarray, float, np.ndarray]:
-    """Centre, radius and half axis of the capsule covering ``members`` (module docstring)."""
-    ends, radii = _member_ends(obstacles, np.array([members]))
-    centres, cover_radii, half_axes = _covers(ends, radii)
-    return centres[0], float(cover_radii[0]), half_axes[0]
-
-
-def _member_ends(obstacles: Obstacles, groups: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """For each row of member indices (k, m): the end points of its members, all start points
-    first (k, 2m, 2), and the radius of the capsule each end point belongs to (k, 2m)."""
-    ends = np.concatenate([obstacles.segment_starts[groups], obstacles.segment_ends[groups]],
-                          axis=1)
-    radii = np.concatenate([obstacles.radii[groups], obstacles.radii[groups]], axis=1)
-    return ends, radii
-
-
-def _covers(ends: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Centres (k, 2), radii (k,) and half axes (k, 2) of the covering capsules of k groups
-    given as their end points (k, n, 2) and those points' capsule radii (k, n)."""
-    gaps = ends[:, :, None, :] - ends[:, None, :, :]
-    far = np.einsum('gijk,gijk->gij', gaps, gaps).reshape(len(ends), -1)
-    i, j = np.unravel_index(far.argmax(axis=1), gaps.shape[1:3])   # two farthest end points
-    rows = np.arange(len(ends))
-    axis = ends[rows, i] - ends[rows, j]
-    norm = np.hypot(axis[:, 0], axis[:, 1])[:, None]
-    positive = norm > 0.0
-    u = np.where(positive, axis / np.where(positive, norm, 1.0), _X_AXIS)
-    origin = np.add.reduce(ends, axis=1) / ends.shape[1]          # the mean, as ndarray.mean
-    rel = ends - origin[:, None, :]
-    along = np.matmul(rel, u[:, :, None])[:, :, 0]
-    normal = u[:, ::-1] * _QUARTER_TURN                          # (−u_y, u_x)
-    across = np.abs(np.matmul(rel, normal[:, :, None])[:, :, 0])
-    lo, hi = along.min(axis=1), along.max(axis=1)
-    centres = origin + (0.5 * (lo + hi))[:, None] * u
-    return centres, (across + radii).max(axis=1), (0.5 * (hi - lo))[:, None] * u
+    A group's end points are all its members' start points o − h, then their end points
+    o + h; the axis
+    runs between the first pair of them (row-major) at the largest distance, +x if they all
+    coincide; the segment spans their projections on it about their mean, and the radius is
+    the largest distance from the axis plus the radius of the capsule the point belongs to.
+    """
+    k, m = groups.shape
+    count = 2 * m
+    out_centres, out_radii, out_half_axes = np.empty((k, 2)), np.empty(k), np.empty((k, 2))
+    px, py, pr = np.empty(count), np.empty(count), np.empty(count)
+    for g in range(k):
+        for p in range(m):
+            s = groups[g, p]
+            ox, oy, hx, hy = centres[s, 0], centres[s, 1], half_axes[s, 0], half_axes[s, 1]
+            px[p], py[p], px[p + m], py[p + m] = ox - hx, oy - hy, ox + hx, oy + hy
+            pr[p] = pr[p + m] = radii[s]
+        far, fi, fj = -1.0, 0, 0                        # the two farthest end points
+        for i in range(count):
+            for j in range(count):
+                dx, dy = px[i] - px[j], py[i] - py[j]
+                if dx * dx + dy * dy > far:
+                    far, fi, fj = dx * dx + dy * dy, i, j
+        ax, ay = px[fi] - px[fj], py[fi] - py[fj]
+        norm = math.hypot(ax, ay)
+        ux, uy = (ax / norm, ay / norm) if norm > 0.0 else (1.0, 0.0)
+        ox, oy = 0.0, 0.0
+        for p in range(count):
+            ox, oy = ox + px[p], oy + py[p]
+        ox, oy = ox / count, oy / count                 # the mean
+        lo, hi, radius = math.inf, -math.inf, -math.inf
+        for p in range(count):
+            rx, ry = px[p] - ox, py[p] - oy
+            along, across = rx * ux + ry * uy, abs(rx * -uy + ry * ux)
+            lo, hi, radius = min(lo, along), max(hi, along), max(radius, across + pr[p])
+        mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        out_centres[g, 0], out_centres[g, 1] = ox + mid * ux, oy + mid * uy
+        out_radii[g] = radius
+        out_half_axes[g, 0], out_half_axes[g, 1] = half * ux, half * uy
+    return out_centres, out_radii, out_half_axes
 
 
 def nearest_of_overlapping(obstacles: Obstacles, x: tuple[float, float],
@@ -241,52 +213,56 @@ def nearest_of_overlapping(obstacles: Obstacles, x: tuple[float, float],
 
     Work per tick: the pairs that touch at all (depth 0) are found once per ``obstacles``
     object and kept with it (:meth:`~.geometry.Obstacles.memo`: the pipeline hands every tick
-    between two scans the same object); a tick then computes one clearance per obstacle and
-    filters those pairs, and returns at once when there are none.
+    between two scans the same object), so a tick returns at once when there are none; else
+    one compiled pass computes one clearance per obstacle (:func:`.geometry.surface_gaps`)
+    and another filters those pairs and picks each group's nearest (:func:`_nearest_members`).
     """
     if len(obstacles) < 2:
         return obstacles
     pairs = obstacles.memo('touching_pairs', _touching_pairs)
-    if not pairs:
+    if not len(pairs):
         return obstacles
-    clearance = _clearances(obstacles, x)
-    pairs = [(i, j) for i, j in pairs if clearance[i] <= reach and clearance[j] <= reach]
-    if not pairs:
+    clearance = surface_gaps(float(x[0]), float(x[1]), obstacles.centres,
+                             obstacles.half_axes) - obstacles.radii
+    keep = _nearest_members(clearance, pairs, reach)
+    if len(keep) == len(obstacles):
         return obstacles
-    drop = set()
-    for members in _linked(pairs):
-        best = min(members, key=lambda k: clearance[k])
-        drop.update(k for k in members if k != best)
-    keep = [k for k in range(len(obstacles)) if k not in drop]
     return _derived(obstacles, obstacles.centres[keep], obstacles.radii[keep],
-                    tuple(obstacles.ids[k] for k in keep), obstacles.half_axes[keep])
+                    tuple(obstacles.ids[k] for k in keep.tolist()), obstacles.half_axes[keep])
 
 
-def _touching_pairs(obstacles: Obstacles) -> list[tuple[int, int]]:
+def _touching_pairs(obstacles: Obstacles) -> np.ndarray:
     """The overlapping pairs of :func:`nearest_of_overlapping` (depth 0): computed once per
     obstacles object, so once per scan however many ticks use it."""
-    return [(i, j) for i, j in _overlapping_pairs(obstacles, 0.0).tolist()]
+    return _overlapping_pairs(obstacles, 0.0)
 
 
-def _clearances(obstacles: Obstacles, x: tuple[float, float]) -> list[float]:
-    """dist(x, Ō_k) = dist(x, S_k) − ρ_k of every obstacle, in Python floats for a few."""
-    if len(obstacles) > SCALAR_PAIR_COUNT:
-        return (obstacles.surface_distances(x) - obstacles.radii).tolist()
-    radii = obstacles.radii.tolist()
-    if not obstacles.has_segments():           # disks: np.hypot is the C hypot, as abs()
-        return [abs(complex(x[0] - cx, x[1] - cy)) - r
-                for (cx, cy), r in zip(obstacles.centres.tolist(), radii)]
-    starts, ends = obstacles.segment_starts.tolist(), obstacles.segment_ends.tolist()
-    return [point_gap(x, a, b) - r for a, b, r in zip(starts, ends, radii)]
-
-
-def _linked(pairs: list[tuple[int, int]]) -> list[list[int]]:
-    """The connected groups (two or more members, each sorted) of the graph with edges
-    ``pairs``, in order of first member: :func:`_groups` over the nodes the edges touch."""
-    nodes = sorted({k for pair in pairs for k in pair})
-    index = {k: n for n, k in enumerate(nodes)}
-    groups = _groups(len(nodes), [(index[i], index[j]) for i, j in pairs])
-    return [[nodes[n] for n in members] for members in groups if len(members) > 1]
+@kernel
+def _nearest_members(clearance: np.ndarray, pairs: np.ndarray, reach: float) -> np.ndarray:
+    """The rows :func:`nearest_of_overlapping` keeps, ascending: the touching ``pairs`` whose
+    members both have ``clearance`` dist(x, Ō_k) ≤ ``reach`` link groups (union–find), and of
+    each group only the member of least clearance stays (the first by row among equals);
+    one compiled pass."""
+    n = len(clearance)
+    parent = np.arange(n)
+    for p in range(len(pairs)):
+        i, j = pairs[p, 0], pairs[p, 1]
+        if clearance[i] <= reach and clearance[j] <= reach:
+            parent[_root(parent, i)] = _root(parent, j)
+    best = np.empty(n, dtype=np.int64)              # per root: its member of least clearance
+    for k in range(n):
+        best[k] = -1
+    for k in range(n):
+        r = _root(parent, k)
+        if best[r] < 0 or clearance[k] < clearance[best[r]]:
+            best[r] = k
+    kept = np.empty(n, dtype=np.int64)
+    count = 0
+    for k in range(n):
+        if best[_root(parent, k)] == k:
+            kept[count] = k
+            count += 1
+    return kept[:count]
 
 
 def _derived(source: Obstacles, centres: np.ndarray, radii: np.ndarray, ids: tuple[int, ...],

@@ -77,15 +77,18 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from .automaton import HybridController, JumpEvent, Mode, TickResult
-from .carrot import CarrotParams
+from .carrot import CarrotParams, in_sight
+from ..compiled import kernel
 from ..errors import HybridNavError, ParameterError
 from .final_approach import APPROACH, ApproachCommand, FinalApproach
-from .gate import GateParams, GateResult, clear_pass, gate_command
-from .geometry import Obstacles, Vec
+from .gate import (GateParams, GateResult, clear_pass, gate_command, least_distance,
+                   track_velocities)
+from .geometry import CapsuleWedge, Obstacles, Vec, capsule_extra_margin
 from .merging import merge_overlapping, nearest_of_overlapping
 from .moving import MovingParams, inflate_moving, moving_disks
 from .params import ControllerParams, check_fields, param_field
 from ..perception.tracker import ObstacleTracker
+from ..perception.lidar_fit import beam_counts
 from ..perception.scan import ScanError, ScanParams, extract_obstacles
 from .progress import ProgressParams
 from .recovery import RecoveryParams, Status
@@ -608,9 +611,7 @@ class ControlPipeline:
         self.scan_velocities = self.tracker.velocities()
         self.gate_velocities, self._gate_moving = self._return_velocities(self.gate_points)
         self._gate_origin = self.pose.value[:2]
-        offsets = self.gate_points - self._gate_origin
-        self._gate_nearest = (math.sqrt(float(np.einsum('ij,ij->i', offsets, offsets).min()))
-                              if len(offsets) else math.inf)
+        self._gate_nearest = least_distance(self.gate_points, *self._gate_origin)
 
     def _return_velocities(self, points: np.ndarray) -> tuple[np.ndarray, bool]:
         """Velocity (odom) of the moving disk track each return lies on, zero elsewhere, and
@@ -622,31 +623,27 @@ class ControlPipeline:
         (:func:`~.moving.moving_disks`). Work: tracks (Python floats: a few
         per scan) + returns × moving tracks.
         """
-        out = np.zeros((len(points), 2))
         scan, v = self.scan.value, self.scan_velocities
         if not len(points) or len(v) != len(scan):
-            return out, False
+            return np.zeros((len(points), 2)), False
         moving = moving_disks(v, scan.half_axes, self.moving.min_speed_mps)
         if not moving:
-            return out, False
-        for k in moving:
-            d = points - scan.centres[k]
-            out[np.einsum('ij,ij->i', d, d) <= scan.radii[k] ** 2] = v[k]
-        return out, bool(out.any())
+            return np.zeros((len(points), 2)), False
+        return track_velocities(points, scan.centres, scan.radii, v, np.array(moving))
 
     def gate_points_in_base(self) -> np.ndarray:
         """The gate's points in the current base_link (pose required); none without scans."""
         if not self.safety.uses_scan or not len(self.gate_points):
             return np.zeros((0, 2))
         x, y, yaw = self.pose.value
-        return _to_base(self.gate_points[:, 0] - x, self.gate_points[:, 1] - y, yaw)
+        return _to_base(self.gate_points, x, y, math.cos(yaw), math.sin(yaw))
 
     def gate_velocities_in_base(self) -> np.ndarray:
         """The gate points' track velocities in the current base_link axes (pose required)."""
         if not self.safety.uses_scan or not len(self.gate_velocities):
             return np.zeros((0, 2))
-        return _to_base(self.gate_velocities[:, 0], self.gate_velocities[:, 1],
-                        self.pose.value[2])
+        yaw = self.pose.value[2]
+        return _to_base(self.gate_velocities, 0.0, 0.0, math.cos(yaw), math.sin(yaw))
 
     def _gated(self, command: Command) -> Command:
         """The collision gate as the last stage: scale or stop the translation so the body
@@ -1059,11 +1056,13 @@ def warm_up_kernels() -> float:
     the wall time it took [s].
 
     numba loads a kernel from its cache, or compiles it on the first run after installation
-    (about 4 s for all), at its first call; a node calls this before it subscribes, so that
-    its first scan is not held up by that. Runs a synthetic scan (two overlapping disks, which
-    the perception splits and merges, a wall, a NaN and a −inf beam) through the perception
-    and the tracker, and commands through the gate for both models, with the nearest return
-    beyond the horizon, within it and inside the stop margin.
+    (some 35 s for all on a loaded 2-core machine, 0.4 s from the cache), at its first call;
+    a node calls this before it subscribes, so that its first scan is not held up by that.
+    Runs a synthetic scan (two overlapping disks, which the perception splits and merges, a
+    wall, a NaN and a −inf beam) through the perception and the tracker, commands through
+    the gate for both models, with the nearest return beyond the horizon, within it and
+    inside the stop margin, and the kernels of the step's obstacles and automaton
+    (:func:`_warm_up_step`).
     """
     start = time.perf_counter()
     beams = 360
@@ -1073,15 +1072,45 @@ def warm_up_kernels() -> float:
     right = directions.imag < -0.2
     ranges[right] = np.minimum(ranges[right], -1.5 / directions.imag[right])   # wall y = −1.5
     ranges[100], ranges[300:303] = math.nan, -math.inf      # −inf: a run too close behind
-    result = extract_obstacles(ranges, -math.pi, 2.0 * math.pi / beams, 0.12, 3.5,
-                               (0.0, 0.0, 0.0), ScanParams(), inflation=0.2)
-    ObstacleTracker().update(result.obstacles, 0.5, 0.0, origin=(0.0, 0.0))
+    scan_problem(ranges, 0.12, 3.5, SafetyParams())
+    result = extract_obstacles(invalid_as_nan(ranges), -math.pi, 2.0 * math.pi / beams, 0.12,
+                               3.5, (0.0, 0.0, 0.0), ScanParams(), inflation=0.2)
+    tracker = ObstacleTracker()
+    for t in (0.0, 0.1):                        # the second update associates the shapes
+        tracked = tracker.update(result.obstacles, 0.5, t)
+    track_velocities(result.returns, tracked.centres, tracked.radii, tracker.velocities(),
+                     np.array([0]))
+    least_distance(result.returns, 0.0, 0.0)
     nearest = float(np.hypot(*result.returns.T).min())
     for unicycle, wz in ((False, 0.0), (True, 0.5)):
         for ahead in (1.0, 0.4, 0.21):          # beyond the horizon, within it, inside
-            gate_command(0.3, 0.0, wz, result.returns * (ahead / nearest), 0.2, GateParams(),
-                         unicycle)
+            points = result.returns * (ahead / nearest)
+            gate_command(0.3, 0.0, wz, points, 0.2, GateParams(), unicycle)
+            gate_command(0.3, 0.0, wz, points, 0.2, GateParams(), unicycle,
+                         velocities=np.full_like(points, -0.2))     # all walking closer
+    _warm_up_step(result.returns)
     return time.perf_counter() - start
+
+
+def _warm_up_step(returns: np.ndarray) -> None:
+    """The kernels of :meth:`ControlPipeline.step` on a row of three overlapping legs beside
+    a wall, one of them moving: its growth, the merge, the nearest rule, the automaton's
+    distances and extra margins, a stored capsule's frame and margin, the line of sight, and
+    the gate points and velocities in base_link."""
+    scene = Obstacles(np.array([[1.0, 0.3], [1.0, -0.3], [1.0, -0.9], [2.0, 0.0]]),
+                      np.full(4, 0.35), (1, 2, 3, 4),
+                      np.array([[0.0, 0.0], [0.0, 0.0], [0.0, 0.0], [0.0, 1.0]]))
+    inflate_moving(scene, np.array([[0.5, 0.0], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]]),
+                   MovingParams())
+    merge_overlapping(scene)
+    nearest_of_overlapping(scene, (0.2, 0.0), 1.0)
+    params = ControllerParams()
+    HybridController(params, (4.0, 0.0)).tick((0.2, 0.0), scene)
+    wedge = CapsuleWedge.build((2.0, 0.0), (0.0, 1.0), params.safety_radius(0.35), (4.0, 0.0))
+    capsule_extra_margin(wedge.half_axis)
+    in_sight((0.0, 0.0), (4.0, 0.0), scene)
+    _to_base(returns, 0.0, 0.0, 1.0, 0.0)
+    _to_base(np.zeros((len(returns), 2)), 0.0, 0.0, 1.0, 0.0)
 
 
 def _disk_ranges(directions: np.ndarray, centre: complex, radius: float) -> np.ndarray:
@@ -1112,15 +1141,7 @@ def scan_problem(ranges: np.ndarray, range_min: float, range_max: float,
     beams = len(ranges)
     if not beams or not (math.isfinite(range_min) and math.isfinite(range_max)):
         return ''
-    low = ranges.min()
-    if low > 0.0 and low >= range_min:      # the usual scan: no NaN, -inf or short beam
-        too_close = 0
-        valid = int(np.count_nonzero(ranges <= range_max) + np.count_nonzero(ranges == math.inf))
-    else:
-        too_close = int(np.count_nonzero(ranges == -math.inf))
-        valid = int(np.count_nonzero((ranges > 0.0) & (ranges >= range_min)
-                                     & (ranges <= range_max))
-                    + np.count_nonzero(ranges == math.inf)) + too_close
+    valid, too_close, _ = beam_counts(ranges, range_min, range_max)
     if valid < safety.min_valid_fraction * beams:
         return (f'sensor failure: {valid} of {beams} beams valid ({valid / beams:.0%} < '
                 f'min_valid_fraction = {safety.min_valid_fraction:g}; NaN, 0, negative and '
@@ -1135,10 +1156,9 @@ def scan_problem(ranges: np.ndarray, range_min: float, range_max: float,
 def invalid_as_nan(ranges: np.ndarray) -> np.ndarray:
     """``ranges`` with 0.0 and negative finite values (a driver's "no reading") as NaN, so the
     perception takes them for invalid beams even with range_min = 0 (a copy if any)."""
-    if not len(ranges) or ranges.min() > 0.0:     # the usual scan (NaN, -inf fail this)
+    if not len(ranges) or not beam_counts(ranges, 0.0, math.inf)[2]:     # the usual scan
         return ranges
-    bad = (ranges <= 0.0) & np.isfinite(ranges)
-    return np.where(bad, math.nan, ranges) if bad.any() else ranges
+    return np.where((ranges <= 0.0) & np.isfinite(ranges), math.nan, ranges)
 
 
 def ray_count_problem(rays: int, angle_min: float, angle_max: float,
@@ -1177,10 +1197,14 @@ def merge_obstacles(known: Obstacles, scanned: Obstacles, same_within: float) ->
                      np.vstack((known.half_axes, scanned.half_axes[keep])))
 
 
-def _to_base(dx: np.ndarray, dy: np.ndarray, yaw: float) -> np.ndarray:
-    """Odom-axis vectors (dx, dy) in the axes of a base_link at heading ``yaw``: R(−yaw)."""
-    c, s = math.cos(yaw), math.sin(yaw)
-    out = np.empty((len(dx), 2))
-    out[:, 0] = c * dx + s * dy
-    out[:, 1] = -s * dx + c * dy
+@kernel
+def _to_base(points: np.ndarray, x: float, y: float, c: float, s: float) -> np.ndarray:
+    """Odom points (n, 2) less (x, y), in the axes of a base_link at the heading of
+    cos ``c``, sin ``s``: R(−yaw)·(p − (x, y)), one compiled pass (per tick: the gate's
+    few hundred returns)."""
+    out = np.empty((points.shape[0], 2))
+    for i in range(points.shape[0]):
+        dx, dy = points[i, 0] - x, points[i, 1] - y
+        out[i, 0] = c * dx + s * dy
+        out[i, 1] = -s * dx + c * dy
     return out

@@ -18,7 +18,9 @@ distances, the greedy matching, the filter, the misses and the new tracks. An up
 shapes in Python was dominated by the fixed cost of per-track objects and of numpy calls on
 arrays of three rows, not by its arithmetic. The track state lives in three arrays
 (:func:`_track_arrays`); each update writes new ones, so the :class:`Obstacles` of an update
-and :meth:`ObstacleTracker.velocities` are read-only views that later updates never change.
+and :meth:`ObstacleTracker.velocities` are views of them that later updates never change. They
+are not marked read-only: the step's kernels take them, and numba compiles a kernel again for
+read-only arrays; like every :class:`Obstacles`, they are not to be written.
 
 Velocity: an alpha-beta filter on each track's centre (α = ``track_gain``, β =
 ``velocity_gain``), given the update times. A segment's centre moves along its axis whenever
@@ -143,16 +145,15 @@ class ObstacleTracker:
         return self._obstacles
 
     def velocities(self) -> np.ndarray:
-        """Filtered velocities (n, 2) [m/s, odom], aligned with :meth:`obstacles` (read-only)."""
+        """Filtered velocities (n, 2) [m/s, odom], aligned with :meth:`obstacles` (a view of
+        the tracker's state: read it, do not write it)."""
         return self._velocities
 
     def _keep(self, vectors: np.ndarray, reals: np.ndarray, counters: np.ndarray,
               live: int, ids: tuple[int, ...] | None = None) -> None:
-        """Make the first ``live`` tracks of new state arrays the tracker's state (the
-        arrays the results show read-only from now on) and build their :class:`Obstacles`
-        (``ids``: their ids when known, else read from ``counters``)."""
-        vectors.setflags(write=False)
-        reals.setflags(write=False)
+        """Make the first ``live`` tracks of new state arrays the tracker's state and build
+        their :class:`Obstacles` (``ids``: their ids when known, else read from
+        ``counters``)."""
         self._state, self._live = (vectors, reals, counters), live
         self._velocities = vectors[VELOCITY, :live]
         self._obstacles = Obstacles.trusted(
@@ -424,7 +425,7 @@ def _shape_distance(c1: complex, h1: complex, r1: float, c2: complex, h2: comple
 @kernel
 def _segment_gap(a: complex, b: complex, c: complex, d: complex) -> float:
     """Distance between the segments [a, b] and [c, d] (0 when they cross; points allowed),
-    as :func:`.scan.segment_gap` computes it."""
+    as :func:`.lidar_fit.segment_gap` computes it."""
     u, v = b - a, d - c
     den = (u.conjugate() * v).imag
     if abs(den) > 1e-12 * abs(u) * abs(v) and _straddles(a, b, c, d) and _straddles(c, d, a, b):

@@ -1,15 +1,15 @@
 """Overlapping inflated obstacles become one capsule (control/merging.py)."""
 
-from unittest.mock import patch
-
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hybrid_nav_ros.control.geometry import Obstacles, segment_gap, segment_segment_distances
-from hybrid_nav_ros.control.merging import (MERGE_DEPTH_M, SCALAR_PAIR_COUNT, _overlapping_pairs,
-                                            merge_overlapping, nearest_of_overlapping)
+from hybrid_nav_ros.control.geometry import (Obstacles, segment_distances, segment_gap,
+                                             segment_segment_distances, surface_gaps)
+from hybrid_nav_ros.control.merging import (MERGE_DEPTH_M, _covers,
+                                            _overlapping_pairs, merge_overlapping,
+                                            nearest_of_overlapping)
 
 
 def test_separated_obstacles_are_returned_unchanged():
@@ -25,6 +25,18 @@ def test_two_overlapping_legs_become_one_capsule_across_them():
                                [0.1], atol=1e-9)
     assert merged.radii[0] == pytest.approx(0.48)
     assert abs(merged.half_axes[0][1]) == pytest.approx(0.4)
+
+
+def test_a_row_of_three_legs_becomes_one_capsule_in_place_with_the_smallest_id():
+    """A group's cover takes the place of its first member, the other rows keep their order."""
+    scene = Obstacles([[5.0, 5.0], [1.6, 0.45], [1.6, -0.35], [1.6, -1.15], [-5.0, 0.0]],
+                      [0.3, 0.48, 0.48, 0.48, 0.3], ids=(1, 8, 4, 6, 2))
+    merged = merge_overlapping(scene)
+    assert merged.ids == (1, 4, 2)
+    np.testing.assert_array_equal(merged.centres[[0, 2]], scene.centres[[0, 4]])
+    np.testing.assert_allclose(merged.centres[1], [1.6, -0.35], atol=1e-12)
+    np.testing.assert_allclose(np.abs(merged.half_axes[1]), [0.0, 0.8], atol=1e-12)
+    assert merged.radii[1] == pytest.approx(0.48)
 
 
 def test_a_loose_group_is_left_alone():
@@ -85,35 +97,102 @@ def _random_capsules(rng: np.random.Generator, n: int) -> Obstacles:
                      tuple(range(n)), rng.uniform(-0.6, 0.6, (n, 2)) * segment)
 
 
-def test_the_python_pair_search_finds_the_numpy_pairs_exactly():
-    """A few obstacles are paired in Python floats, many with numpy: the same tests in the same
-    arithmetic, so the same pairs (the scene records must not depend on the count). Each
-    search gets its own copy: the candidates are kept with the object."""
+def _numpy_pairs(obstacles: Obstacles, depth: float) -> list[list[int]]:
+    """The overlapping pairs by the definition, in numpy over all n(n − 1)/2 pairs."""
+    c, h, r = obstacles.centres, obstacles.half_axes, obstacles.radii
+    i, j = np.triu_indices(len(r), k=1)
+    reach = np.hypot(h[:, 0], h[:, 1]) + r
+    candidate = np.hypot(c[i, 0] - c[j, 0], c[i, 1] - c[j, 1]) < reach[i] + reach[j]
+    i, j = i[candidate], j[candidate]
+    a, b = obstacles.segment_starts, obstacles.segment_ends
+    gap = segment_segment_distances(a[i], b[i], a[j], b[j])
+    overlap = gap < r[i] + r[j] - depth
+    return np.stack((i[overlap], j[overlap]), axis=1).tolist()
+
+
+def test_the_compiled_pair_search_finds_the_numpy_pairs_exactly():
+    """The compiled search runs the same tests in the same arithmetic as numpy over every
+    pair, so it finds the same pairs (the scene records must not depend on the code path)."""
     rng = np.random.default_rng(11)
     found = 0
     for _ in range(300):
-        obstacles = _random_capsules(rng, int(rng.integers(2, SCALAR_PAIR_COUNT + 1)))
-
-        def fresh() -> Obstacles:
-            return Obstacles(obstacles.centres, obstacles.radii, obstacles.ids,
-                             obstacles.half_axes)
-
+        obstacles = _random_capsules(rng, int(rng.integers(2, 25)))
         for depth in (0.0, MERGE_DEPTH_M):
-            scalar = _overlapping_pairs(fresh(), depth)
-            with patch('hybrid_nav_ros.control.merging.SCALAR_PAIR_COUNT', 0):
-                vector = _overlapping_pairs(fresh(), depth)
-            assert scalar.tolist() == vector.tolist()
-            found += len(scalar)
+            pairs = _overlapping_pairs(obstacles, depth).tolist()
+            assert pairs == _numpy_pairs(obstacles, depth)
+            found += len(pairs)
     assert found > 300                                   # the crowd does overlap
 
 
-def test_the_python_segment_gap_is_the_numpy_distance_to_the_bit():
+def _numpy_covers(ends: np.ndarray, radii: np.ndarray) -> tuple:
+    """The covering capsules of the module docstring in numpy: groups' end points (k, n, 2)
+    and their capsule radii (k, n)."""
+    gaps = ends[:, :, None, :] - ends[:, None, :, :]
+    far = np.einsum('gijk,gijk->gij', gaps, gaps).reshape(len(ends), -1)
+    i, j = np.unravel_index(far.argmax(axis=1), gaps.shape[1:3])
+    rows = np.arange(len(ends))
+    axis = ends[rows, i] - ends[rows, j]
+    norm = np.hypot(axis[:, 0], axis[:, 1])[:, None]
+    u = np.where(norm > 0.0, axis / np.where(norm > 0.0, norm, 1.0), [1.0, 0.0])
+    rel = ends - ends.mean(axis=1)[:, None, :]
+    along = np.einsum('gnk,gk->gn', rel, u)
+    across = np.abs(np.einsum('gnk,gk->gn', rel, np.stack((-u[:, 1], u[:, 0]), axis=1)))
+    lo, hi = along.min(axis=1), along.max(axis=1)
+    centres = ends.mean(axis=1) + (0.5 * (lo + hi))[:, None] * u
+    return centres, (across + radii).max(axis=1), (0.5 * (hi - lo))[:, None] * u
+
+
+def test_the_compiled_covers_equal_the_numpy_covers():
+    rng = np.random.default_rng(13)
+    for members in range(1, 7):
+        obstacles = _random_capsules(rng, 12)
+        groups = np.array([rng.choice(12, members, replace=False) for _ in range(20)])
+        a, b, r = obstacles.segment_starts, obstacles.segment_ends, obstacles.radii
+        got = _covers(obstacles.centres, obstacles.half_axes, r, groups)
+        expected = _numpy_covers(np.concatenate((a[groups], b[groups]), axis=1),
+                                 np.concatenate((r[groups], r[groups]), axis=1))
+        for value, reference in zip(got, expected):
+            np.testing.assert_allclose(value, reference, rtol=0.0, atol=1e-12)
+
+
+def test_the_compiled_segment_gap_is_the_numpy_distance_to_the_bit():
     rng = np.random.default_rng(12)
     p, a = rng.uniform(-1, 1, (2000, 2)), rng.uniform(-1, 1, (2000, 2))
     q = p + rng.uniform(-1, 1, (2000, 2)) * (rng.random((2000, 1)) < 0.7)   # some points
     b = a + rng.uniform(-1, 1, (2000, 2)) * (rng.random((2000, 1)) < 0.7)
     b[:100] = a[:100] + 2.0 * (q[:100] - p[:100])                            # some parallel
     expected = segment_segment_distances(p, q, a, b)
-    got = [segment_gap(*pair) for pair in zip(p.tolist(), q.tolist(), a.tolist(), b.tolist())]
+    got = [segment_gap(*pair) for pair in np.hstack((p, q, a, b)).tolist()]
     assert got == expected.tolist()
     assert 0.0 in got
+
+
+def test_the_compiled_surface_gaps_are_the_numpy_distances_to_the_bit():
+    rng = np.random.default_rng(14)
+    for n in (3, 40):
+        obstacles = _random_capsules(rng, n)
+        x = tuple(rng.uniform(-1.5, 1.5, 2).tolist())
+        expected = segment_distances(x, obstacles.segment_starts, obstacles.segment_ends)
+        got = surface_gaps(*x, obstacles.centres, obstacles.half_axes)
+        assert got.tolist() == expected.tolist()
+
+
+def test_the_nearest_rule_keeps_the_nearest_member_of_each_linked_group():
+    """Brute force: the groups of touching pairs within reach, each down to its nearest."""
+    rng = np.random.default_rng(15)
+    dropped = 0
+    for _ in range(200):
+        obstacles = _random_capsules(rng, int(rng.integers(2, 12)))
+        x, reach = tuple(rng.uniform(-1.5, 1.5, 2).tolist()), 0.6
+        clearance = obstacles.distances(x)
+        group = list(range(len(obstacles)))
+        for i, j in _numpy_pairs(obstacles, 0.0):
+            if clearance[i] <= reach and clearance[j] <= reach:
+                old, new = group[i], group[j]
+                group = [new if g == old else g for g in group]
+        kept = [k for k in range(len(obstacles))
+                if k == min((m for m in range(len(obstacles)) if group[m] == group[k]),
+                            key=lambda m: clearance[m])]
+        assert nearest_of_overlapping(obstacles, x, reach).ids == tuple(kept)
+        dropped += len(obstacles) - len(kept)
+    assert dropped > 50

@@ -1,14 +1,11 @@
 """The shortcuts taken for speed give the results of the work they skip.
 
-* Splits and merges: only the tiles they make are fitted, the other tiles keep their fits
-  (perception.scan._fit_circles); a tile's figures must equal those of the same tile fitted
-  among all tiles.
 * Tracker: one compiled pass (perception.tracker._update_tracks) sweeps for candidate pairs
   instead of costing all of them and keeps its tracks in arrays; its ids, shapes and
   velocities must equal those of a straightforward tracker (every pair costed in Python,
   sorted, matched greedily, filtered as the module docstring says) on recorded scans, on a
   crowd of capsules and on grid detections with tied costs; its compiled segment distance
-  must equal perception.scan.segment_gap.
+  must equal perception.lidar_fit.segment_gap.
 """
 
 import math
@@ -17,43 +14,11 @@ import numpy as np
 import pytest
 
 from hybrid_nav_ros.control.geometry import Obstacles
-from hybrid_nav_ros.perception import scan as scan_module
-from hybrid_nav_ros.perception.scan import ScanParams, extract_obstacles, segment_gap
+from hybrid_nav_ros.perception.lidar_fit import segment_gap
+from hybrid_nav_ros.perception.scan import ScanParams, extract_obstacles
 from hybrid_nav_ros.perception.tracker import VELOCITY_TIME_S, ObstacleTracker, _segment_gap
 
 from .lidar import RANGE_MAX, RANGE_MIN, box, cast, circle, increment, segment
-
-
-def test_fit_of_some_tiles_equals_their_fit_among_all():
-    # the splits and merges fit only the tiles they make and keep the others' fits
-    # (perception.scan._fit_circles, _spliced): a tile's figures must not depend on the
-    # tiles fitted beside it, for disjoint subsets and for overlapping pairs (merge candidates)
-    rng = np.random.default_rng(11)
-    params = ScanParams()
-    tiles = []
-    for _ in range(40):
-        n, radius = int(rng.integers(3, 40)), rng.uniform(0.05, 2.0)
-        centre = rng.uniform(1.0, 3.0) * np.exp(1j * rng.uniform(-math.pi, math.pi))
-        angles = np.angle(-centre) + rng.uniform(0.1, 1.2) * np.linspace(-1, 1, n)
-        tiles.append(centre + radius * np.exp(1j * angles) + rng.normal(0, 0.01, n))
-    points = np.concatenate(tiles)
-    sizes = [len(t) for t in tiles]
-    starts = np.cumsum([0] + sizes[:-1]).tolist()
-    every = scan_module._fit_circles(points, list(zip(starts, sizes)), params, None)
-    rows = list(zip(*scan_module.FIT_COLUMNS(every)))
-    for _ in range(20):
-        chosen = sorted(rng.choice(len(sizes), int(rng.integers(1, 6)), replace=False).tolist())
-        some = scan_module._fit_circles(points, [(starts[k], sizes[k]) for k in chosen],
-                                        params, None)
-        assert list(zip(*scan_module.FIT_COLUMNS(some))) == [rows[k] for k in chosen]
-        pairs = [(starts[k], sizes[k] + sizes[k + 1]) for k in chosen if k + 1 < len(sizes)]
-        pairs += [(starts[k + 1], sizes[k + 1] + sizes[k + 2]) for k in chosen
-                  if k + 2 < len(sizes)]
-        if pairs:
-            joined = scan_module._fit_circles(points, pairs, params, None)
-            alone = [scan_module._fit_circles(points, [pair], params, None) for pair in pairs]
-            assert list(zip(*scan_module.FIT_COLUMNS(joined))) == [
-                next(zip(*scan_module.FIT_COLUMNS(fit))) for fit in alone]
 
 
 # -- tracker --------------------------------------------------------------------------------
@@ -206,7 +171,7 @@ def test_tracker_equals_the_straightforward_reference(sequence, params):
 
 
 def test_compiled_segment_gap_equals_the_scan_one():
-    # the tracker's compiled segment distance against perception.scan.segment_gap: crossing,
+    # the tracker's compiled segment distance against perception.lidar_fit.segment_gap: crossing,
     # parallel, touching and degenerate (point) segments
     rng = np.random.default_rng(3)
     for _ in range(2000):
