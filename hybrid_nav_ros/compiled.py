@@ -7,10 +7,14 @@ Only the per-return, per-tile, per-track and per-pair loops are compiled; the lo
 handful of objects outside the per-scan path stays Python (docs/design.md "Compiled
 kernels").
 
-:func:`kernel` compiles a function with numba on its first call and caches the machine code
-next to the module (``__pycache__``, or numba's user cache directory when that is read-only),
+:func:`kernel` compiles a function with numba on its first call and caches the machine code,
 so a later process loads it in milliseconds instead of compiling again. ``fastmath`` stays
 off: the kernels give the results of the numpy expressions they replace, to rounding.
+
+The cache lives in a directory named after a hash of every kernel module's source
+(:func:`cache_directory`). numba checks only a kernel's own file for changes, so a kernel
+that calls a kernel of another module would keep running the old callee's machine code after
+that module changed; a new hash means a new, empty cache instead.
 
 numba itself (0.4–0.8 s to import) is imported only when the first kernel is called, so the
 processes that never run one (the simulator, the range sensor, the bag tools) start as fast
@@ -22,7 +26,10 @@ numba compiles them, and later calls from Python go to the dispatcher directly.
 
 from __future__ import annotations
 
+import hashlib
+import os
 import sys
+from pathlib import Path
 from typing import Any, Callable
 
 #: The stand-ins of the kernels not compiled yet (emptied by the first call of any).
@@ -69,6 +76,9 @@ def _activate() -> None:
     the stand-ins in the package's modules."""
     global _njit
     import numba
+    directory = cache_directory()
+    if directory is not None:
+        numba.config.CACHE_DIR = str(directory)
     _njit = numba.njit(cache=True, nogil=True)
     pending = list(_PENDING)
     _PENDING.clear()
@@ -82,3 +92,28 @@ def _activate() -> None:
         for key, value in list(namespace.items()):
             if isinstance(value, _Kernel) and value.dispatcher is not None:
                 namespace[key] = value.dispatcher
+
+
+def cache_directory() -> Path | None:
+    """A writable directory for the kernels' machine code, named after a hash of the sources
+    of every module with a kernel (module docstring): under ``NUMBA_CACHE_DIR`` when set,
+    else the package's ``__pycache__``, else the user's cache directory; None when none is
+    writable (numba then finds its own place, without the hash)."""
+    root = Path(__file__).resolve().parent
+    digest = hashlib.sha1()
+    for path in sorted(root.rglob('*.py')):
+        source = path.read_bytes()
+        if b'@kernel' in source:
+            digest.update(path.relative_to(root).as_posix().encode() + b'\0' + source)
+    name = f'numba-{digest.hexdigest()[:16]}'
+    user = Path(os.environ.get('XDG_CACHE_HOME') or Path.home() / '.cache') / 'hybrid_nav_ros'
+    bases = [Path(os.environ['NUMBA_CACHE_DIR'])] if os.environ.get('NUMBA_CACHE_DIR') else []
+    for base in bases + [root / '__pycache__', user]:
+        candidate = base / name
+        try:
+            candidate.mkdir(parents=True, exist_ok=True)
+        except OSError:
+            continue
+        if os.access(candidate, os.W_OK):
+            return candidate
+    return None

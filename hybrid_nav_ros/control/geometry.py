@@ -16,8 +16,7 @@ Scalar code on Python floats: the controller evaluates a handful of points per t
 numpy's per-call overhead would dominate. The passes over every obstacle or pair of a tick
 (the distances dist(x, S_i), a segment's line of sight, the capsules' extra margins, the
 overlapping pairs) are compiled kernels (:mod:`hybrid_nav_ros.compiled`) with the arithmetic
-of the numpy expressions they stand for; the kernels that call one another live here
-together (numba's cache checks a kernel's own file only).
+of the numpy expressions they stand for.
 """
 
 from __future__ import annotations

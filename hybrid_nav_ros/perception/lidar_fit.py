@@ -1,7 +1,6 @@
 """The lidar fit: scan beams → circles and wall segments of the physical surface (R3), compiled.
 
-Compiled kernels (numba, hybrid_nav_ros/compiled.py). They live in one module because they
-call one another: numba's cache checks a kernel's own file only. One call of
+Compiled kernels (numba, hybrid_nav_ros/compiled.py). One call of
 :func:`perceive` does the per-scan work of perception.scan's ``extract_obstacles``: a Python
 call of a kernel costs about 1 µs, and each array it returns about as much again, so the
 scan crosses that boundary once. Points are complex numbers (x + iy) in the laser frame.

@@ -50,6 +50,7 @@ import numpy as np
 from ..compiled import kernel
 from ..control.geometry import Obstacles
 from ..errors import HybridNavError
+from .lidar_fit import segment_gap
 from .scan import ScanParams
 
 #: Time constant of the velocity estimate [s]: at most dt/VELOCITY_TIME_S of an innovation
@@ -416,35 +417,7 @@ def _shape_distance(c1: complex, h1: complex, r1: float, c2: complex, h2: comple
     surface, dist(S_1, S_2) − |ρ_1 − ρ_2| (0 when the segment lies on it)."""
     if h1 == 0 and h2 == 0:
         return abs(c1 - c2)
-    gap = _segment_gap(c1 - h1, c1 + h1, c2 - h2, c2 + h2)
+    gap = segment_gap(c1 - h1, c1 + h1, c2 - h2, c2 + h2)
     if h1 != 0 and h2 != 0:
         return gap + 2.0 * gate * abs((h1.conjugate() * h2).imag) / (abs(h1) * abs(h2))
     return abs(gap - abs(r1 - r2))
-
-
-@kernel
-def _segment_gap(a: complex, b: complex, c: complex, d: complex) -> float:
-    """Distance between the segments [a, b] and [c, d] (0 when they cross; points allowed),
-    as :func:`.lidar_fit.segment_gap` computes it."""
-    u, v = b - a, d - c
-    den = (u.conjugate() * v).imag
-    if abs(den) > 1e-12 * abs(u) * abs(v) and _straddles(a, b, c, d) and _straddles(c, d, a, b):
-        return 0.0
-    return min(_point_segment(a, c, d), _point_segment(b, c, d),
-               _point_segment(c, a, b), _point_segment(d, a, b))
-
-
-@kernel
-def _straddles(a: complex, b: complex, c: complex, d: complex) -> bool:
-    """True when c and d lie on different sides of (or on) the line ab."""
-    u = b - a
-    return ((c - a) * u.conjugate()).imag * ((d - a) * u.conjugate()).imag <= 0.0
-
-
-@kernel
-def _point_segment(p: complex, a: complex, b: complex) -> float:
-    """Distance from p to the segment [a, b]."""
-    u = b - a
-    length2 = (u * u.conjugate()).real
-    t = 0.0 if length2 == 0.0 else min(1.0, max(0.0, ((p - a) * u.conjugate()).real / length2))
-    return abs(p - (a + t * u))

@@ -4,8 +4,7 @@
   instead of costing all of them and keeps its tracks in arrays; its ids, shapes and
   velocities must equal those of a straightforward tracker (every pair costed in Python,
   sorted, matched greedily, filtered as the module docstring says) on recorded scans, on a
-  crowd of capsules and on grid detections with tied costs; its compiled segment distance
-  must equal perception.lidar_fit.segment_gap.
+  crowd of capsules and on grid detections with tied costs.
 """
 
 import math
@@ -16,7 +15,7 @@ import pytest
 from hybrid_nav_ros.control.geometry import Obstacles
 from hybrid_nav_ros.perception.lidar_fit import segment_gap
 from hybrid_nav_ros.perception.scan import ScanParams, extract_obstacles
-from hybrid_nav_ros.perception.tracker import VELOCITY_TIME_S, ObstacleTracker, _segment_gap
+from hybrid_nav_ros.perception.tracker import VELOCITY_TIME_S, ObstacleTracker
 
 from .lidar import RANGE_MAX, RANGE_MIN, box, cast, circle, increment, segment
 
@@ -168,15 +167,3 @@ def test_tracker_equals_the_straightforward_reference(sequence, params):
         np.testing.assert_allclose(out.radii, [track['radius'] for track in tracks],
                                    rtol=0.0, atol=1e-12)
     assert reference.next_id > len(reference.tracks)          # tracks came and went
-
-
-def test_compiled_segment_gap_equals_the_scan_one():
-    # the tracker's compiled segment distance against perception.lidar_fit.segment_gap: crossing,
-    # parallel, touching and degenerate (point) segments
-    rng = np.random.default_rng(3)
-    for _ in range(2000):
-        a, b, c, d = (complex(*rng.integers(-3, 4, 2) * rng.choice([1.0, 0.5]))
-                      for _ in range(4))
-        if rng.random() < 0.5:
-            b, d = a + rng.uniform(-2, 2) * (b - a), c + rng.uniform(-2, 2) * (d - c)
-        assert _segment_gap(a, b, c, d) == segment_gap(a, b, c, d)
