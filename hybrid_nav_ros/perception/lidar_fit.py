@@ -596,38 +596,56 @@ def split_tiles(points: np.ndarray, starts: np.ndarray, sizes: np.ndarray, sight
                 settings: FitSettings):
     """The tiles of the clusters ``points[starts[k]:starts[k] + sizes[k]]`` after at most
     ``rounds`` split rounds: (starts, sizes, cluster of each tile, kinds, shapes, figures)
-    with the fits of :func:`fit_tiles`. A round cuts every SPLIT tile in two at
-    :func:`cut_index`; a tile's fit and kind depend on its own returns only, so every round
-    refits its tiles (kinds other than SPLIT do not depend on ``splittable``, which is
-    false in the last round), with the seen-through test of :func:`refute_seen_through`.
+    with the fits of :func:`fit_tiles` and the seen-through test of
+    :func:`refute_seen_through`. A round cuts every SPLIT tile in two at :func:`cut_index`
+    and fits and classifies the two pieces; a tile's fit and kind depend on its own returns
+    only, so the other tiles keep theirs (a kind other than SPLIT does not depend on
+    ``splittable``, which is false in the last round).
     """
     cluster = np.arange(starts.shape[0])
-    round_ = 0
-    while True:
-        shapes, figures = _fits(points, starts, sizes, sight, settings)
-        kinds = _kinds(points, starts, sizes, figures, round_ < settings.rounds, settings)
+    shapes, figures = _fits(points, starts, sizes, sight, settings)
+    kinds = _kinds(points, starts, sizes, figures, settings.rounds > 0, settings)
+    for round_ in range(1, settings.rounds + 1):
         cuts = 0
-        for k in range(kinds.shape[0]):
-            cuts += kinds[k] == SPLIT
+        for kind in kinds:
+            cuts += kind == SPLIT
         if cuts == 0:
-            return starts, sizes, cluster, kinds, shapes, figures
-        round_ += 1
-        count = starts.shape[0] + cuts
-        new_starts = np.empty(count, dtype=np.int64)
-        new_sizes = np.empty(count, dtype=np.int64)
-        new_cluster = np.empty(count, dtype=np.int64)
+            break
+        piece_starts = np.empty(2 * cuts, dtype=np.int64)
+        piece_sizes = np.empty(2 * cuts, dtype=np.int64)
         j = 0
         for k in range(kinds.shape[0]):
-            start, size = starts[k], sizes[k]
             if kinds[k] == SPLIT:
+                start, size = starts[k], sizes[k]
                 cut = cut_index(points[start:start + size], settings.line_tolerance,
                                 settings.least)
-                new_starts[j], new_sizes[j], new_cluster[j] = start, cut, cluster[k]
+                piece_starts[j], piece_sizes[j] = start, cut
+                piece_starts[j + 1], piece_sizes[j + 1] = start + cut, size - cut
+                j += 2
+        piece_shapes, piece_figures = _fits(points, piece_starts, piece_sizes, sight, settings)
+        piece_kinds = _kinds(points, piece_starts, piece_sizes, piece_figures,
+                             round_ < settings.rounds, settings)
+        count = kinds.shape[0] + cuts
+        new_starts, new_sizes = np.empty(count, dtype=np.int64), np.empty(count, dtype=np.int64)
+        new_cluster, new_kinds = np.empty(count, dtype=np.int64), np.empty(count, dtype=np.int64)
+        new_shapes = np.empty((count, 3), dtype=np.complex128)
+        new_figures = np.empty((count, 6))
+        j = piece = 0
+        for k in range(kinds.shape[0]):
+            if kinds[k] != SPLIT:
+                new_starts[j], new_sizes[j], new_kinds[j] = starts[k], sizes[k], kinds[k]
+                new_shapes[j], new_figures[j], new_cluster[j] = shapes[k], figures[k], cluster[k]
                 j += 1
-                start, size = start + cut, size - cut
-            new_starts[j], new_sizes[j], new_cluster[j] = start, size, cluster[k]
-            j += 1
-        starts, sizes, cluster = new_starts, new_sizes, new_cluster
+                continue
+            for _ in range(2):
+                new_starts[j], new_sizes[j] = piece_starts[piece], piece_sizes[piece]
+                new_kinds[j], new_cluster[j] = piece_kinds[piece], cluster[k]
+                new_shapes[j], new_figures[j] = piece_shapes[piece], piece_figures[piece]
+                j += 1
+                piece += 1
+        starts, sizes, cluster, kinds = new_starts, new_sizes, new_cluster, new_kinds
+        shapes, figures = new_shapes, new_figures
+    return starts, sizes, cluster, kinds, shapes, figures
 
 
 # -- from tiles to shapes: merges, corners, circles, segments -------------------------------
