@@ -84,10 +84,10 @@ def _merged(centres: np.ndarray, half_axes: np.ndarray, radii: np.ndarray, ids: 
         i, j = pairs[p, 0], pairs[p, 1]
         if _tight(pair_radii[p], max(radii[i], radii[j])):
             tight = True
-            parent[_root(parent, i)] = _root(parent, j)
+            parent[union_root(parent, i)] = union_root(parent, j)
     roots = np.empty(n, dtype=np.int64)
     for k in range(n):
-        roots[k] = _root(parent, k)
+        roots[k] = union_root(parent, k)
     out_centres, out_radii, out_half_axes = np.empty((n, 2)), np.empty(n), np.empty((n, 2))
     out_ids, placed = np.empty(n, dtype=np.int64), np.zeros(n, dtype=np.bool_)
     rows = 0
@@ -124,7 +124,7 @@ def _merged(centres: np.ndarray, half_axes: np.ndarray, radii: np.ndarray, ids: 
 
 
 @kernel
-def _root(parent: np.ndarray, k: int) -> int:
+def union_root(parent: np.ndarray, k: int) -> int:
     """The root of k in the union–find forest ``parent`` (path halving)."""
     while parent[k] != k:
         parent[k] = parent[parent[k]]
@@ -248,18 +248,18 @@ def _nearest_members(clearance: np.ndarray, pairs: np.ndarray, reach: float) -> 
     for p in range(len(pairs)):
         i, j = pairs[p, 0], pairs[p, 1]
         if clearance[i] <= reach and clearance[j] <= reach:
-            parent[_root(parent, i)] = _root(parent, j)
+            parent[union_root(parent, i)] = union_root(parent, j)
     best = np.empty(n, dtype=np.int64)              # per root: its member of least clearance
     for k in range(n):
         best[k] = -1
     for k in range(n):
-        r = _root(parent, k)
+        r = union_root(parent, k)
         if best[r] < 0 or clearance[k] < clearance[best[r]]:
             best[r] = k
     kept = np.empty(n, dtype=np.int64)
     count = 0
     for k in range(n):
-        if best[_root(parent, k)] == k:
+        if best[union_root(parent, k)] == k:
             kept[count] = k
             count += 1
     return kept[:count]

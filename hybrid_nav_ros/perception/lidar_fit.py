@@ -60,6 +60,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..compiled import kernel
+from ..control.merging import union_root
 
 #: Entries of the counts array of :func:`scan_returns`.
 NAN_BEAMS, TOO_CLOSE_BEAMS, INVALID_BEAMS, INVALID_AROUND = range(4)
@@ -963,12 +964,12 @@ def _merge_segments(starts: np.ndarray, ends_a: np.ndarray, ends_b: np.ndarray,
     for i in range(count):
         for j in range(i + 1, count):
             if _collinear(ends_a[i], ends_b[i], ends_a[j], ends_b[j], settings):
-                parent[_root(parent, j)] = _root(parent, i)
+                parent[union_root(parent, j)] = union_root(parent, i)
     out = []
     for i in range(count):
-        if _root(parent, i) != i:
+        if union_root(parent, i) != i:
             continue                       # i is not its group's first member
-        members = np.array([m for m in range(count) if _root(parent, m) == i])
+        members = np.array([m for m in range(count) if union_root(parent, m) == i])
         start = starts[tiles[members[0]]]
         if members.shape[0] == 1:
             out.append((start, ends_a[i], ends_b[i]))
@@ -976,15 +977,6 @@ def _merge_segments(starts: np.ndarray, ends_a: np.ndarray, ends_b: np.ndarray,
             a, b = _span(ends_a[members], ends_b[members])
             out.append((start, a, b))
     return out
-
-
-@kernel
-def _root(parent: np.ndarray, i: int) -> int:
-    """Union-find root with path halving."""
-    while parent[i] != i:
-        parent[i] = parent[parent[i]]
-        i = parent[i]
-    return i
 
 
 @kernel

@@ -55,12 +55,15 @@ def _arcs(rng: np.random.Generator, count: int) -> list[np.ndarray]:
     return tiles
 
 
-def test_compiled_fits_equal_the_linear_algebra_of_every_tile():
-    rng = np.random.default_rng(5)
-    tiles = _arcs(rng, 200)
-    points = np.concatenate(tiles)
+def _tiling(tiles: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The returns of the tiles one after the other, each tile's start and size."""
     sizes = np.array([len(t) for t in tiles])
-    starts = np.concatenate(([0], np.cumsum(sizes)[:-1]))
+    return np.concatenate(tiles), np.concatenate(([0], np.cumsum(sizes)[:-1])), sizes
+
+
+def test_compiled_fits_equal_the_linear_algebra_of_every_tile():
+    tiles = _arcs(np.random.default_rng(5), 200)
+    points, starts, sizes = _tiling(tiles)
     shapes, figures = fit_tiles(points, starts, sizes, 1.5, 2, 0.0)
     for k, run in enumerate(tiles):
         ref = _reference(run, 1.5, 2)
@@ -86,14 +89,11 @@ def test_collinear_returns_have_a_line_and_no_algebraic_circle():
 
 
 def test_a_tiles_fit_depends_on_its_own_returns_only():
-    # the merges fit only the joined pairs (perception.tiles._merge_circles) and keep the
+    # the merges fit only the joined pairs (perception.lidar_fit._merge_circles) and keep the
     # other tiles' fits: a tile's figures must not depend on the tiles fitted beside it, for
     # disjoint subsets and for overlapping pairs (merge candidates)
     rng = np.random.default_rng(11)
-    tiles = _arcs(rng, 40)
-    points = np.concatenate(tiles)
-    sizes = np.array([len(t) for t in tiles])
-    starts = np.concatenate(([0], np.cumsum(sizes)[:-1]))
+    points, starts, sizes = _tiling(_arcs(rng, 40))
 
     def fit(chosen_starts, chosen_sizes):
         shapes, figures = fit_tiles(points, np.asarray(chosen_starts), np.asarray(chosen_sizes),
