@@ -28,5 +28,5 @@ def test_a_kernel_runs_through_its_stand_in_and_the_package_holds_the_dispatcher
 
     assert doubled(np.arange(3.0)).tolist() == [0.0, 2.0, 4.0]
     assert doubled.signatures                          # numba's dispatcher behind it
-    gate.least_squared_norm(np.ones((1, 2)))
-    assert not isinstance(gate.least_squared_norm, compiled._Kernel)
+    gate.least_distance(np.ones((1, 2)), 0.0, 0.0)
+    assert not isinstance(gate.least_distance, compiled._Kernel)

@@ -144,7 +144,7 @@ def gate_command(vx: float, vy: float, wz: float, points: np.ndarray, body_radiu
     reach = body_radius + params.stop_margin_m
     pts, moving = swept_returns(np.ascontiguousarray(points, dtype=float).reshape(-1, 2),
                                 velocities, params.moving_horizon_s, params.sweep_step_m, reach)
-    nearest = math.sqrt(least_squared_norm(pts))
+    nearest = least_distance(pts, 0.0, 0.0)
     if nearest < reach:
         band = nearest + params.inside_tolerance_m
         result = _inside(vx, vy, wz, recedes(pts, vx, vy, band * band))
@@ -249,15 +249,6 @@ def arc_contact_distance(v: float, omega: float, points: np.ndarray, reach: floa
         if entry >= 0.0:
             best = min(best, entry)
     return best * rho_a
-
-
-@kernel
-def least_squared_norm(points: np.ndarray) -> float:
-    """min |p|² over the points (inf: none)."""
-    best = math.inf
-    for i in range(points.shape[0]):
-        best = min(best, points[i, 0] * points[i, 0] + points[i, 1] * points[i, 1])
-    return best
 
 
 @kernel

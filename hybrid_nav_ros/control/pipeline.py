@@ -525,10 +525,12 @@ class ControlPipeline:
             if count_problem:
                 return self._scan_failed(t, f'malformed scan: {count_problem}')
         ranges = np.asarray(ranges, dtype=float).ravel()
-        validity = scan_problem(ranges, range_min, range_max, safety)
+        counts = beam_counts(ranges, range_min, range_max)
+        validity = _validity_problem(len(ranges), range_min, range_max, counts, safety)
         if validity:
             return self._scan_failed(t, validity)
-        ranges = invalid_as_nan(ranges)
+        if counts[2]:                           # some 0.0 or negative range: "no reading"
+            ranges = _nonpositive_as_nan(ranges)
         try:
             result = extract_obstacles(ranges, angle_min, angle_increment, range_min,
                                        range_max, self.pose.value, self.scan_params,
@@ -1138,10 +1140,18 @@ def scan_problem(ranges: np.ndarray, range_min: float, range_max: float,
     stops the robot. Limits that are not finite with ``0 <= range_min <= range_max`` are
     left to the perception's header check.
     """
-    beams = len(ranges)
+    return _validity_problem(len(ranges), range_min, range_max,
+                             beam_counts(ranges, range_min, range_max), safety)
+
+
+def _validity_problem(beams: int, range_min: float, range_max: float,
+                      counts: tuple[int, int, bool], safety: SafetyParams) -> str:
+    """:func:`scan_problem` from a scan's beam counts (valid, −inf, any ≤ 0:
+    :func:`~..perception.lidar_fit.beam_counts`), which :meth:`ControlPipeline.on_scan`
+    counts once for this and for the "no reading" ranges."""
     if not beams or not (math.isfinite(range_min) and math.isfinite(range_max)):
         return ''
-    valid, too_close, _ = beam_counts(ranges, range_min, range_max)
+    valid, too_close, _ = counts
     if valid < safety.min_valid_fraction * beams:
         return (f'sensor failure: {valid} of {beams} beams valid ({valid / beams:.0%} < '
                 f'min_valid_fraction = {safety.min_valid_fraction:g}; NaN, 0, negative and '
@@ -1158,6 +1168,11 @@ def invalid_as_nan(ranges: np.ndarray) -> np.ndarray:
     perception takes them for invalid beams even with range_min = 0 (a copy if any)."""
     if not len(ranges) or not beam_counts(ranges, 0.0, math.inf)[2]:     # the usual scan
         return ranges
+    return _nonpositive_as_nan(ranges)
+
+
+def _nonpositive_as_nan(ranges: np.ndarray) -> np.ndarray:
+    """A copy of ``ranges`` with its finite values ≤ 0 as NaN."""
     return np.where((ranges <= 0.0) & np.isfinite(ranges), math.nan, ranges)
 
 
