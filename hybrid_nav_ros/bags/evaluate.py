@@ -6,8 +6,8 @@ tick, publishing ``cmd_vel`` then ``~/state`` (whose ``t`` is the tick's ROS tim
 
 * Ticks: each recorded ``cmd_vel`` marks one tick. The inputs before it are those the node
   had: the recorded ``~/state`` names the header stamp of the latest odom, scan and
-  obstacles message of each tick and the pose its latest scan was placed with
-  (``input_stamps``), so the replay follows the node's own order even where the recorder's
+  obstacles message of each tick and the newest pose the node held when it placed its latest
+  scan (``input_stamps``), so the replay follows the node's own order even where the recorder's
   log order differs (a recorder on sim time logs a step late and batches its callbacks).
   Bags without ``input_stamps`` use the log order: inputs logged before a ``cmd_vel`` were
   seen before that tick. When the bag has no ``cmd_vel``, or ``control_rate_hz`` was
@@ -421,9 +421,9 @@ def _scan_after_its_pose(due: list[tuple[BagMessage, Any, float]], role: dict[st
                          limits: dict[str, int]) -> list[tuple[BagMessage, Any, float]]:
     """``due`` with the tick's latest scan moved right after the odometry it was placed with.
 
-    A scan is placed in the odom frame with the latest pose at its receipt
-    (:meth:`ControlPipeline.on_scan`), and ``scan_pose`` names that pose's stamp; a pose of
-    an earlier tick puts the scan first. Other scans of the tick keep their log order.
+    A scan is placed in the odom frame with the pose at its stamp, from the odometry the
+    node held at its receipt (:meth:`ControlPipeline.on_scan`), and ``scan_pose`` names the
+    newest of those poses; a pose of an earlier tick puts the scan first. Other scans of the tick keep their log order.
     """
     def stamped(kind: str, stamp: int | None) -> int | None:
         return next((k for k, (m, msg, _) in enumerate(due) if role[m.topic] == kind

@@ -87,6 +87,7 @@ from .geometry import CapsuleWedge, Obstacles, Vec, capsule_extra_margin
 from .merging import merge_overlapping, nearest_of_overlapping
 from .moving import MovingParams, inflate_moving, moving_disks
 from .params import ControllerParams, check_fields, param_field
+from .pose_history import Pose, PoseHistory
 from ..perception.tracker import ObstacleTracker
 from ..perception.lidar_fit import beam_counts
 from ..perception.scan import ScanError, ScanParams, extract_obstacles
@@ -325,14 +326,17 @@ class ControlPipeline:
         self.approach = (None if robot is None
                          else FinalApproach(robot, params.goal_tolerance))
         self.pose: _Stamped | None = None            # (x, y, yaw)
+        #: The latest poses by header stamp: each scan is placed with its instant's pose.
+        self._poses = PoseHistory()
         self.scan: _Stamped | None = None            # Obstacles from the tracker
         self.scan_failure = ''                       # reason the latest scan is unusable
         self.pose_array_failure = ''                 # reason the latest PoseArray is unusable
         self.pose_array: _Stamped | None = None      # Obstacles from a PoseArray
         self.last_event: JumpEvent | None = None
         #: Header stamp [ns] of the latest odom/scan/obstacles message handed to ``on_*``
-        #: (used or not), and as ``scan_pose`` that of the pose the latest usable scan was
-        #: placed with: which inputs a tick had, in which order, where log order cannot tell.
+        #: (used or not), and as ``scan_pose`` that of the newest pose the node held when it
+        #: placed the latest usable scan: which inputs a tick had, in which order, where log
+        #: order cannot tell.
         self.input_stamps: dict[str, int] = {}
         self.last_command: Command | None = None
         self.supervisor: Supervisor | None = None
@@ -492,13 +496,20 @@ class ControlPipeline:
         if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(yaw)):
             return f'odometry rejected: pose must be finite, got ({x}, {y}, yaw {yaw})'
         self.pose = _Stamped(t, (float(x), float(y), float(yaw)), stamp_ns)
+        if stamp_ns is not None:
+            self._poses.add(int(stamp_ns), self.pose.value)
         return None
 
     def on_scan(self, t: float, ranges: Sequence[float] | np.ndarray, angle_min: float,
                 angle_increment: float, range_min: float, range_max: float,
                 angle_max: float | None = None, stamp_ns: int | None = None,
                 frame_id: str | None = None) -> str | None:
-        """Turn a scan into tracked obstacles (odom frame) using the latest pose.
+        """Turn a scan into tracked obstacles (odom frame), placed with the pose at its stamp.
+
+        The pose is the odometry at ``stamp_ns`` (:class:`~.pose_history.PoseHistory`:
+        exact or interpolated, the newest pose outside the kept span, the latest without a
+        stamp), so where the scan lands does not depend on how many odometry messages the
+        executor handled before it.
 
         Checked in this order, each failure recorded so that :meth:`step` stops until a good
         scan arrives: the beam cap (``max_scan_beams``, before any per-beam work), the frame
@@ -531,9 +542,10 @@ class ControlPipeline:
             return self._scan_failed(t, validity)
         if counts[2]:                           # some 0.0 or negative range: "no reading"
             ranges = _nonpositive_as_nan(ranges)
+        pose = self._scan_pose(stamp_ns)
         try:
             result = extract_obstacles(ranges, angle_min, angle_increment, range_min,
-                                       range_max, self.pose.value, self.scan_params,
+                                       range_max, pose, self.scan_params,
                                        inflation=self.params.inflation)
         except ScanError as err:
             return self._scan_failed(t, f'malformed scan: {err}')
@@ -543,9 +555,9 @@ class ControlPipeline:
             return self._scan_failed(t, f'scan rejected: {len(result.obstacles)} detections > '
                                      f'max_scan_detections = {safety.max_scan_detections}')
         obstacles = self.tracker.update(result.obstacles, self.params.obstacle_radius, t,
-                                        origin=self.pose.value[:2])
+                                        origin=pose[:2])
         self.scan, self.scan_failure = _Stamped(t, obstacles), ''
-        self._keep_gate_inputs(result.returns)
+        self._keep_gate_inputs(result.returns, pose)
         if self.pose.stamp_ns is not None:
             self.input_stamps['scan_pose'] = self.pose.stamp_ns
         return None
@@ -605,14 +617,19 @@ class ControlPipeline:
         return command
 
     # -- the moving-obstacle and gate stages (REAL_WORLD R5) ------------------------------
-    def _keep_gate_inputs(self, returns: np.ndarray) -> None:
+    def _scan_pose(self, stamp_ns: int | None) -> Pose:
+        """The pose to place a scan stamped ``stamp_ns`` with (see :meth:`on_scan`)."""
+        pose = None if stamp_ns is None else self._poses.at(int(stamp_ns))
+        return self.pose.value if pose is None else pose
+
+    def _keep_gate_inputs(self, returns: np.ndarray, pose: Pose) -> None:
         """On an accepted scan: its valid returns in odom (placed with the scan's pose, as
         the obstacles are: :attr:`~..perception.scan.ScanResult.returns`) and the tracks'
         velocities, row for row with ``self.scan``."""
         self.gate_points = returns
         self.scan_velocities = self.tracker.velocities()
         self.gate_velocities, self._gate_moving = self._return_velocities(self.gate_points)
-        self._gate_origin = self.pose.value[:2]
+        self._gate_origin = pose[:2]
         self._gate_nearest = least_distance(self.gate_points, *self._gate_origin)
 
     def _return_velocities(self, points: np.ndarray) -> tuple[np.ndarray, bool]:

@@ -183,6 +183,36 @@ def test_live_v_max_change_scales_the_command():
     assert fast == pytest.approx(0.3) and slow == pytest.approx(0.1)
 
 
+def _placed_centre(odometry, scan_after: int, scan_stamp_ns, scan_pose):
+    """Where one scan cast at ``scan_pose`` puts the disk at (1.5, 0.2), handled after the
+    first ``scan_after`` of ``odometry`` ((stamp ns, pose) at 100 Hz)."""
+    pipe = ControlPipeline(PRM)
+    pipe.set_goal(4.0, 0.0)
+    for k, (stamp, pose) in enumerate(odometry[:scan_after]):
+        pipe.on_odom(0.01 * k, *pose, stamp_ns=stamp)
+    ranges = _scan_ranges(scan_pose, [(1.5, 0.2)], PHYSICAL_R)
+    assert _scan(pipe, 0.01 * scan_after, ranges, stamp_ns=scan_stamp_ns) is None
+    return pipe.scan.value.centres[0]
+
+
+def test_a_scan_is_placed_with_the_pose_at_its_stamp_whatever_odometry_came_first():
+    # 0.3 m/s along x while turning 1 rad/s: odometry at 100 Hz, the scan cast at k = 2
+    odometry = [(k * 10_000_000, (0.003 * k, 0.0, 0.01 * k)) for k in range(8)]
+    stamp, pose = odometry[2]
+    expected = _placed_centre(odometry, 3, stamp, pose)      # right after its odometry
+    assert expected == pytest.approx((1.5, 0.2), abs=1e-6)
+    for late in (4, 6, 8):                                    # behind 1, 3, 5 more messages
+        assert _placed_centre(odometry, late, stamp, pose) == pytest.approx(expected,
+                                                                            abs=1e-9)
+    between = (stamp + 5_000_000, (0.0075, 0.0, 0.025))       # cast between two messages
+    assert _placed_centre(odometry, 6, *between) == pytest.approx((1.5, 0.2), abs=1e-6)
+    ahead = odometry[4]                                       # handled before its odometry
+    assert _placed_centre(odometry, 4, *ahead) == pytest.approx((1.5, 0.2), abs=1e-6)
+    # without a stamp the latest pose places it: 5 messages late is 15 mm and 0.05 rad off
+    off = _placed_centre(odometry, 8, None, pose)
+    assert math.dist(off, expected) > 0.05
+
+
 def test_scan_obstacle_is_tracked_with_stable_id_and_goes_stale():
     pipe = ControlPipeline(PRM, safety=SafetyParams(scan_timeout_s=0.5))
     pipe.set_goal(4.0, 0.0)

@@ -155,38 +155,33 @@ def test_unlimited_rate_throughput(ros, recorded):
 
 def test_replay_into_live_controller_matches_recorded_commands_and_modes(ros, recorded):
     bag = recorded['mcap']
-    reference = evaluate_bag(bag, profile('robot'))
-    goal = reference.target
+    goal = evaluate_bag(bag, profile('robot')).target
     ctl = ros.add(ControllerNode(context=ros.context, parameter_overrides=[
         P('use_sim_time', value=True), P('goal_x', value=goal[0]), P('goal_y', value=goal[1])]))
-    ticks: list[tuple[float, str, tuple]] = []
+    live: list[dict] = []
     probe = ros.node('probe')
-    probe.create_subscription(String, '/controller/state', lambda m: ticks.append(
-        (json.loads(m.data)['t'], json.loads(m.data)['mode'], json.loads(m.data)['u'])), 100)
-    player = _play(ros, bag, topics='odom,scan,obstacles', clock=True)
+    probe.create_subscription(String, '/controller/state',
+                              lambda m: live.append(json.loads(m.data)), 100)
+    _play(ros, bag, topics='odom,scan,obstacles', clock=True)
     ros.executor.remove_node(ctl)
-    # both on bag log time: live ticks ran on /clock = log + player offset (sim-time stamps),
-    # the recorded ones on the original node's clock = log + evaluation offset
-    live_offset = player.bag_clock.offset_ns / 1e9
-    live = [(t - live_offset, mode, u) for t, mode, u in ticks
-            if mode not in ('STOPPED', 'IDLE')]
     with BagReader(bag) as reader:
-        states = [json.loads(reader.deserialize(m).data)
-                  for m in reader.messages(['controller/state'])]
-    rec = [(s['t'] - reference.clock_offset_s, s['mode'], s['u']) for s in states
-           if s['mode'] not in ('STOPPED', 'IDLE')]
+        rec = [json.loads(reader.deserialize(m).data)
+               for m in reader.messages(['controller/state'])]
+    live, rec = ([s for s in states if s['mode'] not in ('STOPPED', 'IDLE')]
+                 for states in (live, rec))
     assert len(live) >= 0.8 * len(rec)
 
     def runs(modes):
         return [m for k, m in enumerate(modes) if k == 0 or modes[k - 1] != m]
-    assert runs([m for _, m, _ in live]) == runs([m for _, m, _ in rec])
-    # commands: each live tick against the recorded tick nearest in (sim) time
-    # (the live timer's phase and the odometry it holds differ by up to a tick, so a few
-    # ticks at the start of an avoidance differ by a few cm/s; the typical tick matches)
+    assert runs([s['mode'] for s in live]) == runs([s['mode'] for s in rec])
+    # commands: each live tick against the recorded tick that held the nearest odometry
+    # (by header stamp, whatever the two clocks and the timers' phases; 100 Hz odometry
+    # against 20 Hz ticks, so the two poses are up to half a tick apart: a few mm/s)
     du = []
-    for t, _, u in live:
-        _, _, ur = min(rec, key=lambda r: abs(r[0] - t))
-        du.append(math.hypot(u[0] - ur[0], u[1] - ur[1]))
+    for s in live:
+        odom = s['input_stamps']['odom']
+        r = min(rec, key=lambda r: abs(r['input_stamps']['odom'] - odom))
+        du.append(math.hypot(s['u'][0] - r['u'][0], s['u'][1] - r['u'][1]))
     rms = math.sqrt(sum(d * d for d in du) / len(du))
     print(f'\nlive replay: {len(live)} ticks vs {len(rec)} recorded, |du| max {max(du):.4f} '
           f'RMS {rms:.4f} m/s')
