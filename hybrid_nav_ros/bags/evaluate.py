@@ -419,11 +419,13 @@ def _node_order(timed: list[tuple[BagMessage, Any, float]], role: dict[str, str]
 
 def _scan_after_its_pose(due: list[tuple[BagMessage, Any, float]], role: dict[str, str],
                          limits: dict[str, int]) -> list[tuple[BagMessage, Any, float]]:
-    """``due`` with the tick's latest scan moved right after the odometry it was placed with.
+    """``due`` with the tick's latest scan moved right after the newest odometry the node
+    held when it placed it.
 
     A scan is placed in the odom frame with the pose at its stamp, from the odometry the
     node held at its receipt (:meth:`ControlPipeline.on_scan`), and ``scan_pose`` names the
-    newest of those poses; a pose of an earlier tick puts the scan first. Other scans of the tick keep their log order.
+    newest of those poses; a pose of an earlier tick puts the scan first. Other scans of the
+    tick keep their log order.
     """
     def stamped(kind: str, stamp: int | None) -> int | None:
         return next((k for k, (m, msg, _) in enumerate(due) if role[m.topic] == kind
