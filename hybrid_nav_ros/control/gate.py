@@ -262,25 +262,6 @@ def least_distance(points: np.ndarray, x: float, y: float) -> float:
 
 
 @kernel
-def track_velocities(points: np.ndarray, centres: np.ndarray, radii: np.ndarray,
-                     velocities: np.ndarray, tracks: np.ndarray) -> tuple[np.ndarray, bool]:
-    """The velocity of the track each point lies on (inside its disk: |p − c_k| ≤ r_k), among
-    ``tracks`` (indices; a later one wins where disks overlap), zero elsewhere; and whether
-    any point got a non-zero one."""
-    out = np.zeros((points.shape[0], 2))
-    for k in tracks:
-        cx, cy, r2 = centres[k, 0], centres[k, 1], radii[k] * radii[k]
-        for i in range(points.shape[0]):
-            dx, dy = points[i, 0] - cx, points[i, 1] - cy
-            if dx * dx + dy * dy <= r2:
-                out[i, 0], out[i, 1] = velocities[k, 0], velocities[k, 1]
-    moving = False
-    for i in range(points.shape[0]):
-        moving = moving or out[i, 0] != 0.0 or out[i, 1] != 0.0
-    return out, moving
-
-
-@kernel
 def recedes(points: np.ndarray, vx: float, vy: float, band2: float) -> bool:
     """True when the velocity (vx, vy) moves away from every point with |p|² ≤ band2
     (d|c − p|²/dt at c = 0 is −2 p·ċ < 0 for each)."""

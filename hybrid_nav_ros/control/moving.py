@@ -71,24 +71,45 @@ def inflate_moving(obstacles: Obstacles, velocities: np.ndarray,
 
 
 @kernel
+def moves(vx: float, vy: float, hx: float, hy: float, min_speed: float) -> bool:
+    """True when a track of velocity (vx, vy) and half axis (hx, hy) moves: a disk (zero
+    half axis) with |v| ≥ ``min_speed`` (a non-finite velocity counts as static)."""
+    return math.sqrt(vx * vx + vy * vy) >= min_speed and hx == 0.0 and hy == 0.0
+
+
+@kernel
 def _grown_radii(velocities: np.ndarray, half_axes: np.ndarray, radii: np.ndarray, tau: float,
                  cap: float, min_speed: float) -> tuple[np.ndarray, bool]:
-    """ρ_i + min(τ·|v_i|, Δρ_max) for the tracks that move (the rule of :func:`moving_disks`),
-    ρ_i for the others, and whether any moves: one compiled pass over the tracks."""
+    """ρ_i + min(τ·|v_i|, Δρ_max) for the tracks that move (:func:`moves`), ρ_i for the
+    others, and whether any moves: one compiled pass over the tracks."""
     out = radii.copy()
     grew = False
     for k in range(len(radii)):
         vx, vy = velocities[k, 0], velocities[k, 1]
-        speed = math.sqrt(vx * vx + vy * vy)
-        if speed >= min_speed and half_axes[k, 0] == 0.0 and half_axes[k, 1] == 0.0:
-            out[k] = radii[k] + min(tau * speed, cap)
+        if moves(vx, vy, half_axes[k, 0], half_axes[k, 1], min_speed):
+            out[k] = radii[k] + min(tau * math.sqrt(vx * vx + vy * vy), cap)
             grew = True
     return out, grew
 
 
-def moving_disks(velocities: np.ndarray, half_axes: np.ndarray, min_speed: float) -> list[int]:
-    """Indices of the tracks that move: disks (zero half axis) with |v_i| ≥ ``min_speed``
-    (non-finite velocities count as static). In Python floats: a scan has a few tracks."""
-    tracks = zip(velocities.tolist(), half_axes.tolist())
-    return [k for k, ((vx, vy), (hx, hy)) in enumerate(tracks)
-            if math.sqrt(vx * vx + vy * vy) >= min_speed and not (hx or hy)]
+@kernel
+def return_velocities(points: np.ndarray, centres: np.ndarray, radii: np.ndarray,
+                      half_axes: np.ndarray, velocities: np.ndarray, min_speed: float
+                      ) -> tuple[np.ndarray, bool]:
+    """The velocity of the moving track (:func:`moves`) each point lies on (inside its disk:
+    |p − c_k| ≤ ρ_k; a later track wins where disks overlap), zero elsewhere; and whether
+    any point got a non-zero one. One compiled pass: tracks + points × moving tracks."""
+    out = np.zeros((points.shape[0], 2))
+    moving = False
+    for k in range(len(radii)):
+        vx, vy = velocities[k, 0], velocities[k, 1]
+        if not moves(vx, vy, half_axes[k, 0], half_axes[k, 1], min_speed):
+            continue
+        cx, cy, r2 = centres[k, 0], centres[k, 1], radii[k] * radii[k]
+        for i in range(points.shape[0]):
+            dx, dy = points[i, 0] - cx, points[i, 1] - cy
+            if dx * dx + dy * dy <= r2:
+                out[i, 0], out[i, 1] = vx, vy
+    for i in range(points.shape[0]):
+        moving = moving or out[i, 0] != 0.0 or out[i, 1] != 0.0
+    return out, moving

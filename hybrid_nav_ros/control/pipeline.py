@@ -81,11 +81,10 @@ from .carrot import CarrotParams, in_sight
 from ..compiled import kernel
 from ..errors import HybridNavError, ParameterError
 from .final_approach import APPROACH, ApproachCommand, FinalApproach
-from .gate import (GateParams, GateResult, clear_pass, gate_command, least_distance,
-                   track_velocities)
+from .gate import GateParams, GateResult, clear_pass, gate_command, least_distance
 from .geometry import CapsuleWedge, Obstacles, Vec, capsule_extra_margin
 from .merging import merge_overlapping, nearest_of_overlapping
-from .moving import MovingParams, inflate_moving, moving_disks
+from .moving import MovingParams, inflate_moving, return_velocities
 from .params import ControllerParams, check_fields, param_field
 from .pose_history import Pose, PoseHistory
 from ..perception.tracker import ObstacleTracker
@@ -639,16 +638,13 @@ class ControlPipeline:
         A return belongs to a track when it lies inside the track's disk of radius ρ_i (the
         physical radius grown by ρ: generous, a return beside a person is predicted along
         with it, which only makes the gate more careful). Moving as in :mod:`.moving`
-        (:func:`~.moving.moving_disks`). Work: tracks (Python floats: a few
-        per scan) + returns × moving tracks.
+        (:func:`~.moving.moves`). Work: tracks + returns × moving tracks, compiled.
         """
         scan, v = self.scan.value, self.scan_velocities
         if not len(points) or len(v) != len(scan):
             return np.zeros((len(points), 2)), False
-        moving = moving_disks(v, scan.half_axes, self.moving.min_speed_mps)
-        if not moving:
-            return np.zeros((len(points), 2)), False
-        return track_velocities(points, scan.centres, scan.radii, v, np.array(moving))
+        return return_velocities(points, scan.centres, scan.radii, scan.half_axes, v,
+                                 self.moving.min_speed_mps)
 
     def gate_points_in_base(self) -> np.ndarray:
         """The gate's points in the current base_link (pose required); none without scans."""
@@ -1097,8 +1093,8 @@ def warm_up_kernels() -> float:
     tracker = ObstacleTracker()
     for t in (0.0, 0.1):                        # the second update associates the shapes
         tracked = tracker.update(result.obstacles, 0.5, t)
-    track_velocities(result.returns, tracked.centres, tracked.radii, tracker.velocities(),
-                     np.array([0]))
+    return_velocities(result.returns, tracked.centres, tracked.radii, tracked.half_axes,
+                      tracker.velocities(), 0.0)
     least_distance(result.returns, 0.0, 0.0)
     nearest = float(np.hypot(*result.returns.T).min())
     for unicycle, wz in ((False, 0.0), (True, 0.5)):

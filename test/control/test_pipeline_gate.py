@@ -11,7 +11,7 @@ import pytest
 
 from hybrid_nav_ros.control.gate import GateParams, gate_command
 from hybrid_nav_ros.control.geometry import Obstacles
-from hybrid_nav_ros.control.moving import MovingParams, inflate_moving, moving_disks
+from hybrid_nav_ros.control.moving import MovingParams, inflate_moving, moves, return_velocities
 from hybrid_nav_ros.control.params import profile
 from hybrid_nav_ros.control.pipeline import (Command, ControlPipeline, SafetyParams,
                                              check_gate_margin, default_gate)
@@ -143,16 +143,20 @@ def test_moving_disks_grow_by_tau_v_up_to_the_cap_and_walls_do_not():
 def test_only_disks_at_or_above_the_speed_floor_move_and_a_moving_wall_grows_nothing():
     half_axes = np.array([[0.0, 0.0], [0.0, 0.0], [0.0, 0.0], [1.0, 0.0]])
     velocities = np.array([[0.1, 0.0], [math.nan, 0.0], [0.06, 0.06], [0.5, 0.0]])
-    assert moving_disks(velocities, half_axes, 0.1) == [0]     # NaN, 0.085 m/s, a wall: no
+    assert _moving(velocities, half_axes, 0.1) == [0]          # NaN, 0.085 m/s, a wall: no
     wall_only = Obstacles(np.array([[2.0, 0.0], [0.0, 3.0]]), np.array([0.3, 0.23]), (1, 2),
                           np.array([[0.0, 0.0], [1.0, 0.0]]))
     assert inflate_moving(wall_only, np.array([[0.0, 0.0], [0.5, 0.0]]),
                           MovingParams()) is wall_only
 
 
+def _moving(velocities, half_axes, min_speed) -> list[int]:
+    """The rows of the tracks that move, by the rule of moving.moves."""
+    return [k for k, (v, h) in enumerate(zip(velocities, half_axes)) if moves(*v, *h, min_speed)]
+
+
 def test_the_tracks_grown_are_the_moving_disks():
-    """inflate_moving grows exactly the tracks moving_disks names (the gate's moving returns
-    follow the same rule), each by min(tau*|v|, cap)."""
+    """inflate_moving grows exactly the tracks that move, each by min(tau*|v|, cap)."""
     rng = np.random.default_rng(3)
     params = MovingParams()
     for _ in range(200):
@@ -161,7 +165,7 @@ def test_the_tracks_grown_are_the_moving_disks():
         velocities = rng.normal(0.0, 0.15, (n, 2))
         obstacles = Obstacles(rng.uniform(-3, 3, (n, 2)), rng.uniform(0.2, 0.5, n),
                               tuple(range(n)), half_axes)
-        moving = moving_disks(velocities, half_axes, params.min_speed_mps)
+        moving = _moving(velocities, half_axes, params.min_speed_mps)
         speed = np.hypot(velocities[:, 0], velocities[:, 1])
         expected = obstacles.radii.copy()
         expected[moving] += np.minimum(params.inflation_s * speed[moving],
@@ -169,6 +173,22 @@ def test_the_tracks_grown_are_the_moving_disks():
         grown = inflate_moving(obstacles, velocities, params)
         np.testing.assert_allclose(grown.radii, expected, rtol=0.0, atol=1e-15)
         assert (grown is obstacles) == (not moving)
+
+
+def test_each_return_takes_the_velocity_of_the_moving_disk_it_lies_in():
+    """return_velocities: a return inside a moving disk track carries its velocity (a later
+    track wins where two overlap), returns elsewhere, in a static disk or on a moving wall's
+    track carry zero, and the flag says whether any return moves."""
+    centres = np.array([[1.0, 0.0], [1.3, 0.0], [3.0, 0.0], [0.0, 2.0]])
+    radii = np.array([0.4, 0.4, 0.4, 0.3])
+    half_axes = np.array([[0.0, 0.0], [0.0, 0.0], [0.0, 0.0], [1.0, 0.0]])
+    velocities = np.array([[0.5, 0.0], [0.0, 0.4], [0.05, 0.0], [0.5, 0.0]])
+    points = np.array([[0.7, 0.0], [1.15, 0.0], [3.0, 0.1], [0.0, 2.1], [5.0, 5.0]])
+    out, moving = return_velocities(points, centres, radii, half_axes, velocities, 0.1)
+    np.testing.assert_array_equal(out, [[0.5, 0.0], [0.0, 0.4], [0, 0], [0, 0], [0, 0]])
+    assert moving
+    out, moving = return_velocities(points, centres, radii, half_axes, velocities, 1.0)
+    assert not moving and not out.any()
 
 
 def test_moving_parameters_are_range_checked():

@@ -30,7 +30,7 @@ def _signatures() -> dict[str, tuple]:
 ENTRY_POINTS = {f'hybrid_nav_ros.{name}' for name in (
     'control.gate.line_contact_distance', 'control.gate.arc_contact_distance',
     'control.gate.recedes', 'control.gate.least_distance',
-    'control.gate.track_velocities', 'control.gate._sweep', 'perception.lidar_fit.perceive',
+    'control.moving.return_velocities', 'control.gate._sweep', 'perception.lidar_fit.perceive',
     'perception.lidar_fit.beam_counts', 'perception.tracker._update_tracks',
     'control.geometry.overlapping_pairs', 'control.geometry.surface_gaps',
     'control.geometry.segment_clear', 'control.geometry.capsule_extra_margins',
