@@ -214,17 +214,16 @@ def nearest_of_overlapping(obstacles: Obstacles, x: tuple[float, float],
     Work per tick: the pairs that touch at all (depth 0) are found once per ``obstacles``
     object and kept with it (:meth:`~.geometry.Obstacles.memo`: the pipeline hands every tick
     between two scans the same object), so a tick returns at once when there are none; else
-    one compiled pass computes one clearance per obstacle (:func:`.geometry.surface_gaps`)
-    and another filters those pairs and picks each group's nearest (:func:`_nearest_members`).
+    one compiled pass computes one clearance per obstacle (as :func:`.geometry.surface_gaps`),
+    filters those pairs and picks each group's nearest (:func:`_nearest_members`).
     """
     if len(obstacles) < 2:
         return obstacles
     pairs = obstacles.memo('touching_pairs', _touching_pairs)
     if not len(pairs):
         return obstacles
-    clearance = surface_gaps(float(x[0]), float(x[1]), obstacles.centres,
-                             obstacles.half_axes) - obstacles.radii
-    keep = _nearest_members(clearance, pairs, reach)
+    keep = _nearest_members(float(x[0]), float(x[1]), obstacles.centres, obstacles.half_axes,
+                            obstacles.radii, pairs, reach)
     if len(keep) == len(obstacles):
         return obstacles
     return _derived(obstacles, obstacles.centres[keep], obstacles.radii[keep],
@@ -238,12 +237,14 @@ def _touching_pairs(obstacles: Obstacles) -> np.ndarray:
 
 
 @kernel
-def _nearest_members(clearance: np.ndarray, pairs: np.ndarray, reach: float) -> np.ndarray:
+def _nearest_members(x: float, y: float, centres: np.ndarray, half_axes: np.ndarray,
+                     radii: np.ndarray, pairs: np.ndarray, reach: float) -> np.ndarray:
     """The rows :func:`nearest_of_overlapping` keeps, ascending: the touching ``pairs`` whose
-    members both have ``clearance`` dist(x, Ō_k) ≤ ``reach`` link groups (union–find), and of
-    each group only the member of least clearance stays (the first by row among equals);
-    one compiled pass."""
-    n = len(clearance)
+    members both have a clearance dist(x, Ō_k) = dist(x, S_k) − ρ_k ≤ ``reach`` link groups
+    (union–find), and of each group only the member of least clearance stays (the first by
+    row among equals); one compiled pass."""
+    n = len(radii)
+    clearance = surface_gaps(x, y, centres, half_axes) - radii
     parent = np.arange(n)
     for p in range(len(pairs)):
         i, j = pairs[p, 0], pairs[p, 1]

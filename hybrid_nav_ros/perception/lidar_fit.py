@@ -166,7 +166,7 @@ def scan_returns(ranges: np.ndarray, directions: np.ndarray, range_min: float,
         else:
             steps = i - beam[found - 1]
             if (steps > invalid_since + dropouts + 1
-                    or abs(point - points[found - 1]) > gap * steps):
+                    or _norm(point - points[found - 1]) > gap * steps):
                 breaks[broken] = found
                 broken += 1
         points[found], beam[found], too_close[found] = point, i, close
@@ -553,7 +553,7 @@ def cut_index(run: np.ndarray, line_tolerance: float, least: int) -> int:
             beyond = (flipped * (run[i + reach] - before)).imag
             sensor = (flipped * -before).imag
             side = 1.0 if sensor > 0.0 else (-1.0 if sensor < 0.0 else 0.0)
-            concavity = -beyond * side / max(abs(chord), 1e-12)
+            concavity = -beyond * side / max(_norm(chord), 1e-12)
             if concavity > best_concavity:
                 best, best_concavity = i, concavity
         if best_concavity > line_tolerance:
