@@ -29,12 +29,17 @@ from std_msgs.msg import String
 
 from test.nodes.conftest import RosHarness
 
-pytestmark = pytest.mark.multiprocess
+#: colcon build, then a cold start that compiles the kernels: more than the suite's 180 s
+#: may pass on a loaded machine
+pytestmark = [pytest.mark.multiprocess, pytest.mark.timeout(600)]
 
 SOURCE = Path(__file__).resolve().parents[2]
 VENV = Path(sys.executable).parent.parent
 DOMAIN = 73
 WAIT_S = 60.0
+#: Wait for the installed controller's first state [s]: a fresh install compiles its kernels
+#: before the node subscribes (about 35 s; over 60 s seen on this 2-core machine when loaded).
+COLD_START_S = 300.0
 
 
 @pytest.fixture(scope='module')
@@ -109,7 +114,10 @@ def test_installed_controller_runs_namespaced_and_stops_with_zero(workspace: Pat
         env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
     feeder = Feeder()
     try:
-        assert feeder.spin_until(lambda: feeder.states), 'no /r1/controller/state'
+        if not feeder.spin_until(lambda: feeder.states, timeout=COLD_START_S):
+            proc.kill()
+            pytest.fail('no /r1/controller/state; controller log:\n'
+                        + proc.communicate(timeout=30)[1].decode()[-2000:])
         assert feeder.spin_until(lambda: feeder.moving()), feeder.states[-1:]
         proc.send_signal(signal.SIGTERM)
         proc.wait(timeout=30)
