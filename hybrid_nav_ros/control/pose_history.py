@@ -11,9 +11,9 @@ pose at a stamp: exact when an odometry message has that stamp (the package's ra
 stamps each scan with the odometry it cast from), linear between the two poses around it
 otherwise (yaw along the shorter arc). A scan the executor handled before the odometry of its
 instant (stamped up to :data:`MAX_EXTRAPOLATION_S` after the newest pose) gets the newest
-pose carried on at the velocity of the last two; a stamp further out or before the kept span
-(another clock) gets the newest pose, the only one left to trust. Work per call is bounded by
-the history's length.
+pose carried on at its velocity over the last :data:`VELOCITY_BASELINE_S`; a stamp further
+out or before the kept span (another clock) gets the newest pose, the only one left to
+trust. Work per call is bounded by the history's length.
 """
 
 from __future__ import annotations
@@ -31,10 +31,17 @@ POSE_HISTORY_LENGTH = 64
 #: further ahead is not one of those delays but another clock.
 MAX_EXTRAPOLATION_S = 0.1
 
+#: Shortest time [s] over which that velocity is taken (two odometry messages a fraction of
+#: a millisecond apart would turn their rounding into a velocity), or over the whole history
+#: when it is shorter.
+VELOCITY_BASELINE_S = 0.02
+
 Pose = tuple[float, float, float]          # (x, y, yaw) in odom [m, m, rad]
 
 
 class _StampedPose(NamedTuple):
+    """One odometry pose and its header stamp [ns]."""
+
     stamp_ns: int
     pose: Pose
 
@@ -67,7 +74,10 @@ class PoseHistory:
         newest = poses[-1]
         ahead_s = (stamp_ns - newest.stamp_ns) * 1e-9
         if 0.0 < ahead_s <= MAX_EXTRAPOLATION_S and len(poses) > 1:
-            return _between(poses[-2], newest, stamp_ns)
+            k = len(poses) - 2
+            while k > 0 and newest.stamp_ns - poses[k].stamp_ns < VELOCITY_BASELINE_S * 1e9:
+                k -= 1
+            return _between(poses[k], newest, stamp_ns)
         if not poses[0].stamp_ns <= stamp_ns < newest.stamp_ns:
             return newest.pose
         k = len(poses) - 2                     # the scan's instant is usually near the end

@@ -6,7 +6,8 @@ import math
 
 import pytest
 
-from hybrid_nav_ros.control.pose_history import MAX_EXTRAPOLATION_S, PoseHistory
+from hybrid_nav_ros.control.pose_history import (MAX_EXTRAPOLATION_S, VELOCITY_BASELINE_S,
+                                                 PoseHistory)
 
 MS = 1_000_000
 
@@ -46,6 +47,16 @@ def test_just_past_the_newest_the_pose_moves_on_at_the_last_velocity():
     history = _history((0, (0.0, 0.0, 0.0)), (10, (0.003, 0.0, 0.01)))
     x, _, yaw = history.at(30 * MS)                  # 0.3 m/s, 1 rad/s for 20 ms more
     assert (x, yaw) == pytest.approx((0.009, 0.03))
+
+
+def test_the_velocity_carried_on_is_taken_over_at_least_the_baseline():
+    # two messages 0.1 ms apart: their 50 µm difference is not a 0.5 m/s velocity
+    history = PoseHistory(length=8)
+    for stamp_ns, x in ((0, 0.0), (10 * MS, 0.003), (10 * MS + 100_000, 0.00305)):
+        history.add(stamp_ns, (x, 0.0, 0.0))
+    assert VELOCITY_BASELINE_S * 1e9 > 10 * MS + 100_000
+    x = history.at(30 * MS)[0]                        # over the whole 10.1 ms history
+    assert x == pytest.approx(0.00305 * 30 / 10.1)
 
 
 def test_far_ahead_or_before_the_span_gives_the_newest_pose():
