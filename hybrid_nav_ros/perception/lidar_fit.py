@@ -1022,7 +1022,7 @@ def _point_segment(p: complex, a: complex, b: complex) -> float:
     u = b - a
     length2 = (u * u.conjugate()).real
     t = 0.0 if length2 == 0.0 else min(1.0, max(0.0, ((p - a) * u.conjugate()).real / length2))
-    return abs(p - (a + t * u))
+    return _norm(p - (a + t * u))
 
 
 @kernel
