@@ -942,7 +942,7 @@ def _crossing(a: complex, b: complex, c: complex, d: complex) -> tuple[bool, com
     """(True, intersection) of the lines ab and cd; (False, 0) when they are parallel."""
     u, v = b - a, d - c
     den = (u.conjugate() * v).imag
-    if abs(den) <= 1e-12 * abs(u) * abs(v):
+    if abs(den) <= 1e-12 * _norm(u) * _norm(v):
         return False, 0j
     return True, a + u * ((c - a).conjugate() * v).imag / den
 
