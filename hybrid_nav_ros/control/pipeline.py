@@ -540,7 +540,7 @@ class ControlPipeline:
         if validity:
             return self._scan_failed(t, validity)
         if counts[2]:                           # some 0.0 or negative range: "no reading"
-            ranges = _nonpositive_as_nan(ranges)
+            ranges = invalid_as_nan(ranges)
         pose = self._scan_pose(stamp_ns)
         try:
             result = extract_obstacles(ranges, angle_min, angle_increment, range_min,
@@ -1181,11 +1181,6 @@ def invalid_as_nan(ranges: np.ndarray) -> np.ndarray:
     perception takes them for invalid beams even with range_min = 0 (a copy if any)."""
     if not len(ranges) or not beam_counts(ranges, 0.0, math.inf)[2]:     # the usual scan
         return ranges
-    return _nonpositive_as_nan(ranges)
-
-
-def _nonpositive_as_nan(ranges: np.ndarray) -> np.ndarray:
-    """A copy of ``ranges`` with its finite values ≤ 0 as NaN."""
     return np.where((ranges <= 0.0) & np.isfinite(ranges), math.nan, ranges)
 
 
