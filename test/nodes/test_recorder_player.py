@@ -155,7 +155,10 @@ def test_unlimited_rate_throughput(ros, recorded):
 
 def test_replay_into_live_controller_matches_recorded_commands_and_modes(ros, recorded):
     bag = recorded['mcap']
-    goal = evaluate_bag(bag, profile('robot')).target
+    with BagReader(bag) as reader:
+        rec = [json.loads(reader.deserialize(m).data)
+               for m in reader.messages(['controller/state'])]
+    goal = next(s['goal'] for s in rec if s['goal'] is not None)
     ctl = ros.add(ControllerNode(context=ros.context, parameter_overrides=[
         P('use_sim_time', value=True), P('goal_x', value=goal[0]), P('goal_y', value=goal[1])]))
     live: list[dict] = []
@@ -164,9 +167,6 @@ def test_replay_into_live_controller_matches_recorded_commands_and_modes(ros, re
                               lambda m: live.append(json.loads(m.data)), 100)
     _play(ros, bag, topics='odom,scan,obstacles', clock=True)
     ros.executor.remove_node(ctl)
-    with BagReader(bag) as reader:
-        rec = [json.loads(reader.deserialize(m).data)
-               for m in reader.messages(['controller/state'])]
     live, rec = ([s for s in states if s['mode'] not in ('STOPPED', 'IDLE')]
                  for states in (live, rec))
     assert len(live) >= 0.8 * len(rec)
