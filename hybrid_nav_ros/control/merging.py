@@ -33,7 +33,7 @@ import math
 import numpy as np
 
 from ..compiled import kernel
-from .geometry import Obstacles, overlapping_pairs, surface_gaps
+from .geometry import Obstacles, overlapping_pairs, segment_gap, surface_gaps
 
 #: Two capsules are merged only if they overlap by more than this [m]: disjoint obstacles with
 #: a narrow gap (the paper's reduction scenario: 1 cm) seen through a noisy fit touch now and
@@ -51,32 +51,41 @@ TIGHT_RADIUS_SLACK_M = 0.05
 
 
 def merge_overlapping(obstacles: Obstacles) -> Obstacles:
-    """``obstacles`` with every connected group of overlapping capsules covered by one."""
-    n = len(obstacles)
-    if n < 2:
+    """``obstacles`` with every connected group of overlapping capsules covered by one.
+
+    One compiled pass (:func:`_merged`) finds the pairs that touch at all (depth 0), which
+    are kept with ``obstacles`` (:func:`touching_pairs`), and the groups among them; a
+    merged result comes with its own touching pairs, for :func:`nearest_of_overlapping`.
+    """
+    if len(obstacles) < 2:
         return obstacles
-    pairs = _overlapping_pairs(obstacles)
-    if not len(pairs):
-        return obstacles
-    centres, radii, half_axes, ids, tight = _merged(
+    touching, centres, radii, half_axes, ids, merged_touching = _merged(
         obstacles.centres, obstacles.half_axes, obstacles.radii,
-        np.array(obstacles.ids, dtype=np.int64), pairs)
-    if not tight:
+        np.array(obstacles.ids, dtype=np.int64))
+    obstacles.memo(TOUCHING_PAIRS, lambda _: touching)
+    if centres is None:
         return obstacles
-    return _derived(obstacles, centres, radii, tuple(ids.tolist()), half_axes)
+    merged = _derived(obstacles, centres, radii, tuple(ids.tolist()), half_axes)
+    merged.memo(TOUCHING_PAIRS, lambda _: merged_touching)
+    return merged
 
 
 @kernel
-def _merged(centres: np.ndarray, half_axes: np.ndarray, radii: np.ndarray, ids: np.ndarray,
-            pairs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool]:
-    """The rows of :func:`merge_overlapping` given the overlapping ``pairs`` (k, 2): centres,
-    radii, half axes and ids, and whether any pair is tight (else the rows are the input's).
+def _merged(centres: np.ndarray, half_axes: np.ndarray, radii: np.ndarray, ids: np.ndarray
+            ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None, np.ndarray | None,
+                       np.ndarray | None, np.ndarray | None]:
+    """The touching pairs (depth 0) of the capsules and, when some group merges, the rows of
+    :func:`merge_overlapping`: centres, radii, half axes, ids and the touching pairs of
+    those rows (all None when nothing merges: no array to hand back).
 
-    The tight pairs (their two-member cover is tight) are the edges of the groups (union–find);
-    the groups come in order of first member, each as the cover of its members (sorted) when
-    that is tight, with the smallest member id, else as its members' rows.
+    The pairs that overlap by more than MERGE_DEPTH_M and are tight (their two-member cover
+    is tight) are the edges of the groups (union–find); the groups come in order of first
+    member, each as the cover of its members (sorted) when that is tight, with the smallest
+    member id, else as its members' rows.
     """
     n = len(radii)
+    touching = overlapping_pairs(centres, half_axes, radii, 0.0)
+    pairs = _deep_pairs(centres, half_axes, radii, touching, MERGE_DEPTH_M)
     pair_radii = _covers(centres, half_axes, radii, pairs)[1]
     parent = np.arange(n)
     tight = False
@@ -85,6 +94,8 @@ def _merged(centres: np.ndarray, half_axes: np.ndarray, radii: np.ndarray, ids: 
         if _tight(pair_radii[p], max(radii[i], radii[j])):
             tight = True
             parent[union_root(parent, i)] = union_root(parent, j)
+    if not tight:
+        return touching, None, None, None, None, None
     roots = np.empty(n, dtype=np.int64)
     for k in range(n):
         roots[k] = union_root(parent, k)
@@ -120,7 +131,29 @@ def _merged(centres: np.ndarray, half_axes: np.ndarray, radii: np.ndarray, ids: 
             out_half_axes[rows, 0], out_half_axes[rows, 1] = half_axes[k, 0], half_axes[k, 1]
             out_radii[rows], out_ids[rows] = radii[k], ids[k]
             rows += 1
-    return out_centres[:rows], out_radii[:rows], out_half_axes[:rows], out_ids[:rows], tight
+    out_centres, out_radii, out_half_axes = out_centres[:rows], out_radii[:rows], \
+        out_half_axes[:rows]
+    return (touching, out_centres, out_radii, out_half_axes, out_ids[:rows],
+            overlapping_pairs(out_centres, out_half_axes, out_radii, 0.0))
+
+
+@kernel
+def _deep_pairs(centres: np.ndarray, half_axes: np.ndarray, radii: np.ndarray,
+                pairs: np.ndarray, depth: float) -> np.ndarray:
+    """The rows of ``pairs`` whose capsules overlap by more than ``depth``: dist(S_i, S_j)
+    < ρ_i + ρ_j − depth, in the arithmetic of :func:`.geometry.overlapping_pairs` (so the
+    touching pairs filtered here are the pairs it finds at ``depth``)."""
+    out = np.empty_like(pairs)
+    k = 0
+    for p in range(len(pairs)):
+        i, j = pairs[p, 0], pairs[p, 1]
+        ox, oy, hx, hy = centres[i, 0], centres[i, 1], half_axes[i, 0], half_axes[i, 1]
+        cx, cy, gx, gy = centres[j, 0], centres[j, 1], half_axes[j, 0], half_axes[j, 1]
+        gap = segment_gap(ox - hx, oy - hy, ox + hx, oy + hy, cx - gx, cy - gy, cx + gx, cy + gy)
+        if gap < radii[i] + radii[j] - depth:
+            out[k, 0], out[k, 1] = i, j
+            k += 1
+    return out[:k]
 
 
 @kernel
@@ -219,7 +252,7 @@ def nearest_of_overlapping(obstacles: Obstacles, x: tuple[float, float],
     """
     if len(obstacles) < 2:
         return obstacles
-    pairs = obstacles.memo('touching_pairs', _touching_pairs)
+    pairs = touching_pairs(obstacles)
     if not len(pairs):
         return obstacles
     keep = _nearest_members(float(x[0]), float(x[1]), obstacles.centres, obstacles.half_axes,
@@ -230,10 +263,15 @@ def nearest_of_overlapping(obstacles: Obstacles, x: tuple[float, float],
                     tuple(obstacles.ids[k] for k in keep.tolist()), obstacles.half_axes[keep])
 
 
-def _touching_pairs(obstacles: Obstacles) -> np.ndarray:
-    """The overlapping pairs of :func:`nearest_of_overlapping` (depth 0): computed once per
-    obstacles object, so once per scan however many ticks use it."""
-    return _overlapping_pairs(obstacles, 0.0)
+#: The key of the touching pairs kept with an Obstacles object (:meth:`.geometry.Obstacles.memo`).
+TOUCHING_PAIRS = 'touching_pairs'
+
+
+def touching_pairs(obstacles: Obstacles) -> np.ndarray:
+    """The pairs of capsules that overlap at all (depth 0), computed once per obstacles object
+    and kept with it, so once per scan however many ticks and stages use it (a merged result
+    of :func:`merge_overlapping` comes with its own)."""
+    return obstacles.memo(TOUCHING_PAIRS, lambda o: _overlapping_pairs(o, 0.0))
 
 
 @kernel

@@ -9,7 +9,7 @@ from hybrid_nav_ros.control.geometry import (Obstacles, segment_distances, segme
                                              segment_segment_distances, surface_gaps)
 from hybrid_nav_ros.control.merging import (MERGE_DEPTH_M, _covers,
                                             _overlapping_pairs, merge_overlapping,
-                                            nearest_of_overlapping)
+                                            nearest_of_overlapping, touching_pairs)
 
 
 def test_separated_obstacles_are_returned_unchanged():
@@ -68,6 +68,9 @@ def test_the_cover_contains_every_merged_member(disks, seed):
         radii = r * np.sqrt(rng.uniform(0, 1, 20))
         for p in np.column_stack((x + radii * np.cos(angles), y + radii * np.sin(angles))):
             assert merged.distances(p).min() <= 1e-9
+    # the touching pairs handed on with both objects are those a fresh search finds
+    for kept in (obstacles, merged):
+        np.testing.assert_array_equal(touching_pairs(kept), _overlapping_pairs(kept, 0.0))
 
 
 def test_overlapping_obstacles_are_represented_by_the_nearest():
