@@ -70,6 +70,13 @@ def inflate_moving(obstacles: Obstacles, velocities: np.ndarray,
     return Obstacles.trusted(obstacles.centres, radii, obstacles.ids, obstacles.half_axes)
 
 
+def any_moves(fastest_disk_speed: float, params: MovingParams) -> bool:
+    """True when some track moves by :func:`moves`, given the largest |v| of the disk tracks
+    (the tracker's ``fastest_disk_speed``, −inf without disks): a static scene skips the
+    per-track and per-return passes."""
+    return fastest_disk_speed >= params.min_speed_mps
+
+
 @kernel
 def moves(vx: float, vy: float, hx: float, hy: float, min_speed: float) -> bool:
     """True when a track of velocity (vx, vy) and half axis (hx, hy) moves: a disk (zero

@@ -84,7 +84,7 @@ from .final_approach import APPROACH, ApproachCommand, FinalApproach
 from .gate import GateParams, GateResult, clear_pass, gate_command, least_distance
 from .geometry import CapsuleWedge, Obstacles, Vec, capsule_extra_margin
 from .merging import merge_overlapping, nearest_of_overlapping
-from .moving import MovingParams, inflate_moving, return_velocities
+from .moving import MovingParams, any_moves, inflate_moving, return_velocities
 from .params import ControllerParams, check_fields, param_field
 from .pose_history import Pose, PoseHistory
 from ..perception.tracker import ObstacleTracker
@@ -356,6 +356,7 @@ class ControlPipeline:
         self._gate_origin: Vec = (0.0, 0.0)
         self._gate_nearest = -math.inf
         self.scan_velocities = np.zeros((0, 2))
+        self.scan_fastest = -math.inf     # the largest |v| of the scan's disk tracks
         self.gate_interventions = 0                  # ticks the gate changed the command
         self.last_gate: GateResult | None = None     # the gate's result of the latest tick
         self.gate_last_reason = ''                   # reason of the latest intervention
@@ -627,6 +628,7 @@ class ControlPipeline:
         velocities, row for row with ``self.scan``."""
         self.gate_points = returns
         self.scan_velocities = self.tracker.velocities()
+        self.scan_fastest = self.tracker.fastest_disk_speed
         self.gate_velocities, self._gate_moving = self._return_velocities(self.gate_points)
         self._gate_origin = pose[:2]
         self._gate_nearest = least_distance(self.gate_points, *self._gate_origin)
@@ -641,7 +643,8 @@ class ControlPipeline:
         (:func:`~.moving.moves`). Work: tracks + returns × moving tracks, compiled.
         """
         scan, v = self.scan.value, self.scan_velocities
-        if not len(points) or len(v) != len(scan):
+        if not len(points) or len(v) != len(scan) or not any_moves(self.scan_fastest,
+                                                                   self.moving):
             return np.zeros((len(points), 2)), False
         return return_velocities(points, scan.centres, scan.radii, scan.half_axes, v,
                                  self.moving.min_speed_mps)
@@ -712,7 +715,8 @@ class ControlPipeline:
     def _scan_obstacles(self) -> Obstacles:
         """The scan tracks the automaton sees: moving disks grown by τ·|v| (:mod:`.moving`)."""
         scan = self.scan.value
-        if len(self.scan_velocities) != len(scan):
+        if len(self.scan_velocities) != len(scan) or not any_moves(self.scan_fastest,
+                                                                   self.moving):
             return scan
         return inflate_moving(scan, self.scan_velocities, self.moving)
 

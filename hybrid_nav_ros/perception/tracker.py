@@ -81,7 +81,9 @@ class ObstacleTracker:
     :meth:`velocities` gives the filtered velocity [m/s, odom] of each obstacle of the latest
     :meth:`obstacles`/:meth:`update` result, row for row (zero without update times).
     :attr:`pairs_evaluated` counts the track × detection pairs the sweep examined in the
-    latest update (the work bound). Call :meth:`update` only with usable detections (skip it
+    latest update (the work bound); :attr:`fastest_disk_speed` is the largest |v| [m/s] of
+    its disk tracks (−inf when it has none), so a caller can tell that nothing moves
+    without a pass over the velocities. Call :meth:`update` only with usable detections (skip it
     after a failed scan).
     """
 
@@ -99,6 +101,7 @@ class ObstacleTracker:
     def reset(self) -> None:
         """Forget every track; ids keep increasing, so old ids are never handed out again."""
         self._keep(*_track_arrays(0), 0)
+        self.fastest_disk_speed = -math.inf
 
     def update(self, detections: Obstacles | Sequence[Sequence[float]] | np.ndarray,
                radius: float, t: float | None = None,
@@ -128,7 +131,7 @@ class ObstacleTracker:
             found, count = _nearest(found, params.max_detections, origin), params.max_detections
         vectors, reals, counters = _track_arrays(self._live + count)
         view_x, view_y = (math.nan, math.nan) if origin is None else (origin[0], origin[1])
-        live, next_id, self.pairs_evaluated = _update_tracks(
+        live, next_id, self.pairs_evaluated, self.fastest_disk_speed = _update_tracks(
             *self._state, self._live, found.centres, found.half_axes, found.radii,
             math.nan if t is None else float(t), float(view_x), float(view_y),
             float(params.association_radius(radius)), float(params.track_gain),
@@ -191,14 +194,15 @@ def _update_tracks(vectors: np.ndarray, reals: np.ndarray, counters: np.ndarray,
                    centres: np.ndarray, halves: np.ndarray, radii: np.ndarray, t: float,
                    view_x: float, view_y: float, gate: float, alpha: float,
                    velocity_gain: float, max_missed: int, next_id: int, out_vectors: np.ndarray,
-                   out_reals: np.ndarray, out_counters: np.ndarray) -> tuple[int, int, int]:
+                   out_reals: np.ndarray, out_counters: np.ndarray
+                   ) -> tuple[int, int, int, float]:
     """One update of the first ``n`` tracks of the state arrays ``vectors``, ``reals``,
     ``counters`` (:func:`_track_arrays`) by the detections (``centres``, ``halves`` (k, 2),
     ``radii``), written to the ``out_`` arrays (n + k columns): the kept tracks in their order,
     then the new ones in detection order, so ids stay sorted.
 
     ``t`` and the viewpoint are NaN when unknown. Returns (live tracks, next id, pairs
-    examined).
+    examined, the largest |v| of the live disk tracks or −inf).
     """
     k = centres.shape[0]
     predicted = np.empty(n, dtype=np.complex128)
@@ -239,7 +243,21 @@ def _update_tracks(vectors: np.ndarray, reals: np.ndarray, counters: np.ndarray,
             out_counters[ID, live], out_counters[MISSED, live] = next_id, 0
             next_id += 1
             live += 1
-    return live, next_id, examined
+    return live, next_id, examined, _fastest_disk(out_vectors, live)
+
+
+@kernel
+def _fastest_disk(vectors: np.ndarray, live: int) -> float:
+    """The largest |v| = sqrt(vx² + vy²) of the first ``live`` tracks with a zero half axis
+    (the arithmetic of control.moving's rule), −inf when there is none; NaN never wins."""
+    fastest = -math.inf
+    for row in range(live):
+        if vectors[HALF_AXIS, row, 0] == 0.0 and vectors[HALF_AXIS, row, 1] == 0.0:
+            vx, vy = vectors[VELOCITY, row, 0], vectors[VELOCITY, row, 1]
+            speed = math.sqrt(vx * vx + vy * vy)
+            if speed > fastest:
+                fastest = speed
+    return fastest
 
 
 @kernel

@@ -166,4 +166,8 @@ def test_tracker_equals_the_straightforward_reference(sequence, params):
             np.testing.assert_allclose(got, want.reshape(-1, 2), rtol=0.0, atol=1e-12)
         np.testing.assert_allclose(out.radii, [track['radius'] for track in tracks],
                                    rtol=0.0, atol=1e-12)
+        disk = ~out.half_axes.any(axis=1)
+        speeds = np.hypot(*tracker.velocities()[disk].T)
+        assert tracker.fastest_disk_speed == pytest.approx(
+            speeds.max() if disk.any() else -math.inf, abs=1e-12)
     assert reference.next_id > len(reference.tracks)          # tracks came and went
