@@ -30,7 +30,7 @@ from typing import Sequence
 
 from ..errors import HybridNavError
 from .geometry import (CapsuleWedge, Obstacles, Vec, capsule_extra_margin,
-                       capsule_extra_margins, nearest_on_segment,
+                       capsule_figures, nearest_on_segment,
                        nearest_on_segments, surface_gaps, wedge_distance)
 from .params import ControllerParams
 from .potentials import attraction, attraction_gradient, barrier_slope, barrier_term
@@ -152,11 +152,13 @@ class HybridController:
         if math.hypot(x[0] - self.target[0], x[1] - self.target[1]) <= prm.goal_tolerance:
             return TickResult((0.0, 0.0), Mode.REACHED, self.state,
                               potential=attraction(x, self.target, prm.attraction_cap))
-        seen = self._seen
+        seen, gaps = self._seen, None
         if seen is None or seen.obstacles is not obstacles:
-            seen = self._seen = _Seen(obstacles, self._capsule_extras(obstacles)
-                                      if obstacles.has_segments() else None)
-        scene = _Scene(x, seen, prm, attraction(x, self.target, prm.attraction_cap))
+            extras = None
+            if obstacles.has_segments():
+                gaps, extras = self._capsule_figures(x, obstacles)
+            seen = self._seen = _Seen(obstacles, extras)
+        scene = _Scene(x, seen, prm, attraction(x, self.target, prm.attraction_cap), gaps)
         events: list[JumpEvent] = []
         settled = False
         for _ in range(self._max_jumps):
@@ -323,10 +325,11 @@ class HybridController:
         d, _ = scene.wedge(stored, q)
         return scene.attraction + barrier_term(d, *stored.scale(self.state.c, self.params))
 
-    def _capsule_extras(self, obstacles: Obstacles) -> list[float]:
-        """c0_i − c0 for every obstacle (R2) toward the target, r_s = ρ_i + δ (compiled)."""
-        return capsule_extra_margins(obstacles.centres, obstacles.half_axes,
-                                     obstacles.radii + self.params.delta, *self.target).tolist()
+    def _capsule_figures(self, x: Vec, obstacles: Obstacles) -> list[list[float]]:
+        """dist(x, S_i) and c0_i − c0 (R2: toward the target, r_s = ρ_i + δ) of every
+        obstacle, in one compiled pass when a new obstacles object comes in."""
+        return capsule_figures(x[0], x[1], obstacles.centres, obstacles.half_axes,
+                               obstacles.radii, self.params.delta, *self.target).tolist()
 
     @property
     def stored_wedge(self) -> CapsuleWedge | None:
@@ -461,7 +464,9 @@ class _Scene:
     every obstacle, V_o(x), and (memoised) the detections P(x, c) and the wedge distances."""
 
     def __init__(self, x: Vec, seen: _Seen, params: ControllerParams,
-                 attraction_value: float) -> None:
+                 attraction_value: float, gaps: list[float] | None = None) -> None:
+        """``gaps``: dist(x, S_i) when the caller has them (:func:`.geometry.capsule_figures`),
+        else computed here."""
         self.x = x
         self.params = params
         self.attraction = attraction_value                 # V_o(x), eq. (6)
@@ -475,6 +480,8 @@ class _Scene:
         x0, x1 = x
         if extras is None:
             self._dist = [math.hypot(x0 - a, x1 - b) for a, b in seen.centres]
+        elif gaps is not None:
+            self._dist = gaps
         else:                                              # dist(x, S_i)
             self._dist = surface_gaps(x0, x1, obstacles.centres, obstacles.half_axes).tolist()
 

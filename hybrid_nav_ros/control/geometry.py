@@ -659,16 +659,29 @@ def capsule_extra_margin_toward(centre: Sequence[float], half_axis: Sequence[flo
 
 
 @kernel
-def capsule_extra_margins(centres: np.ndarray, half_axes: np.ndarray, safety_radii: np.ndarray,
-                          tx: float, ty: float) -> np.ndarray:
-    """:func:`capsule_extra_margin_toward` of every capsule (r_s = ``safety_radii``) toward
-    the target (tx, ty), in one compiled pass: 0 for the disks."""
+def capsule_figures(x: float, y: float, centres: np.ndarray, half_axes: np.ndarray,
+                    radii: np.ndarray, delta: float, tx: float, ty: float) -> np.ndarray:
+    """(2, n): :func:`surface_gaps` from (x, y) and :func:`capsule_extra_margins` toward
+    (tx, ty), rows 0 and 1: what the automaton needs of a new obstacles object, in one call
+    (each compiled call from Python costs more than these few capsules' arithmetic)."""
+    out = np.empty((2, centres.shape[0]))
+    out[0] = surface_gaps(x, y, centres, half_axes)
+    out[1] = capsule_extra_margins(centres, half_axes, radii, delta, tx, ty)
+    return out
+
+
+@kernel
+def capsule_extra_margins(centres: np.ndarray, half_axes: np.ndarray, radii: np.ndarray,
+                          delta: float, tx: float, ty: float) -> np.ndarray:
+    """:func:`capsule_extra_margin_toward` of every capsule (r_s = ρ_i + ``delta``, added
+    here: a numpy sum of a few radii would cost more than the pass) toward the target
+    (tx, ty), in one compiled pass: 0 for the disks."""
     out = np.zeros(centres.shape[0])
     for i in range(centres.shape[0]):
         hx, hy = half_axes[i, 0], half_axes[i, 1]
         if hx == 0.0 and hy == 0.0:
             continue
-        c, s, _ = capsule_axis(centres[i, 0], centres[i, 1], hx, hy, safety_radii[i], tx, ty)
+        c, s, _ = capsule_axis(centres[i, 0], centres[i, 1], hx, hy, radii[i] + delta, tx, ty)
         out[i] = extra_margin(c * hx + s * hy, -s * hx + c * hy)
     return out
 

@@ -11,8 +11,9 @@ from hypothesis import strategies as st
 
 from hybrid_nav_ros.control.geometry import (CapsuleWedge, ObstacleFrame, capsule_extra_margin,
                                              capsule_extra_margin_toward, capsule_extra_margins,
-                                             capsule_frame, capsule_wedge_distance_local,
-                                             cone_side, nearest_on_segment,
+                                             capsule_figures, capsule_frame,
+                                             capsule_wedge_distance_local, cone_side,
+                                             nearest_on_segment, segment_distances,
                                              wedge_distance_local)
 
 R_S = 0.28
@@ -287,9 +288,10 @@ def test_the_compiled_capsule_frame_and_extra_margins_follow_the_definition():
     centres, halves = rng.uniform(-3, 3, (200, 2)), rng.uniform(-1, 1, (200, 2))
     halves[:20] = 0.0                                            # some disks
     radii, target = rng.uniform(0.1, 0.4, 200), (0.5, -0.2)
-    extras = capsule_extra_margins(centres, halves, radii, *target)
+    delta = 0.05
+    extras = capsule_extra_margins(centres, halves, radii - delta, delta, *target)
     checked = 0
-    for c, h, r, extra in zip(centres, halves, radii, extras):
+    for c, h, r, extra in zip(centres, halves, (radii - delta) + delta, extras):
         assert extra == capsule_extra_margin_toward(c, h, r, target)
         frame, width = capsule_frame(c, h, r, target)
         nearest = nearest_on_segment(target, c - h, c + h)
@@ -300,3 +302,19 @@ def test_the_compiled_capsule_frame_and_extra_margins_follow_the_definition():
         assert width == pytest.approx(expected, abs=1e-12)
         checked += 1
     assert checked > 100
+
+
+def test_the_automatons_one_pass_figures_are_the_surface_gaps_and_the_extra_margins():
+    """capsule_figures gives, bit for bit, dist(x, S_i) as segment_distances computes it and
+    the extra margins of capsule_extra_margins (so the automaton decides alike whichever
+    path its distances took)."""
+    rng = np.random.default_rng(9)
+    centres, halves = rng.uniform(-3, 3, (60, 2)), rng.uniform(-1, 1, (60, 2))
+    halves[:10] = 0.0
+    radii, delta, target, x = rng.uniform(0.1, 0.4, 60), 0.05, (0.5, -0.2), (1.1, 0.7)
+    gaps, extras = capsule_figures(*x, centres, halves, radii, delta, *target)
+    np.testing.assert_array_equal(gaps, segment_distances(np.array(x), centres - halves,
+                                                          centres + halves))
+    np.testing.assert_array_equal(extras, capsule_extra_margins(centres, halves, radii, delta,
+                                                                *target))
+    assert (extras[10:] > 0.0).any() and not extras[:10].any()

@@ -33,7 +33,7 @@ ENTRY_POINTS = {f'hybrid_nav_ros.{name}' for name in (
     'control.moving.return_velocities', 'control.gate._sweep', 'perception.lidar_fit.perceive',
     'perception.lidar_fit.beam_counts', 'perception.tracker._update_tracks',
     'control.geometry.overlapping_pairs', 'control.geometry.surface_gaps',
-    'control.geometry.segment_clear', 'control.geometry.capsule_extra_margins',
+    'control.geometry.segment_clear', 'control.geometry.capsule_figures',
     'control.geometry.capsule_axis', 'control.geometry.extra_margin',
     'control.merging._merged', 'control.merging._nearest_members',
     'control.moving._grown_radii', 'control.pipeline._to_base')}
