@@ -64,7 +64,7 @@ from ..control.merging import union_root
 
 #: Entries of the counts array of :func:`scan_returns`.
 NAN_BEAMS, TOO_CLOSE_BEAMS, INVALID_BEAMS, INVALID_AROUND = range(4)
-#: Entries of the statistics array of :func:`perceive`.
+#: Entries of the statistics tuple of :func:`perceive`.
 STAT_NAN_BEAMS, STAT_FITTED_RETURNS, STAT_CLUSTERS, STAT_CIRCLES, STAT_SEGMENTS = range(5)
 #: Tile kinds (:func:`classify_tile`); SMALL: a circle whose arc leaves r open.
 CIRCLE, SEGMENT, SPLIT, SMALL = 0, 1, 2, 3
@@ -219,7 +219,7 @@ def perceive(ranges: np.ndarray, directions: np.ndarray, range_min: float, range
     all the way round; ``position``, ``heading``: the laser's position and e^{i·yaw} in odom;
     ``packed``: :func:`packed_settings`. Returns every return in odom (n, 2), the shapes'
     centres (k, 2), half axes (k, 2: zero for a circle) and radii (k: r + ρ for a circle, ρ
-    for a segment) in scan order, and the statistics (STAT_NAN_BEAMS, STAT_FITTED_RETURNS:
+    for a segment) in scan order, and the statistics, a tuple (STAT_NAN_BEAMS, STAT_FITTED_RETURNS:
     the returns the shapes were fitted to, STAT_CLUSTERS: the kept clusters before
     splitting, STAT_CIRCLES, STAT_SEGMENTS). Non-finite shapes (none are expected) are
     dropped.
@@ -240,7 +240,7 @@ def perceive(ranges: np.ndarray, directions: np.ndarray, range_min: float, range
         clusters += size >= settings.least
     stats[STAT_CLUSTERS] = clusters
     if clusters == 0:
-        return returns, np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0), stats
+        return returns, np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0), _counts(stats)
     if rotation:
         points, beam = np.roll(points, -rotation), np.roll(beam, -rotation)
         too_close = np.roll(too_close, -rotation)
@@ -257,7 +257,14 @@ def perceive(ranges: np.ndarray, directions: np.ndarray, range_min: float, range
     stats[STAT_CIRCLES], stats[STAT_SEGMENTS] = circles, centre.shape[0] - circles
     centres, halves, radii = _in_odom(centre, half, radius + settings.inflation, position,
                                       heading)
-    return returns, centres, halves, radii, stats
+    return returns, centres, halves, radii, _counts(stats)
+
+
+@kernel
+def _counts(stats: np.ndarray) -> tuple[int, int, int, int, int]:
+    """The statistics as a tuple of ints, indexed by the STAT_ constants (ints are handed
+    to Python at no cost; an array is an object to build)."""
+    return stats[0], stats[1], stats[2], stats[3], stats[4]
 
 
 @kernel

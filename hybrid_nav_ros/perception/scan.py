@@ -238,15 +238,15 @@ def extract_obstacles(ranges: Sequence[float] | np.ndarray, angle_min: float,
         float(range_max), float(angle_min), float(angle_increment),
         _covers_full_circle(beams, angle_increment), position, cmath.exp(1j * yaw),
         _settings(params, float(inflation)))
-    nan_fraction = stats.item(STAT_NAN_BEAMS) / beams
+    nan_fraction = stats[STAT_NAN_BEAMS] / beams
     failure = ''
     if nan_fraction > params.max_nan_fraction:
         failure = (f'sensor failure: {nan_fraction:.0%} of {beams} beams are NaN '
                    f'(max_nan_fraction = {params.max_nan_fraction:g})')
     obstacles = Obstacles.trusted(centres, radii, tuple(range(len(radii))), halves)
-    return ScanResult(obstacles, beams, stats.item(STAT_FITTED_RETURNS),
-                      stats.item(STAT_CLUSTERS), nan_fraction, failure,
-                      stats.item(STAT_CIRCLES), stats.item(STAT_SEGMENTS), returns)
+    return ScanResult(obstacles, beams, stats[STAT_FITTED_RETURNS],
+                      stats[STAT_CLUSTERS], nan_fraction, failure,
+                      stats[STAT_CIRCLES], stats[STAT_SEGMENTS], returns)
 
 
 @functools.lru_cache(maxsize=8)
