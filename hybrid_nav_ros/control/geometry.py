@@ -100,12 +100,10 @@ class Obstacles:
         5 µs a call); the values must be finite.
         """
         obstacles = object.__new__(cls)
-        object.__setattr__(obstacles, 'centres', centres)
-        object.__setattr__(obstacles, 'radii', radii)
-        object.__setattr__(obstacles, 'ids', ids)
-        object.__setattr__(obstacles, 'half_axes',
-                           np.zeros_like(centres) if half_axes is None else half_axes)
-        object.__setattr__(obstacles, '_finite', True)
+        fields = obstacles.__dict__         # the frozen __setattr__, one call a field, costs more
+        fields['centres'], fields['radii'], fields['ids'] = centres, radii, ids
+        fields['half_axes'] = np.zeros_like(centres) if half_axes is None else half_axes
+        fields['_finite'] = True
         return obstacles
 
     def __len__(self) -> int:
