@@ -38,7 +38,6 @@ return is fitted more than 1 + MAX_SPLIT_ROUNDS times before the merges.
 from __future__ import annotations
 
 import cmath
-import functools
 import math
 from dataclasses import dataclass, field
 from typing import Sequence
@@ -249,10 +248,19 @@ def extract_obstacles(ranges: Sequence[float] | np.ndarray, angle_min: float,
                       stats[STAT_CIRCLES], stats[STAT_SEGMENTS], returns)
 
 
-@functools.lru_cache(maxsize=8)
 def _settings(params: ScanParams, inflation: float) -> np.ndarray:
-    """The kernels' view of the parameters, packed (cached: they change only when set
-    live)."""
+    """The kernels' view of the parameters, packed; kept with the (immutable) params object
+    per inflation, as Obstacles.memo keeps per-scan figures: they change only when set live,
+    and hashing the dataclass for a cache lookup costs more than the rest of the call."""
+    kept = params.__dict__.setdefault('_packed_settings', {})
+    packed = kept.get(inflation)
+    if packed is None:
+        packed = kept[inflation] = _packed(params, inflation)
+    return packed
+
+
+def _packed(params: ScanParams, inflation: float) -> np.ndarray:
+    """:func:`_settings` computed."""
     return packed_settings(FitSettings(
         params.r_min_m, params.r_max_m, params.circle_residual_m, params.line_residual_m,
         params.min_segment_length_m, params.min_cluster_points, params.merge_angle_rad,
