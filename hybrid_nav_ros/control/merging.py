@@ -53,17 +53,17 @@ TIGHT_RADIUS_SLACK_M = 0.05
 def merge_overlapping(obstacles: Obstacles) -> Obstacles:
     """``obstacles`` with every connected group of overlapping capsules covered by one.
 
-    One compiled pass (:func:`_merged`) finds the pairs that touch at all (depth 0), which
-    are kept with ``obstacles`` (:func:`touching_pairs`), and the groups among them; a
-    merged result comes with its own touching pairs, for :func:`nearest_of_overlapping`.
+    One compiled pass (:func:`_merged`) finds the pairs that touch at all (depth 0) and the
+    groups among them; what it returns (``obstacles`` itself when nothing merges) keeps its
+    touching pairs (:func:`touching_pairs`) for :func:`nearest_of_overlapping`.
     """
     if len(obstacles) < 2:
         return obstacles
     touching, centres, radii, half_axes, ids, merged_touching = _merged(
         obstacles.centres, obstacles.half_axes, obstacles.radii,
         np.array(obstacles.ids, dtype=np.int64))
-    obstacles.memo(TOUCHING_PAIRS, lambda _: touching)
     if centres is None:
+        obstacles.memo(TOUCHING_PAIRS, lambda _: touching)
         return obstacles
     merged = _derived(obstacles, centres, radii, tuple(ids.tolist()), half_axes)
     merged.memo(TOUCHING_PAIRS, lambda _: merged_touching)
@@ -72,11 +72,11 @@ def merge_overlapping(obstacles: Obstacles) -> Obstacles:
 
 @kernel
 def _merged(centres: np.ndarray, half_axes: np.ndarray, radii: np.ndarray, ids: np.ndarray
-            ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None, np.ndarray | None,
-                       np.ndarray | None, np.ndarray | None]:
-    """The touching pairs (depth 0) of the capsules and, when some group merges, the rows of
-    :func:`merge_overlapping`: centres, radii, half axes, ids and the touching pairs of
-    those rows (all None when nothing merges: no array to hand back).
+            ) -> tuple[np.ndarray | None, np.ndarray | None, np.ndarray | None,
+                       np.ndarray | None, np.ndarray | None, np.ndarray | None]:
+    """When nothing merges, the touching pairs (depth 0) of the capsules and five None (no
+    array to hand back); else None and the rows of :func:`merge_overlapping`: centres, radii,
+    half axes, ids and the touching pairs of those rows.
 
     The pairs that overlap by more than MERGE_DEPTH_M and are tight (their two-member cover
     is tight) are the edges of the groups (union–find); the groups come in order of first
@@ -133,7 +133,7 @@ def _merged(centres: np.ndarray, half_axes: np.ndarray, radii: np.ndarray, ids: 
             rows += 1
     out_centres, out_radii, out_half_axes = out_centres[:rows], out_radii[:rows], \
         out_half_axes[:rows]
-    return (touching, out_centres, out_radii, out_half_axes, out_ids[:rows],
+    return (None, out_centres, out_radii, out_half_axes, out_ids[:rows],
             overlapping_pairs(out_centres, out_half_axes, out_radii, 0.0))
 
 
