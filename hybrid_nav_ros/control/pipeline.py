@@ -1114,8 +1114,9 @@ def warm_up_kernels() -> float:
 def _warm_up_step(returns: np.ndarray) -> None:
     """The kernels of :meth:`ControlPipeline.step` on a row of three overlapping legs beside
     a wall, one of them moving: its growth, the merge, the nearest rule, the automaton's
-    distances and extra margins, a stored capsule's frame and margin, the line of sight, and
-    the gate points and velocities in base_link."""
+    distances and extra margins (computed together for a new obstacles object, the distances
+    alone for the same object at the next tick), a stored capsule's frame and margin, the line
+    of sight, and the gate points and velocities in base_link."""
     scene = Obstacles(np.array([[1.0, 0.3], [1.0, -0.3], [1.0, -0.9], [2.0, 0.0]]),
                       np.full(4, 0.35), (1, 2, 3, 4),
                       np.array([[0.0, 0.0], [0.0, 0.0], [0.0, 0.0], [0.0, 1.0]]))
@@ -1124,7 +1125,9 @@ def _warm_up_step(returns: np.ndarray) -> None:
     merge_overlapping(scene)
     nearest_of_overlapping(scene, (0.2, 0.0), 1.0)
     params = ControllerParams()
-    HybridController(params, (4.0, 0.0)).tick((0.2, 0.0), scene)
+    controller = HybridController(params, (4.0, 0.0))
+    for _ in range(2):                  # a new obstacles object, then the same one again
+        controller.tick((0.2, 0.0), scene)
     wedge = CapsuleWedge.build((2.0, 0.0), (0.0, 1.0), params.safety_radius(0.35), (4.0, 0.0))
     capsule_extra_margin(wedge.half_axis)
     in_sight((0.0, 0.0), (4.0, 0.0), scene)
